@@ -1,0 +1,76 @@
+# xsarm_twist: every target bootstraps what it needs into .venv on first use.
+#   make demo    run the embedded PX100 through the handout dance and print the error table
+#   make test    run the test suite (what CI runs)
+#   make bench   measure speed against Pinocchio and modern_robotics; writes bench/results.json
+#   make lint    ruff with a Python 3.10 target, and a python3.10 syntax check where one exists
+#   make clean   remove .venv and build leftovers
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+# The ROS 2 wheels on PyPI are built for CPython 3.11.
+PYTHON ?= python3.11
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.stamps
+REQS   := requirements/ros.txt requirements/runtime.txt requirements/test.txt
+
+# DDS stays on this machine, and each run gets its own domain unless the caller chose one.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 200) + 1 )))
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+export PYTHONDONTWRITEBYTECODE := 1
+
+DEMO_ARGS ?= --fast --out runs/demo
+TEST_ARGS ?=
+
+.PHONY: help env demo test bench lint clean
+
+help:
+	@echo "make demo   - run the PX100 dance on the embedded simulator and print the error table"
+	@echo "make test   - run the tests (bootstraps .venv on first use)"
+	@echo "make bench  - benchmarks; writes bench/results.json"
+	@echo "make lint   - ruff (py310 target) and a Python 3.10 syntax check"
+	@echo "make clean  - remove .venv"
+
+$(STAMP)/venv:
+	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found. The ROS 2 wheels need CPython 3.11: install python3.11 (Debian 12: apt-get install -y python3.11 python3.11-venv) or run make PYTHON=/path/to/python3.11"; exit 1; }
+	@echo "[1/4] creating $(VENV) with $$($(PYTHON) --version)"
+	@$(PYTHON) -m venv $(VENV) || { echo "error: venv creation failed; on Debian install it with: apt-get install -y python3.11-venv"; exit 1; }
+	@mkdir -p $(STAMP) && touch $@
+
+$(STAMP)/reqs: $(STAMP)/venv $(REQS)
+	@echo "[2/4] installing pinned dependencies (ROS 2 wheels, numpy, test oracles) - first time takes a few minutes"
+	@$(PY) -m pip install -q -r requirements/ros.txt -r requirements/runtime.txt -r requirements/test.txt 2>&1 | grep -v "^WARNING: Location" || true
+	@$(PY) -c "import rclpy, numpy, yaml, mcap, pinocchio" || { echo "error: dependency install failed (see pip output above)"; exit 1; }
+	@touch $@
+
+$(STAMP)/interfaces: $(STAMP)/reqs tools/build_interfaces.py $(shell find interfaces -type f)
+	@echo "[3/4] message packages: tf2_msgs, interbotix_xs_msgs"
+	@$(PY) tools/build_interfaces.py
+	@touch $@
+
+$(STAMP)/package: $(STAMP)/interfaces setup.py setup.cfg package.xml
+	@echo "[4/4] installing xsarm_twist (editable)"
+	@$(PY) -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | grep -v "^WARNING: Location" || true
+	@cd /tmp && $(abspath $(PY)) -c "import xsarm_twist" || { echo "error: editable install of xsarm_twist failed (see pip output above)"; exit 1; }
+	@touch $@
+
+env: $(STAMP)/package
+	@echo "environment ready: $(VENV) (ROS_DOMAIN_ID=$(ROS_DOMAIN_ID), discovery $(ROS_AUTOMATIC_DISCOVERY_RANGE))"
+
+demo: env
+	@$(VENV)/bin/xsarm-twist demo $(DEMO_ARGS)
+
+test: env
+	@$(PY) -m pytest $(TEST_ARGS)
+
+bench: env
+	@$(PY) bench/run.py
+
+lint: env
+	@$(VENV)/bin/ruff check xsarm_twist tests bench tools
+	@if command -v python3.10 >/dev/null; then python3.10 -m compileall -q xsarm_twist tests bench tools >/dev/null && echo "python3.10 syntax check: ok"; else echo "python3.10 not found: syntax check skipped"; fi
+
+clean:
+	rm -rf $(VENV) build *.egg-info

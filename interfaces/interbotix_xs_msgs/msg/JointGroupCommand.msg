@@ -1,0 +1,3 @@
+# Command a group of joints: one value per joint in the group's order (unit set by the operating mode).
+string name
+float32[] cmd

@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>interbotix_xs_msgs</name>
+  <version>0.0.1</version>
+  <description>Local stand-in for the interbotix_xs_msgs used by xs_sdk, built only where the real package is absent (pip installs).</description>
+  <maintainer email="dev@example.com">xsarm_twist developers</maintainer>
+  <license>BSD-3-Clause</license>
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <depend>trajectory_msgs</depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+  <export><build_type>ament_cmake</build_type></export>
+</package>
