@@ -21,7 +21,7 @@ def _candidates() -> list[Path]:
 
         try:
             roots.append(Path(get_package_share_directory(PACKAGE)))
-        except PackageNotFoundError:
+        except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset (a plain venv)
             pass
     except ImportError:
         pass

@@ -1,0 +1,257 @@
+"""The MCAP recorder over real DDS on loopback, read back with independent readers (rosbags, mcap)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import TransformStamped, Twist
+from interbotix_xs_msgs.msg import JointGroupCommand
+from mcap.reader import make_reader
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
+
+from tests.ros.helpers import fast_runner, ros_context
+from xsarm_twist.analysis.recording import read_recording
+from xsarm_twist.ros.msgdefs import MessageDefinitionError
+from xsarm_twist.ros.node_utils import STATE_QOS, TF_QOS, TF_STATIC_QOS
+from xsarm_twist.ros.recorder import DEFAULT_TOPICS, RecorderNode
+from xsarm_twist.ros.runner import SIM_START_NS
+
+N_JS, N_TF, N_TWIST, N_CMD = 6, 4, 5, 3
+PHASES = ["wave", "done"]
+
+
+def _joint_state(k: int) -> JointState:
+    m = JointState(name=["waist", "shoulder", "elbow", "wrist_angle", "gripper"],
+                   position=[0.1 * k, -0.2 * k, 0.3, 0.4 * k, 0.01],
+                   velocity=[1.0 * k, 2.0, 3.0, 4.0, 0.0])
+    m.header.stamp.sec, m.header.stamp.nanosec = 100 + k, 5000 * k
+    return m
+
+
+def _transform(parent: str, child: str, z: float, sec: int) -> TransformStamped:
+    ts = TransformStamped()
+    ts.header.frame_id, ts.child_frame_id = parent, child
+    ts.header.stamp.sec = sec
+    ts.transform.translation.z = z
+    ts.transform.rotation.z, ts.transform.rotation.w = 0.6, 0.8
+    return ts
+
+
+def _twist(k: int) -> Twist:
+    t = Twist()
+    t.angular.x, t.angular.y, t.angular.z = float(k), 0.5, -0.5
+    t.linear.x, t.linear.y, t.linear.z = -0.01 * k, 0.02, 0.03
+    return t
+
+
+def _spin_until(executor, predicate, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=0.02)
+    return bool(predicate())
+
+
+@pytest.fixture
+def ctx():
+    with ros_context() as context:
+        yield context
+
+
+@pytest.mark.timeout(60)
+def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
+    path = tmp_path / "run.mcap"
+    pub = Node("recorder_test_publisher", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    recorder = None
+    try:
+        static_pub = pub.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
+        # published before the recorder exists: only transient-local durability brings it in
+        static_pub.publish(TFMessage(transforms=[_transform("world", "px100/base_link", 0.0, 1)]))
+        pubs = {
+            "/px100/joint_states": pub.create_publisher(JointState, "/px100/joint_states", STATE_QOS),
+            "/tf": pub.create_publisher(TFMessage, "/tf", TF_QOS),
+            "/end_eff_vel": pub.create_publisher(Twist, "/end_eff_vel", 10),
+            "/px100/dance/phase": pub.create_publisher(String, "/px100/dance/phase", 10),
+            "/px100/commands/joint_group": pub.create_publisher(JointGroupCommand, "/px100/commands/joint_group", 10),
+        }
+        recorder = RecorderNode(path, metadata={"profile": "test", "estimator": "log_midpoint"}, context=ctx)
+        executor.add_node(pub)
+        executor.add_node(recorder)
+        assert _spin_until(executor, lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 10.0)
+
+        for k in range(N_JS):
+            pubs["/px100/joint_states"].publish(_joint_state(k))
+        for k in range(N_TF):
+            pubs["/tf"].publish(TFMessage(transforms=[_transform("px100/base_link", "px100/shoulder_link", 0.1 * k, k),
+                                                      _transform("px100/shoulder_link", "px100/upper_arm_link", 0.2, k)]))
+        for k in range(N_TWIST):
+            pubs["/end_eff_vel"].publish(_twist(k))
+        for name in PHASES:
+            pubs["/px100/dance/phase"].publish(String(data=name))
+        for k in range(N_CMD):
+            pubs["/px100/commands/joint_group"].publish(JointGroupCommand(name="arm", cmd=[0.25 * k, 0.0, -0.5, 1.0]))
+
+        expected = {"/px100/joint_states": N_JS, "/tf": N_TF, "/tf_static": 1, "/end_eff_vel": N_TWIST,
+                    "/px100/dance/phase": len(PHASES), "/px100/commands/joint_group": N_CMD}
+        got = lambda: {t: recorder.message_counts[t] for t in expected}  # noqa: E731
+        assert _spin_until(executor, lambda: got() == expected, 10.0), got()
+        assert recorder.write_errors == 0
+        recorder.close()
+        recorder.close()  # idempotent
+        assert recorder.closed
+    finally:
+        executor.shutdown()
+        for node in (recorder, pub):
+            if node is not None:
+                node.destroy_node()
+
+    # --- rosbags: an independent ros2msg parser and CDR decoder
+    decoded: dict[str, list] = {}
+    with AnyReader([path]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for conn, _, raw in reader.messages():
+            decoded.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    assert types["/px100/joint_states"] == "sensor_msgs/msg/JointState"
+    assert types["/px100/commands/joint_group"] == "interbotix_xs_msgs/msg/JointGroupCommand"
+    for k, m in enumerate(decoded["/px100/joint_states"]):
+        ref = _joint_state(k)
+        assert list(m.name) == list(ref.name)
+        np.testing.assert_array_equal(m.position, ref.position)
+        np.testing.assert_array_equal(m.velocity, ref.velocity)
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (100 + k, 5000 * k)
+    for k, m in enumerate(decoded["/tf"]):
+        a, b = m.transforms
+        assert (a.header.frame_id, a.child_frame_id, b.child_frame_id) == (
+            "px100/base_link", "px100/shoulder_link", "px100/upper_arm_link")
+        assert a.transform.translation.z == 0.1 * k and a.header.stamp.sec == k
+        assert (a.transform.rotation.z, a.transform.rotation.w) == (0.6, 0.8)
+    (static,) = decoded["/tf_static"]
+    assert static.transforms[0].child_frame_id == "px100/base_link"
+    for k, m in enumerate(decoded["/end_eff_vel"]):
+        assert (m.angular.x, m.angular.y, m.linear.x, m.linear.z) == (float(k), 0.5, -0.01 * k, 0.03)
+    assert [m.data for m in decoded["/px100/dance/phase"]] == PHASES
+    for k, m in enumerate(decoded["/px100/commands/joint_group"]):
+        assert m.name == "arm"
+        np.testing.assert_allclose(m.cmd, [0.25 * k, 0.0, -0.5, 1.0], rtol=0, atol=1e-7)  # float32
+
+    # --- the plain mcap reader: the ros2 profile as ros2 bag writes it
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        for schema in summary.schemas.values():
+            assert schema.encoding == "ros2msg" and schema.name.count("/msg/") == 1
+        for channel in summary.channels.values():
+            assert channel.message_encoding == "cdr"
+            assert "offered_qos_profiles" in channel.metadata
+        static_channel = next(c for c in summary.channels.values() if c.topic == "/tf_static")
+        assert "durability: 1" in static_channel.metadata["offered_qos_profiles"]  # transient local
+        sequences: dict[str, list[int]] = {}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            assert message.publish_time == message.log_time > 0
+            sequences.setdefault(channel.topic, []).append(message.sequence)
+        assert {t: s for t, s in sequences.items()} == {t: list(range(n)) for t, n in expected.items()}
+        (meta,) = [m for m in reader.iter_metadata() if m.name == "xsarm_twist"]
+        assert meta.metadata["profile"] == "test" and meta.metadata["estimator"] == "log_midpoint"
+        assert summary.statistics.message_count == sum(expected.values())
+
+    # --- and our own reader
+    rec = read_recording(path)
+    assert rec.metadata["profile"] == "test" and not rec.truncated
+    np.testing.assert_array_equal(rec.joint_states.position, [_joint_state(k).position for k in range(N_JS)])
+    assert [name for _, name in rec.phases] == PHASES
+
+
+@pytest.mark.timeout(60)
+def test_a_write_error_is_logged_not_fatal(ctx, tmp_path):
+    path = tmp_path / "run.mcap"
+    recorder = RecorderNode(path, {"/px100/joint_states": JointState}, context=ctx)
+    try:
+        data = serialize_message(_joint_state(1))
+        real = recorder._writer.add_message
+
+        def disk_full(*args, **kwargs):
+            raise OSError(28, "No space left on device")
+
+        recorder._writer.add_message = disk_full
+        recorder._on_message("/px100/joint_states", data)
+        assert recorder.write_errors == 1 and recorder.message_counts["/px100/joint_states"] == 0
+        recorder._writer.add_message = real
+        recorder._on_message("/px100/joint_states", data)
+        recorder.on_shutdown()  # the runner's hook finishes the file
+        recorder._on_message("/px100/joint_states", data)  # after close: ignored, no error
+        assert recorder.message_counts["/px100/joint_states"] == 1 and recorder.write_errors == 1
+    finally:
+        recorder.destroy_node()
+    rec = read_recording(path, require=("joint_states",))
+    assert len(rec.joint_states) == 1 and rec.joint_states.position[0, 0] == pytest.approx(0.1)
+
+
+@pytest.mark.timeout(60)
+def test_log_time_is_the_sim_clock_under_the_fast_runner(ctx, tmp_path):
+    path = tmp_path / "run.mcap"
+    with fast_runner(ctx) as runner:
+        recorder = runner.add(RecorderNode(path, {"/px100/dance/phase": String}, **runner.node_kwargs()))
+        recorder._on_message("/px100/dance/phase", serialize_message(String(data="wave")))
+    assert recorder.closed  # runner.shutdown() called on_shutdown()
+    with open(path, "rb") as f:
+        (message,) = [m for _, _, m in make_reader(f).iter_messages()]
+    assert message.log_time == SIM_START_NS
+
+
+@pytest.mark.timeout(60)
+def test_bad_arguments_fail_before_the_file_is_created(ctx, tmp_path):
+    path = tmp_path / "sub" / "run.mcap"
+    with pytest.raises(ValueError, match=r"compression must be one of \['lz4', 'none', 'zstd'\]"):
+        RecorderNode(path, context=ctx, compression="gzip")
+    with pytest.raises(MessageDefinitionError, match="not a generated ROS 2 message class"):
+        RecorderNode(path, {"/x": dict}, context=ctx)
+    assert not Path(path).exists()
+    assert set(DEFAULT_TOPICS) >= {"/px100/joint_states", "/tf", "/tf_static", "/end_eff_vel", "/vel_err"}
+
+
+@pytest.mark.timeout(60)
+def test_record_command_writes_a_file_for_the_duration(tmp_path, capsys):
+    import argparse
+
+    from xsarm_twist.commands import record
+
+    parser = argparse.ArgumentParser(prog="xsarm-twist")
+    record.add_parser(parser.add_subparsers())
+    out = tmp_path / "rec.mcap"
+    args = parser.parse_args(["record", "--out", str(out), "--duration", "0.3", "--topics", "/px100/joint_states",
+                              "--meta", "profile=hardware", "--json"])
+    assert args.run(args) == 0
+    assert '"/px100/joint_states": 0' in capsys.readouterr().out
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        (meta,) = list(reader.iter_metadata())
+        assert reader.get_summary() is not None  # finished: summary and footer written
+    assert meta.metadata["profile"] == "hardware" and meta.metadata["topics"] == "/px100/joint_states"
+    bad = parser.parse_args(["record", "--out", str(out), "--meta", "no-equals-sign"])
+    assert bad.run(bad) == 2
+
+
+def test_record_command_learns_unknown_topic_types_from_the_graph():
+    from xsarm_twist.commands.record import resolve_topics
+
+    class Graph:
+        def get_topic_names_and_types(self):
+            return [("/chatter", ["std_msgs/msg/String"]), ("/twin", ["std_msgs/msg/String", "std_msgs/msg/Bool"])]
+
+    assert resolve_topics(Graph(), ["/tf", "/chatter"], DEFAULT_TOPICS) == {"/tf": TFMessage, "/chatter": String}
+    with pytest.raises(ValueError, match="several types"):
+        resolve_topics(Graph(), ["/twin"], DEFAULT_TOPICS)
+    with pytest.raises(ValueError, match=r"cannot learn the type of \['/nowhere'\]"):
+        resolve_topics(Graph(), ["/nowhere"], DEFAULT_TOPICS, timeout_s=0.0)

@@ -1,0 +1,530 @@
+"""Read an MCAP recording of a twist-monitor run back into numpy arrays (no ROS needed).
+
+Works on the files of :class:`xsarm_twist.ros.recorder.RecorderNode` and on those of
+``ros2 bag record -s mcap`` against the real Interbotix stack: the same topic names, CDR messages
+with ``ros2msg`` schemas, decoded by ``mcap_ros2``. Joint states are mapped by name (the real
+stack adds ``gripper``, ``left_finger`` and ``right_finger``), twists are (ω, v).
+
+The file is read once, front to back, record by record, rather than through its summary index:
+that one path reads a complete file, a file whose recorder was killed (no summary, no footer:
+everything up to the last complete chunk is returned and :attr:`Recording.truncated` says so), and
+a file with a damaged chunk (the chunk is skipped, the rest is read, a warning says so). The
+summary, when the file has one, is used to check that nothing was lost.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
+
+from xsarm_twist.ros.tf_graph import TransformItem
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+#: The recorder's metadata record (see :mod:`xsarm_twist.ros.recorder`).
+METADATA_NAME = "xsarm_twist"
+#: Names accepted by ``read_recording(require=...)``.
+REQUIRABLE = ("joint_states", "tf", "tf_static", "phases", "monitor")
+
+
+class RecordingError(ValueError):
+    """A recording that cannot be read or lacks what was asked for; the message names the file."""
+
+
+# ------------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class JointStates:
+    """Joint states over time, one row per message, one column per joint name.
+
+    Rows are in the order the messages were recorded (reception order), which is the order the
+    live monitor saw them in. A joint absent from a message, or a message without velocities among
+    ones with, gives NaN in that cell.
+
+    Attributes:
+        stamps_ns: Header stamps [ns], shape (N,).
+        log_ns: Reception times written by the recorder [ns], shape (N,).
+        names: Joint names, in order of first appearance.
+        position: Positions [rad or m], shape (N, n).
+        velocity: Velocities [rad/s or m/s], shape (N, n), or None when no message carried any
+            (the Interbotix simulator leaves the field empty).
+        effort: Efforts, shape (N, n), or None when no message carried any.
+    """
+
+    stamps_ns: np.ndarray
+    log_ns: np.ndarray
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray | None
+    effort: np.ndarray | None
+
+    def __len__(self) -> int:
+        return int(self.stamps_ns.shape[0])
+
+    def index(self, name: str) -> int:
+        """Column of joint ``name``.
+
+        Raises:
+            KeyError: No such joint; the message lists the joints there are.
+        """
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no joint {name!r} in the joint states; joints: {list(self.names)}") from None
+
+    def select(self, names: Sequence[str]) -> JointStates:
+        """The same samples with only the columns ``names``, in that order (e.g. a model's joints).
+
+        Raises:
+            KeyError: A name is missing; the message lists the missing and the available ones.
+        """
+        missing = [n for n in names if n not in self.names]
+        if missing:
+            raise KeyError(f"joint states lack joints {missing}; joints: {list(self.names)}")
+        idx = [self.names.index(n) for n in names]
+        return JointStates(
+            stamps_ns=self.stamps_ns,
+            log_ns=self.log_ns,
+            names=tuple(names),
+            position=self.position[:, idx],
+            velocity=None if self.velocity is None else self.velocity[:, idx],
+            effort=None if self.effort is None else self.effort[:, idx],
+        )
+
+
+@dataclass(frozen=True)
+class TwistSeries:
+    """Twists (ω, v) over time from one topic, in reception order.
+
+    Attributes:
+        topic: Where they came from.
+        stamps_ns: Header stamps [ns], shape (M,); the reception times for an unstamped topic.
+        log_ns: Reception times [ns], shape (M,).
+        V: Twists (ω [rad/s], v [m/s]), shape (M, 6).
+        frame_id: The header's frame of the last message ('' for an unstamped topic).
+        stamped: Whether the topic carried headers (``TwistStamped``) or not (``Twist``).
+    """
+
+    topic: str
+    stamps_ns: np.ndarray
+    log_ns: np.ndarray
+    V: np.ndarray
+    frame_id: str
+    stamped: bool
+
+    def __len__(self) -> int:
+        return int(self.stamps_ns.shape[0])
+
+
+@dataclass
+class Recording:
+    """What :func:`read_recording` found in a file.
+
+    Attributes:
+        path: The file.
+        robot: Namespace the topics were looked up under.
+        joint_states: ``/<robot>/joint_states`` (empty, N = 0, when absent and not required).
+        tf: ``/tf`` messages as (reception time [ns], transforms), in reception order.
+        tf_static: ``/tf_static`` messages, likewise.
+        phases: ``/<robot>/dance/phase`` as (reception time [ns], phase name).
+        monitor: The twist monitor's outputs that are present: ``measured``, ``jacobian``,
+            ``error`` (``/<robot>/twist/*``, stamped) and ``end_eff_vel``, ``vel_err`` (unstamped).
+        metadata: The recorder's ``xsarm_twist`` metadata (profile, estimator, ...), else empty.
+        metadata_records: Every metadata record by name.
+        topics: Messages read per topic (every topic in the file, decoded or not).
+        types: Message type per topic (``pkg/msg/Type``).
+        profile: The MCAP profile (``ros2`` for ROS 2 recordings).
+        library: The writing library.
+        truncated: The file ends without a footer (recorder killed): what was readable is here.
+        warnings: Sentences on anything skipped or lost.
+        start_ns: First reception (log) time of any message in the file [ns] (0 when empty).
+        end_ns: Last reception time of any message [ns].
+    """
+
+    path: Path
+    robot: str
+    joint_states: JointStates
+    tf: list[tuple[int, list[TransformItem]]] = field(default_factory=list)
+    tf_static: list[tuple[int, list[TransformItem]]] = field(default_factory=list)
+    phases: list[tuple[int, str]] = field(default_factory=list)
+    monitor: dict[str, TwistSeries] = field(default_factory=dict)
+    metadata: dict[str, str] = field(default_factory=dict)
+    metadata_records: dict[str, dict[str, str]] = field(default_factory=dict)
+    topics: dict[str, int] = field(default_factory=dict)
+    types: dict[str, str] = field(default_factory=dict)
+    profile: str = ""
+    library: str = ""
+    truncated: bool = False
+    warnings: list[str] = field(default_factory=list)
+    start_ns: int = 0
+    end_ns: int = 0
+
+    @property
+    def origin_ns(self) -> int:
+        """The time reported as t = 0: the first reception time in the file [ns] (0 when empty)."""
+        return self.start_ns
+
+    @property
+    def duration_s(self) -> float:
+        """From the first to the last reception time in the file [s]."""
+        return (self.end_ns - self.start_ns) * 1e-9
+
+
+# ------------------------------------------------------------------------------------- reading
+def _topic_names(robot: str) -> dict[str, str]:
+    ns = f"/{robot}"
+    return {
+        "joint_states": f"{ns}/joint_states",
+        "tf": "/tf",
+        "tf_static": "/tf_static",
+        "phases": f"{ns}/dance/phase",
+        "measured": f"{ns}/twist/measured",
+        "jacobian": f"{ns}/twist/jacobian",
+        "error": f"{ns}/twist/error",
+        "end_eff_vel": "/end_eff_vel",
+        "vel_err": "/vel_err",
+    }
+
+
+#: The message type each decoded role must have (short forms ``pkg/Type`` are accepted too).
+_EXPECTED_TYPES = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "tf": "tf2_msgs/msg/TFMessage",
+    "tf_static": "tf2_msgs/msg/TFMessage",
+    "phases": "std_msgs/msg/String",
+    "measured": "geometry_msgs/msg/TwistStamped",
+    "jacobian": "geometry_msgs/msg/TwistStamped",
+    "error": "geometry_msgs/msg/TwistStamped",
+    "end_eff_vel": "geometry_msgs/msg/Twist",
+    "vel_err": "geometry_msgs/msg/Twist",
+}
+_MONITOR_ROLES = ("measured", "jacobian", "error", "end_eff_vel", "vel_err")
+
+
+def _normal_type(name: str) -> str:
+    parts = name.split("/")
+    return f"{parts[0]}/msg/{parts[-1]}" if len(parts) in (2, 3) else name
+
+
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _transform_items(msg) -> list[TransformItem]:
+    items = []
+    for ts in msg.transforms:
+        t, r = ts.transform.translation, ts.transform.rotation
+        items.append(
+            TransformItem(
+                parent=ts.header.frame_id,
+                child=ts.child_frame_id,
+                stamp_ns=_stamp_ns(ts.header.stamp),
+                translation=(float(t.x), float(t.y), float(t.z)),
+                quaternion_xyzw=(float(r.x), float(r.y), float(r.z), float(r.w)),
+            )
+        )
+    return items
+
+
+def _twist_row(twist) -> list[float]:
+    a, v = twist.angular, twist.linear
+    return [a.x, a.y, a.z, v.x, v.y, v.z]
+
+
+class _Collector:
+    """Decodes the messages of the roles of interest as the records stream by."""
+
+    def __init__(self, robot: str):
+        self.roles_by_topic = {t: r for r, t in _topic_names(robot).items()}
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.decoders: dict[int, object] = {}
+        self.skip_reasons: dict[str, str] = {}
+        self.factory = DecoderFactory()
+        self.counts: dict[str, int] = {}
+        self.n_messages = 0
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self.n_undecodable = 0
+        self.header: Header | None = None
+        self.statistics: Statistics | None = None
+        self.footer = False
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.warnings: list[str] = []
+        # raw rows per role
+        self.js: list[tuple[int, int, list[str], list[float], list[float], list[float]]] = []
+        self.tf: list[tuple[int, list[TransformItem]]] = []
+        self.tf_static: list[tuple[int, list[TransformItem]]] = []
+        self.phases: list[tuple[int, str]] = []
+        self.twists: dict[str, list[tuple[int, int, list[float], str]]] = {r: [] for r in _MONITOR_ROLES}
+
+    def handle(self, record) -> None:
+        if isinstance(record, Message):
+            self._message(record)
+        elif isinstance(record, Schema):
+            self.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            self.channels[record.id] = record
+        elif isinstance(record, Metadata):
+            self.metadata.setdefault(record.name, {}).update(record.metadata)
+        elif isinstance(record, Header):
+            self.header = record
+        elif isinstance(record, Statistics):
+            self.statistics = record
+        elif isinstance(record, Footer):
+            self.footer = True
+
+    def _decoder(self, channel: Channel, role: str):
+        if channel.id in self.decoders:
+            return self.decoders[channel.id]
+        decoder = None
+        schema = self.schemas.get(channel.schema_id)
+        expected = _EXPECTED_TYPES[role]
+        if schema is None:
+            self.skip_reasons[channel.topic] = "it has no schema"
+        elif _normal_type(schema.name) != expected:
+            self.skip_reasons[channel.topic] = f"it has type {schema.name}, expected {expected}"
+        else:
+            try:
+                decoder = self.factory.decoder_for(channel.message_encoding, schema)
+            except Exception as exc:
+                self.skip_reasons[channel.topic] = f"its schema {schema.name} cannot be parsed: {exc}"
+            else:
+                if decoder is None:
+                    self.skip_reasons[channel.topic] = (
+                        f"it is encoded as {channel.message_encoding!r} with a {schema.encoding!r} schema, "
+                        "not 'cdr' with 'ros2msg'"
+                    )
+        self.decoders[channel.id] = decoder
+        return decoder
+
+    def _message(self, record: Message) -> None:
+        self.n_messages += 1
+        t = record.log_time
+        self.start_ns = t if self.start_ns is None else min(self.start_ns, t)
+        self.end_ns = t if self.end_ns is None else max(self.end_ns, t)
+        channel = self.channels.get(record.channel_id)
+        if channel is None:
+            self.n_undecodable += 1
+            return
+        topic = channel.topic
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        role = self.roles_by_topic.get(topic)
+        if role is None:
+            return
+        decoder = self._decoder(channel, role)
+        if decoder is None:
+            return
+        try:
+            msg = decoder(record.data)
+            self._store(role, record.log_time, msg)
+        except Exception as exc:
+            self.n_undecodable += 1
+            if self.n_undecodable <= 3:
+                self.warnings.append(f"{topic}: a message at log time {record.log_time} ns cannot be decoded: {exc}")
+
+    def _store(self, role: str, log_time: int, msg) -> None:
+        if role == "joint_states":
+            names = [str(n) for n in msg.name]
+            pos, vel, eff = list(msg.position), list(msg.velocity), list(msg.effort)
+            if len(pos) != len(names) or (vel and len(vel) != len(names)) or (eff and len(eff) != len(names)):
+                raise ValueError(
+                    f"{len(names)} names but {len(pos)} positions, {len(vel)} velocities, {len(eff)} efforts"
+                )
+            if len(set(names)) != len(names):
+                raise ValueError(f"joint names repeat: {names}")
+            self.js.append((_stamp_ns(msg.header.stamp), log_time, names, pos, vel, eff))
+        elif role == "tf":
+            self.tf.append((log_time, _transform_items(msg)))
+        elif role == "tf_static":
+            self.tf_static.append((log_time, _transform_items(msg)))
+        elif role == "phases":
+            self.phases.append((log_time, str(msg.data)))
+        elif role in ("end_eff_vel", "vel_err"):
+            self.twists[role].append((log_time, log_time, _twist_row(msg), ""))
+        else:
+            self.twists[role].append(
+                (_stamp_ns(msg.header.stamp), log_time, _twist_row(msg.twist), str(msg.header.frame_id))
+            )
+
+
+def _joint_states(rows) -> JointStates:
+    names: list[str] = []
+    column: dict[str, int] = {}
+    for row in rows:
+        for n in row[2]:
+            if n not in column:
+                column[n] = len(names)
+                names.append(n)
+    N, n = len(rows), len(names)
+    stamps = np.array([r[0] for r in rows], dtype=np.int64)
+    logs = np.array([r[1] for r in rows], dtype=np.int64)
+    position = np.full((N, n), np.nan)
+    velocity = np.full((N, n), np.nan) if any(r[4] for r in rows) else None
+    effort = np.full((N, n), np.nan) if any(r[5] for r in rows) else None
+    for i, (_, _, row_names, pos, vel, eff) in enumerate(rows):
+        idx = [column[name] for name in row_names]
+        position[i, idx] = pos
+        if velocity is not None and vel:
+            velocity[i, idx] = vel
+        if effort is not None and eff:
+            effort[i, idx] = eff
+    return JointStates(stamps, logs, tuple(names), position, velocity, effort)
+
+
+def _twist_series(topic: str, rows, stamped: bool) -> TwistSeries:
+    stamps = np.array([r[0] for r in rows], dtype=np.int64)
+    logs = np.array([r[1] for r in rows], dtype=np.int64)
+    V = np.array([r[2] for r in rows], dtype=float).reshape(len(rows), 6)
+    return TwistSeries(topic, stamps, logs, V, rows[-1][3], stamped)
+
+
+def _stream(path: Path, collector: _Collector, size: int) -> Exception | None:
+    """Feed every readable record to ``collector``; return the error that ended reading, if any."""
+    with open(path, "rb") as f:
+        reader = StreamReader(f, emit_chunks=True, record_size_limit=max(size, 1024))
+        records = reader.records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return None
+            except Exception as exc:  # EndOfFile, struct.error, a bad record: stop at this point
+                return exc
+            if isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except Exception as exc:
+                    collector.warnings.append(
+                        f"a chunk of {record.message_start_time}..{record.message_end_time} ns is damaged "
+                        f"and was skipped ({type(exc).__name__}: {exc})"
+                    )
+                    continue
+                for r in inner:
+                    collector.handle(r)
+            else:
+                collector.handle(record)
+
+
+def _present(counts: dict[str, int]) -> str:
+    return ", ".join(f"{t} ({n})" for t, n in sorted(counts.items())) or "none"
+
+
+def read_recording(
+    path: str | Path,
+    robot: str = "px100",
+    require: Iterable[str] = ("joint_states", "tf"),
+) -> Recording:
+    """Read a recording of a twist-monitor run.
+
+    Args:
+        path: An ``.mcap`` file (ours, or from ``ros2 bag record -s mcap``).
+        robot: Robot namespace of the topics (``/px100/joint_states``, ...).
+        require: What must be present, from :data:`REQUIRABLE` (``monitor``: any of its topics).
+
+    Returns:
+        The :class:`Recording`. A truncated file (no footer) is returned with what was readable,
+        ``truncated=True`` and a warning, provided it holds everything in ``require``.
+
+    Raises:
+        RecordingError: The file does not exist, is not MCAP, is damaged before its first
+            message, or lacks a required topic; the message names the file and the topics present.
+    """
+    path = Path(path)
+    require = tuple(require)
+    unknown = [r for r in require if r not in REQUIRABLE]
+    if unknown:
+        raise ValueError(f"require: unknown names {unknown}; choose from {list(REQUIRABLE)}")
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such file")
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(len(MCAP_MAGIC))
+        f.seek(max(size - len(MCAP_MAGIC), 0), io.SEEK_SET)
+        tail = f.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        what = "is empty" if size == 0 else f"starts with {head!r}"
+        raise RecordingError(f"{path}: not an MCAP file (it {what}; an MCAP file starts with {MCAP_MAGIC!r})")
+
+    collector = _Collector(robot)
+    error = _stream(path, collector, size)
+    warnings = collector.warnings
+    truncated = False
+    if error is not None or not collector.footer:
+        if tail != MCAP_MAGIC or size < 2 * len(MCAP_MAGIC):
+            truncated = True
+            warnings.insert(
+                0,
+                f"{path}: truncated after {collector.n_messages} messages (no summary/footer) — "
+                "was the recorder stopped with kill -9?",
+            )
+        else:
+            detail = f"{type(error).__name__}: {error}" if error is not None else "no footer record"
+            warnings.insert(0, f"{path}: damaged after {collector.n_messages} messages ({detail})")
+            if collector.n_messages == 0:
+                raise RecordingError(warnings[0])
+    stats = collector.statistics
+    if stats is not None and stats.message_count > collector.n_messages:
+        warnings.append(
+            f"{path}: read {collector.n_messages} of the {stats.message_count} messages the summary lists"
+        )
+    if collector.n_undecodable > 3:
+        warnings.append(f"{collector.n_undecodable} messages in all could not be decoded")
+
+    topics = _topic_names(robot)
+    monitor = {}
+    for role in _MONITOR_ROLES:
+        rows = collector.twists[role]
+        if rows:
+            monitor[role] = _twist_series(topics[role], rows, stamped=role not in ("end_eff_vel", "vel_err"))
+    joint_states = _joint_states(collector.js)
+
+    have = {
+        "joint_states": len(joint_states) > 0,
+        "tf": bool(collector.tf),
+        "tf_static": bool(collector.tf_static),
+        "phases": bool(collector.phases),
+        "monitor": bool(monitor),
+    }
+    missing = [r for r in require if not have[r]]
+    if missing:
+        parts = []
+        for r in missing:
+            wanted = [topics[m] for m in _MONITOR_ROLES] if r == "monitor" else [topics[r]]
+            reasons = [f"{t}: {collector.skip_reasons[t]}" for t in wanted if t in collector.skip_reasons]
+            text = f"no {' or '.join(wanted)} messages"
+            parts.append(text + (f" ({'; '.join(reasons)})" if reasons else ""))
+        prefix = f"{warnings[0]}; " if truncated else f"{path}: "
+        raise RecordingError(f"{prefix}{'; '.join(parts)} (topics present: {_present(collector.counts)})")
+    for topic, reason in collector.skip_reasons.items():
+        warnings.append(f"{topic} was not read: {reason}")
+
+    types = {}
+    for channel in collector.channels.values():
+        schema = collector.schemas.get(channel.schema_id)
+        types[channel.topic] = _normal_type(schema.name) if schema is not None else ""
+    header = collector.header
+    return Recording(
+        path=path,
+        robot=robot,
+        joint_states=joint_states,
+        tf=collector.tf,
+        tf_static=collector.tf_static,
+        phases=collector.phases,
+        monitor=monitor,
+        metadata=dict(collector.metadata.get(METADATA_NAME, {})),
+        metadata_records=collector.metadata,
+        topics=collector.counts,
+        types=types,
+        profile=header.profile if header is not None else "",
+        library=header.library if header is not None else "",
+        truncated=truncated,
+        warnings=warnings,
+        start_ns=collector.start_ns or 0,
+        end_ns=collector.end_ns or 0,
+    )

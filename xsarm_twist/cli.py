@@ -1,0 +1,70 @@
+"""The ``xsarm-twist`` command line: one entry point, one module per subcommand.
+
+Each name in :data:`SUBCOMMANDS` is a module ``xsarm_twist.commands.<name>`` exposing
+``add_parser(subparsers)`` and ``run(args) -> int``. Command modules import only argparse at module
+level, so ``xsarm-twist --help`` stays fast and commands built on ``core`` never import rclpy.
+
+Errors in the arguments print one line, ``xsarm-twist <cmd>: error: <message>``, and exit with
+status 2 (argparse's convention).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+
+SUBCOMMANDS = ["kinematics"]
+"""Subcommand module names under ``xsarm_twist.commands``, in ``--help`` order."""
+
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are a single line on stderr (exit status 2).
+
+    It also reads ``-1e-3``, ``-.5`` and ``-inf`` as (negative) values, not as unknown options
+    (argparse itself only recognises ``-1`` and ``-1.5``).
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> ArgumentParser:
+    """Return the top-level parser with every subcommand registered."""
+    from . import __version__
+
+    parser = ArgumentParser(
+        prog="xsarm-twist",
+        description="PX100 velocity kinematics: does the derived Jacobian predict the end-effector twist?",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
+    for name in SUBCOMMANDS:
+        module = importlib.import_module(f"xsarm_twist.commands.{name}")
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status.
+
+    Args:
+        argv: Arguments without the program name; default ``sys.argv[1:]``.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "run", None) is None:
+        parser.print_help(sys.stderr)
+        return 2
+    return int(args.run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

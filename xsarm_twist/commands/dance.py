@@ -1,0 +1,68 @@
+"""``xsarm-twist dance [FILE]``: the dance commander node alone, against whatever arm is running.
+
+Validates the dance from the arm's current joint state and refuses it before any motion if it
+would cross a limit; plays it in velocity mode behind the safety filter; always ends with zero
+velocity (end, Ctrl-C, SIGTERM, error). On the real arm the ``arm`` group must be in velocity mode:
+start ``xsarm_control`` with ``mode_configs:=`` our ``config/modes_velocity.yaml``, or pass
+``--switch-modes``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("dance", help="run the safe dance commander node",
+                              description=__doc__.splitlines()[0].split(": ", 1)[1])
+    p.add_argument("file", nargs="?", default="", help="dance file (default: the handout's dance)")
+    p.add_argument("--switch-modes", action="store_true",
+                   help="switch the arm group to velocity mode first, and back to position at the end")
+    p.add_argument("--margin", type=float, default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
+    p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
+    p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
+    p.add_argument("--check", action="store_true",
+                   help="only validate the file and predict from the sleep pose; no ROS, no motion")
+    return p
+
+
+def run(args) -> int:
+    import sys
+
+    from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_or_raise
+    from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+    from xsarm_twist.resources import data_path
+
+    path = args.file or str(data_path("dances", "handout.yaml"))
+    try:
+        dance = load_dance(path)
+        if args.check:
+            m = px100_model()
+            validate_dance_or_raise(dance, SLEEP_POSITIONS, m.lower, m.upper, m.velocity_limits, margin=args.margin)
+            print(f"{path}: '{dance.name}', {dance.duration:.2f} s, {len(dance.segments)} segments: "
+                  "safe from the sleep pose")
+            return 0
+    except DanceError as exc:
+        print(f"xsarm-twist dance: {exc}", file=sys.stderr)
+        return 2
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from rclpy.parameter import Parameter
+
+    from xsarm_twist.ros.dance_node import DanceCommanderNode, _on_exit
+    from xsarm_twist.ros.node_utils import run_node
+
+    params = [Parameter("dance_file", value=path), Parameter("switch_modes", value=bool(args.switch_modes)),
+              Parameter("limit_margin", value=float(args.margin)), Parameter("robot_name", value=args.robot),
+              Parameter("use_sim_time", value=bool(args.use_sim_time))]
+    holder = {}
+
+    def make():
+        holder["node"] = DanceCommanderNode(parameter_overrides=params)
+        return holder["node"]
+
+    code = run_node(make, args=[], on_exit=_on_exit)
+    node = holder.get("node")
+    if node is not None and node.state == "refused":
+        return 1
+    return code

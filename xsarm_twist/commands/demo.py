@@ -1,0 +1,216 @@
+"""``xsarm-twist demo``: the whole course pipeline on the embedded PX100, end to end.
+
+Starts, in one process over real ROS 2: the arm simulator (``xs_sdk`` contract), the state
+publisher (``robot_state_publisher`` contract), the twist monitor, the dance commander and the MCAP
+recorder; plays the dance with a live progress line; then re-evaluates the recording with the
+monitor's estimator and with the handout's classroom method and prints both, phase by phase.
+Writes ``DIR/run.mcap`` and ``DIR/summary.json`` (and ``DIR/report.html`` where the report
+module is available).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+PROFILES = ("hardware", "interbotix-sim", "ideal")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "demo",
+        help="run the handout dance on the embedded PX100 and report the twist error",
+        description=__doc__.splitlines()[0].split(": ", 1)[1] + " " + " ".join(__doc__.splitlines()[2:5]),
+    )
+    p.add_argument("--profile", choices=PROFILES, default="hardware",
+                   help="simulator profile: the real arm as far as known (default), the Interbotix simulator, "
+                        "or ideal integration")
+    p.add_argument("--dance", metavar="FILE", default=None, help="dance file (default: dances/handout.yaml)")
+    p.add_argument("--fast", action="store_true", help="simulated clock, as fast as the CPU allows (deterministic)")
+    p.add_argument("--out", metavar="DIR", default="runs/demo", help="output folder (default: runs/demo)")
+    p.add_argument("--estimator", default="log_midpoint", help="monitor estimator (default: log_midpoint)")
+    p.add_argument("--qdot-source", default="auto", choices=("auto", "measured", "positions"),
+                   help="joint velocities for the Jacobian twist (default: auto)")
+    p.add_argument("--rate", type=float, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
+    p.add_argument("--tf-rate", type=float, default=None, metavar="HZ",
+                   help="state publisher cap (default: 20 Hz like robot_state_publisher; the joint-state rate "
+                        "for the ideal profile)")
+    p.add_argument("--no-report", action="store_true", help="skip the HTML report")
+    p.add_argument("--json", action="store_true", help="print summary.json instead of the table")
+    return p
+
+
+def _ensure_local_dds() -> None:
+    # A self-contained demo keeps DDS on this machine, in a domain of its own unless one was chosen.
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+
+
+def run_pipeline(args, progress=None) -> dict:
+    """Run the nodes and record; return facts about the run (path, counts, commander state)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from xsarm_twist.core.model import px100_model
+    from xsarm_twist.ros.arm_node import ArmSimNode
+    from xsarm_twist.ros.dance_node import DanceCommanderNode
+    from xsarm_twist.ros.monitor_node import TwistMonitorNode
+    from xsarm_twist.ros.recorder import RecorderNode
+    from xsarm_twist.ros.runner import Runner
+    from xsarm_twist.ros.state_publisher import StatePublisherNode
+    from xsarm_twist.sim.servo import get_profile
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mcap_path = out / "run.mcap"
+    if mcap_path.exists():
+        mcap_path.unlink()
+    profile = get_profile(args.profile)
+    rate = args.rate or profile.rate_hz
+    tf_rate = args.tf_rate if args.tf_rate is not None else (rate if args.profile == "ideal" else 20.0)
+    model = px100_model()
+
+    rclpy.init(args=[])
+    runner = Runner(fast=args.fast)
+    try:
+        kw = runner.node_kwargs()
+
+        def with_params(extra: dict) -> dict:
+            k = dict(kw)
+            params = list(k.get("parameter_overrides", []))
+            for name, value in extra.items():
+                params.append(Parameter(name, value=value))
+            k["parameter_overrides"] = params
+            return k
+
+        arm = runner.add(ArmSimNode(namespace="px100", **with_params({"profile": args.profile, "rate_hz": float(rate)})))
+        runner.add(StatePublisherNode(namespace="px100", **with_params({"publish_frequency": float(tf_rate)})))
+        monitor = runner.add(TwistMonitorNode(model=model, **with_params(
+            {"estimator": args.estimator, "qdot_source": args.qdot_source})))
+        recorder = runner.add(RecorderNode(
+            str(mcap_path), metadata={"profile": args.profile, "estimator": args.estimator,
+                                      "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)},
+            **kw))
+        dance_params = {"dance_file": str(args.dance)} if args.dance else {}
+        commander = runner.add(DanceCommanderNode(model=model, **with_params(dance_params)))
+        total = commander.dance.duration
+        t_wall = time.monotonic()
+
+        def on_progress(elapsed: float) -> None:
+            if progress:
+                progress(commander.phase or commander.state, elapsed, total, monitor.comparisons)
+
+        reason = runner.run(until=lambda: commander.finished, duration_s=total + 30.0,
+                            wall_timeout_s=max(120.0, 3 * total + 30), on_progress=on_progress)
+        if reason == "done" and commander.state == "done":
+            runner.run(duration_s=0.3, wall_timeout_s=10.0)  # let the last samples reach the recorder
+        wall = time.monotonic() - t_wall
+        facts = {
+            "reason": reason,
+            "commander_state": commander.state,
+            "refusal": commander.refusal,
+            "filter_flags": dict(commander.filter_flags),
+            "stop_events": [f"{e.joint} {e.limit} at {e.time:.2f} s" for e in arm.stop_events],
+            "live_comparisons": monitor.comparisons,
+            "wall_s": wall,
+            "mcap": str(mcap_path),
+            "counts": dict(recorder.message_counts),
+        }
+    finally:
+        runner.shutdown()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return facts
+
+
+def _fmt(v, unit_scale=1.0, digits=3) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float) and v != v:
+        return "—"
+    return f"{v * unit_scale:.{digits}g}"
+
+
+def format_table(summary: dict) -> str:
+    """The per-phase error table, ours beside the classroom baseline."""
+    base = {p["name"]: p for p in summary["baseline_classroom"]["phases"]}
+    head = (f"{'phase':<12} {'t [s]':>11} {'n':>5} | {'RMS err ω':>10} {'max ω':>9} {'rel ω':>7} "
+            f"{'RMS err v':>10} {'max v':>9} {'rel v':>7} | {'classroom rel ω':>15} {'rel v':>7}")
+    lines = [head, "-" * len(head)]
+
+    def pct(x):
+        return "—" if x is None else f"{100 * x:.3g}%"
+
+    rows = [*summary["phases"], summary["overall"]]
+    for p in rows:
+        b = base.get(p["name"]) if p["name"] != "overall" else summary["baseline_classroom"]
+        lines.append(
+            f"{p['name']:<12} {p['t_start']:5.2f}–{p['t_end']:5.2f} {p['samples']:>5} | "
+            f"{_fmt(p['rms_error_angular']):>10} {_fmt(p['max_error_angular']):>9} {pct(p['relative_error_angular']):>7} "
+            f"{_fmt(p['rms_error_linear']):>10} {_fmt(p['max_error_linear']):>9} {pct(p['relative_error_linear']):>7} | "
+            f"{pct(b['relative_error_angular']) if b else '—':>15} {pct(b['relative_error_linear']) if b else '—':>7}"
+        )
+    lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist")
+    imp = summary.get("improvement_over_classroom") or {}
+    if imp.get("angular") and imp.get("linear"):
+        lines.append(f"{summary['estimator']} is {imp['angular']:.0f}× (ω) and {imp['linear']:.0f}× (v) "
+                     f"more accurate than the classroom method on the same recording")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    _ensure_local_dds()
+    from xsarm_twist.analysis.evaluate import build_summary
+    from xsarm_twist.analysis.recording import RecordingError, read_recording
+    from xsarm_twist.core.choreography import DanceError
+
+    def progress(phase, elapsed, total, n):
+        if not args.json and sys.stderr.isatty():
+            print(f"\r  {phase:<12} {elapsed:5.1f}/{total:.1f} s  comparisons {n:5d}", end="", file=sys.stderr,
+                  flush=True)
+
+    if not args.json:
+        print(f"xsarm-twist demo: profile {args.profile}, {'fast (sim clock)' if args.fast else 'real time'}, "
+              f"output {args.out}", file=sys.stderr)
+    try:
+        facts = run_pipeline(args, progress)
+    except (DanceError, FileNotFoundError, ValueError) as exc:
+        print(f"\nxsarm-twist demo: error: {exc}", file=sys.stderr)
+        return 2
+    if sys.stderr.isatty() and not args.json:
+        print(file=sys.stderr)
+    if facts["commander_state"] == "refused":
+        print(f"xsarm-twist demo: the dance was refused: {facts['refusal']}", file=sys.stderr)
+        return 1
+    try:
+        rec = read_recording(facts["mcap"])
+        summary, series = build_summary(rec, estimator=args.estimator, qdot_source=args.qdot_source,
+                                        profile=args.profile)
+    except (RecordingError, ValueError) as exc:
+        print(f"xsarm-twist demo: error: {exc}", file=sys.stderr)
+        return 1
+    summary["run"] = facts
+    out = Path(args.out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    report_path = None
+    if not args.no_report:
+        try:
+            from xsarm_twist.analysis.report import write_report
+        except ImportError:
+            write_report = None
+        if write_report is not None:
+            report_path = write_report(rec, summary, series, out)
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+        return 0
+    print(format_table(summary))
+    print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
+          f"{facts['live_comparisons']} live comparisons; safety filter: {facts['filter_flags'] or 'no interventions'}")
+    if facts["stop_events"]:
+        print(f"mechanical stops hit: {facts['stop_events']}")
+    print(f"wrote {out / 'run.mcap'} and {out / 'summary.json'}" + (f" and {report_path}" if report_path else ""))
+    return 0

@@ -1,0 +1,157 @@
+"""``xsarm-twist record``: record a live system's topics to an MCAP file until Ctrl-C or --duration.
+
+Records the twist monitor's topics by default (joint states, joint commands, /tf, /tf_static, the
+monitor's outputs and the dance phase), from ``xsarm-twist sim`` or a real Interbotix stack. The
+file opens in Foxglove, PlotJuggler and ``ros2 bag``, and ``xsarm-twist`` analyses it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib
+import json
+import os
+import sys
+import time
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "record",
+        help="record the monitor's topics from a live system to an MCAP file",
+        description=__doc__.splitlines()[0].split(": ", 1)[1],
+    )
+    p.add_argument("--out", metavar="FILE", default=None,
+                   help="output file (default: runs/record-<date>-<time>.mcap)")
+    p.add_argument("--topics", metavar="TOPIC", nargs="+", default=None,
+                   help="topics to record (default: the monitor's topics); a topic outside the default set "
+                        "needs a publisher running, to learn its type")
+    p.add_argument("--duration", metavar="S", type=float, default=None,
+                   help="stop after this many seconds (default: until Ctrl-C)")
+    p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
+    p.add_argument("--use-sim-time", action="store_true", help="stamp messages with /clock (xsarm-twist sim --fast)")
+    p.add_argument("--meta", metavar="KEY=VALUE", action="append", default=[],
+                   help="add a key/value pair to the file's metadata (repeatable), e.g. --meta profile=hardware")
+    p.add_argument("--json", action="store_true", help="print the message counts as JSON")
+    p.set_defaults(run=run)
+    return p
+
+
+def _message_class(type_name: str) -> type:
+    """``pkg/msg/Type`` → the generated Python class."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def resolve_topics(node, wanted: list[str], known: dict[str, type], timeout_s: float = 3.0) -> dict[str, type]:
+    """Topic → message class for ``wanted``: from ``known``, else from the ROS graph.
+
+    Raises:
+        ValueError: A topic not in ``known`` has no publisher within ``timeout_s``, or several types.
+    """
+    out = {t: known[t] for t in wanted if t in known}
+    pending = [t for t in wanted if t not in known]
+    deadline = time.monotonic() + timeout_s
+    while pending:
+        graph = dict(node.get_topic_names_and_types())
+        for topic in list(pending):
+            types = graph.get(topic)
+            if types:
+                if len(types) > 1:
+                    raise ValueError(f"{topic} is published with several types: {types}")
+                out[topic] = _message_class(types[0])
+                pending.remove(topic)
+        if pending and time.monotonic() > deadline:
+            raise ValueError(
+                f"cannot learn the type of {pending}: no publisher seen within {timeout_s:.0f} s "
+                f"(known without a publisher: {sorted(known)})"
+            )
+        if pending:
+            time.sleep(0.1)
+    return {t: out[t] for t in wanted}
+
+
+def _parse_meta(items: list[str]) -> dict[str, str]:
+    meta = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--meta wants KEY=VALUE, got {item!r}")
+        meta[key] = value
+    return meta
+
+
+def format_counts(counts: dict[str, int]) -> str:
+    width = max((len(t) for t in counts), default=5)
+    lines = [f"{'topic':<{width}}  messages"]
+    lines += [f"{t:<{width}}  {n:8d}" for t, n in counts.items()]
+    lines.append(f"{'total':<{width}}  {sum(counts.values()):8d}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+    from rclpy.parameter import Parameter
+
+    from xsarm_twist.ros.node_utils import run_node
+    from xsarm_twist.ros.recorder import RecorderNode, default_topics
+
+    try:
+        metadata = {"robot": args.robot, "source": "xsarm-twist record", **_parse_meta(args.meta)}
+    except ValueError as exc:
+        print(f"xsarm-twist record: error: {exc}", file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        print(f"xsarm-twist record: error: --duration must be > 0, got {args.duration}", file=sys.stderr)
+        return 2
+    out = args.out or f"runs/record-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}.mcap"
+    known = default_topics(args.robot)
+    state = {"recorder": None, "error": None}
+
+    def make_node():
+        topics = known
+        if args.topics:
+            probe = rclpy.create_node("xsarm_twist_record_probe")
+            try:
+                topics = resolve_topics(probe, args.topics, known)
+            except ValueError as exc:
+                state["error"] = str(exc)
+                raise
+            finally:
+                probe.destroy_node()
+        params = [Parameter("use_sim_time", value=bool(args.use_sim_time))]
+        node = RecorderNode(out, topics, metadata=metadata, parameter_overrides=params)
+        state["recorder"] = node
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        t0 = time.monotonic()
+
+        def progress():
+            if not args.json:
+                print(f"  {time.monotonic() - t0:6.1f} s  {node.total_messages():7d} messages", file=sys.stderr)
+
+        node.create_timer(5.0, progress, clock=wall)
+        if args.duration is not None:
+            # Wall clock: --duration means seconds of recording, also when stamps follow /clock.
+            node.create_timer(args.duration, lambda: setattr(node, "finished", True), clock=wall)
+        return node
+
+    if not args.json:
+        print(f"xsarm-twist record: writing {out}"
+              + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
+    code = run_node(make_node, args=[], on_exit=lambda node: node.close())
+    recorder = state["recorder"]
+    if recorder is None:
+        if state["error"] is not None and code:
+            return 2
+        return code or 1
+    counts = dict(recorder.message_counts)
+    if args.json:
+        print(json.dumps({"file": out, "counts": counts, "write_errors": recorder.write_errors}, indent=2))
+    else:
+        print(format_counts(counts))
+        print(f"wrote {out}" + (f" ({recorder.write_errors} messages could not be written)"
+                                if recorder.write_errors else ""))
+    return code

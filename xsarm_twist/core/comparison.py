@@ -1,0 +1,316 @@
+"""Pair pose samples with joint states and compare the measured twist with J_s(q) q̇ at one instant.
+
+This is the twist monitor's whole computation, free of ROS so the live node and the offline
+analysis of a recording run the same code:
+
+- the *measured* twist comes from the stream of end-effector poses ``T_world_ee(t_k)`` through a
+  twist estimator (:mod:`xsarm_twist.core.estimators`); with the default ``log_midpoint`` it is
+  ``log(T_k T_{k−1}⁻¹)/dt`` at the interval's midpoint ``t_{k−½}``, dt from the stamps;
+- the *Jacobian* twist is ``V_world = Ad(T_world_base) J_base(q) q̇`` evaluated at the very same
+  instant, with q interpolated from the joint states and q̇ either the measured joint velocities
+  interpolated to that instant (``measured``) or the secant of the positions over the estimator's
+  own interval (``positions``: right when the velocity field is empty, as in the Interbotix
+  simulator, pitfall 10);
+- ``error = measured − jacobian``, both in ``world`` coordinates, (ω, v).
+
+Stamps are integer nanoseconds; internally they are taken relative to the first stamp seen so
+that float64 seconds keep sub-nanosecond resolution even for wall-clock epochs.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from xsarm_twist.core.estimators import ESTIMATORS, TwistEstimator
+from xsarm_twist.core.kinematics import fk_and_jacobian_space, straight_arm_distance
+from xsarm_twist.core.lie import ANG, LIN, adjoint
+from xsarm_twist.core.model import RobotModel
+
+QDOT_SOURCES = ("auto", "measured", "positions")
+#: Below this straight-arm distance [rad] a comparison is flagged as near-singular.
+NEAR_SINGULAR_RAD = 0.05
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One measured-vs-Jacobian comparison, all twists (ω, v) in world coordinates.
+
+    Attributes:
+        stamp_ns: The instant both twists refer to [ns].
+        dt: Length of the pose interval the estimate used [s].
+        V_measured_world: Twist from the pose stream [rad/s, m/s], shape (6,).
+        V_jacobian_world: ``Ad(T_world_base) J_base(q) q̇`` [rad/s, m/s], shape (6,).
+        error_world: ``V_measured_world − V_jacobian_world``, shape (6,).
+        p_dot_world: Velocity of the end-effector point (not v_s, pitfall 12) [m/s], shape (3,).
+        contributions_world: Row i is joint i's share ``Ad·J_i q̇_i`` of the Jacobian twist, (n, 6).
+        q: Joint positions at ``stamp_ns`` [rad], (n,).
+        qdot: Joint velocities used [rad/s], (n,).
+        straight_arm_distance: Distance of the elbow from the straight-arm singularity [rad].
+        qdot_source: ``measured`` or ``positions``.
+    """
+
+    stamp_ns: int
+    dt: float
+    V_measured_world: np.ndarray
+    V_jacobian_world: np.ndarray
+    error_world: np.ndarray
+    p_dot_world: np.ndarray
+    contributions_world: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    straight_arm_distance: float
+    qdot_source: str
+
+    @property
+    def near_singular(self) -> bool:
+        return self.straight_arm_distance < NEAR_SINGULAR_RAD
+
+
+class JointHistory:
+    """A bounded, time-sorted buffer of joint states with interpolation at any covered instant."""
+
+    def __init__(self, n: int, history_s: float = 5.0):
+        self.n = n
+        self._keep_ns = int(history_s * 1e9)
+        self.stamps: deque[int] = deque()
+        self.q: deque[np.ndarray] = deque()
+        self.qdot: deque[np.ndarray | None] = deque()
+
+    def add(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray | None) -> bool:
+        """Append a state; a stamp not after the newest is refused (returns False)."""
+        if self.stamps and stamp_ns <= self.stamps[-1]:
+            return False
+        self.stamps.append(int(stamp_ns))
+        self.q.append(np.asarray(q, dtype=float))
+        self.qdot.append(None if qdot is None else np.asarray(qdot, dtype=float))
+        while self.stamps and self.stamps[0] < stamp_ns - self._keep_ns:
+            self.stamps.popleft()
+            self.q.popleft()
+            self.qdot.popleft()
+        return True
+
+    def covers(self, stamp_ns: int) -> bool:
+        return bool(self.stamps) and self.stamps[0] <= stamp_ns <= self.stamps[-1]
+
+    def _bracket(self, stamp_ns: int) -> tuple[int, int, float]:
+        stamps = self.stamps
+        if not self.covers(stamp_ns):
+            raise LookupError("no joint states around this instant")
+        # search from the newest end: queries are almost always recent
+        j = len(stamps) - 1
+        while j > 0 and stamps[j - 1] >= stamp_ns:
+            j -= 1
+        if stamps[j] == stamp_ns or j == 0:
+            return j, j, 0.0
+        i = j - 1
+        return i, j, (stamp_ns - stamps[i]) / (stamps[j] - stamps[i])
+
+    def position(self, stamp_ns: int) -> np.ndarray:
+        i, j, a = self._bracket(stamp_ns)
+        return self.q[i] if a == 0.0 else (1.0 - a) * self.q[i] + a * self.q[j]
+
+    def velocity(self, stamp_ns: int) -> np.ndarray | None:
+        i, j, a = self._bracket(stamp_ns)
+        vi, vj = self.qdot[i], self.qdot[j]
+        if vi is None or vj is None:
+            return None
+        return vi if a == 0.0 else (1.0 - a) * vi + a * vj
+
+    def latest(self) -> tuple[int, np.ndarray, np.ndarray | None]:
+        return self.stamps[-1], self.q[-1], self.qdot[-1]
+
+    def clear(self) -> None:
+        self.stamps.clear()
+        self.q.clear()
+        self.qdot.clear()
+
+
+class TwistComparator:
+    """Event-driven comparison of the pose-derived twist with the Jacobian twist.
+
+    Args:
+        model: The arm (joint names, screw axes, home pose, ``T_world_base``).
+        estimator: One of :data:`xsarm_twist.core.estimators.ESTIMATORS`.
+        qdot_source: ``auto`` (measured when the joint states carry velocities, else positions),
+            ``measured`` or ``positions``.
+        T_world_base: Pose of the base in the world frame; defaults to the model's. The monitor
+            passes the one it read from ``/tf_static`` rather than assuming identity.
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        estimator: str = "log_midpoint",
+        qdot_source: str = "auto",
+        T_world_base: np.ndarray | None = None,
+        history_s: float = 5.0,
+    ):
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+        if qdot_source not in QDOT_SOURCES:
+            raise ValueError(f"qdot_source must be one of {QDOT_SOURCES}, got {qdot_source!r}")
+        self.model = model
+        self.estimator_name = estimator
+        self.qdot_source = qdot_source
+        self.set_world_base(model.T_world_base if T_world_base is None else T_world_base)
+        self.joints = JointHistory(model.n, history_s)
+        self._estimator = TwistEstimator(estimator)
+        self._origin_ns: int | None = None
+        self._pose_stamps: deque[int] = deque(maxlen=3)
+        # estimates waiting for joint states that cover their instant (TF may arrive first)
+        self._pending: deque[tuple[int, np.ndarray, tuple[int, int]]] = deque(maxlen=64)
+        #: Why the last pose gave no comparison (None when it gave one).
+        self.last_reason: str | None = None
+
+    def set_world_base(self, T_world_base: np.ndarray) -> None:
+        T = np.asarray(T_world_base, dtype=float)
+        if T.shape != (4, 4):
+            raise ValueError(f"T_world_base must have shape (4, 4), got {T.shape}")
+        self.T_world_base = T
+        self._Ad_world_base = adjoint(T)
+
+    def reset(self) -> None:
+        """Forget poses and joint states (after a clock jump or a gap)."""
+        self._estimator.reset()
+        self._pose_stamps.clear()
+        self._pending.clear()
+        self.joints.clear()
+        self._origin_ns = None
+
+    def add_joint_state(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray | None) -> list[Comparison]:
+        """Buffer a joint state already mapped to the model's joint order.
+
+        Returns the comparisons of earlier pose samples that were waiting for joint states around
+        their instant (poses can arrive before the joint state they were computed from).
+        A joint state whose stamp is not after the newest is refused; ``last_reason`` says so.
+        """
+        if not self.joints.add(stamp_ns, q, qdot):
+            self.last_reason = "joint state stamp not after the previous one: skipped"
+            return []
+        done = []
+        while self._pending:
+            t_ns, V, interval = self._pending[0]
+            if t_ns > self.joints.stamps[-1] or interval[1] > self.joints.stamps[-1]:
+                break
+            self._pending.popleft()
+            c = self._compare(t_ns, V, interval, queue=False)
+            if c is not None:
+                done.append(c)
+        return done
+
+    def _seconds(self, stamp_ns: int) -> float:
+        if self._origin_ns is None:
+            self._origin_ns = int(stamp_ns)
+        return (int(stamp_ns) - self._origin_ns) * 1e-9
+
+    def _nanoseconds(self, t: float) -> int:
+        return self._origin_ns + int(round(t * 1e9))
+
+    def add_pose(self, stamp_ns: int, T_world_ee: np.ndarray) -> Comparison | None:
+        """Feed one pose sample; return the comparison it completes, or None (see ``last_reason``)."""
+        if self._pose_stamps and stamp_ns <= self._pose_stamps[-1]:
+            self.last_reason = "pose stamp not after the previous one: skipped"
+            return None
+        est = self._estimator.push(self._seconds(stamp_ns), T_world_ee)
+        self._pose_stamps.append(int(stamp_ns))
+        if est is None:
+            self.last_reason = "first pose sample: no interval yet"
+            return None
+        t_ns = self._nanoseconds(est.stamp)
+        interval = self._interval(t_ns)
+        return self._compare(t_ns, est.V_world, interval)
+
+    def _interval(self, t_ns: int) -> tuple[int, int]:
+        """The pose interval an estimate stamped ``t_ns`` used (for the positions secant)."""
+        s = list(self._pose_stamps)
+        if self.estimator_name == "central":
+            return s[-3], s[-1]
+        return s[-2], s[-1]
+
+    def _compare(self, t_ns: int, V_measured: np.ndarray, interval: tuple[int, int],
+                 queue: bool = True) -> Comparison | None:
+        a, b = interval
+        if not (self.joints.covers(t_ns) and self.joints.covers(a) and self.joints.covers(b)):
+            newest = self.joints.stamps[-1] if self.joints.stamps else None
+            if queue and (newest is None or b > newest):
+                self._pending.append((t_ns, V_measured, interval))
+                self.last_reason = "waiting for the joint state of this pose"
+            else:
+                self.last_reason = "no joint states around the estimate's instant"
+            return None
+        q = self.joints.position(t_ns)
+        source = self.qdot_source
+        qdot = None
+        if source in ("auto", "measured"):
+            qdot = self.joints.velocity(t_ns)
+            if qdot is None and source == "measured":
+                self.last_reason = "joint states carry no velocities (use qdot_source positions or auto)"
+                return None
+            source = "measured" if qdot is not None else "positions"
+        if qdot is None:
+            qdot = (self.joints.position(b) - self.joints.position(a)) / ((b - a) * 1e-9)
+        return self.evaluate(t_ns, q, qdot, V_measured, dt=(b - a) * 1e-9, qdot_source=source)
+
+    def evaluate(self, t_ns: int, q, qdot, V_measured, dt: float, qdot_source: str) -> Comparison:
+        """Build the comparison for one instant from q, q̇ and the measured twist."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        T_base_ee, J_base = fk_and_jacobian_space(self.model, q)
+        J_world = self._Ad_world_base @ J_base
+        contributions = (J_world * qdot).T
+        V_jac = J_world @ qdot
+        p_world = (self.T_world_base @ T_base_ee)[:3, 3]
+        p_dot = V_jac[LIN] + np.cross(V_jac[ANG], p_world)
+        V_measured = np.asarray(V_measured, dtype=float)
+        self.last_reason = None
+        return Comparison(
+            stamp_ns=int(t_ns),
+            dt=float(dt),
+            V_measured_world=V_measured,
+            V_jacobian_world=V_jac,
+            error_world=V_measured - V_jac,
+            p_dot_world=p_dot,
+            contributions_world=contributions,
+            q=q,
+            qdot=qdot,
+            straight_arm_distance=float(straight_arm_distance(self.model, q)),
+            qdot_source=qdot_source,
+        )
+
+
+class ClassroomComparator:
+    """The handout's method, kept as a baseline: a fixed-period timer, the latest transform, a fixed
+    dt, a forward difference times ``T_k⁻¹`` stamped at the tick, and the Jacobian at the latest
+    joint state. Call :meth:`tick` from a timer of ``period_s``.
+    """
+
+    def __init__(self, model: RobotModel, period_s: float = 0.1, T_world_base: np.ndarray | None = None):
+        if not period_s > 0:
+            raise ValueError(f"period_s must be > 0, got {period_s}")
+        self.period_s = period_s
+        self._inner = TwistComparator(model, "classroom", "auto", T_world_base)
+        self._ticks = 0
+
+    def set_world_base(self, T_world_base: np.ndarray) -> None:
+        self._inner.set_world_base(T_world_base)
+
+    def tick(self, T_world_ee_latest: np.ndarray, q: np.ndarray, qdot: np.ndarray | None,
+             stamp_ns: int) -> Comparison | None:
+        """One timer tick with the latest pose and joint state; None on the first tick.
+
+        The estimator is fed the *nominal* tick times (k · period), exactly as dividing by a fixed
+        0.1 s does, whatever the real spacing of the poses was (pitfall 6).
+        """
+        est = self._inner._estimator.push(self._ticks * self.period_s, T_world_ee_latest)
+        self._ticks += 1
+        if est is None:
+            return None
+        if qdot is None:
+            qdot = np.zeros_like(np.asarray(q, dtype=float))
+            source = "none"
+        else:
+            source = "measured"
+        return self._inner.evaluate(stamp_ns, q, qdot, est.V_world, dt=self.period_s, qdot_source=source)

@@ -1,0 +1,377 @@
+"""The runtime safety filter between any velocity command and the arm.
+
+In velocity mode nothing else stops a PX100 joint at its limit: neither the Interbotix driver,
+nor its simulator, nor the servos (their position limits apply only in position mode), and a servo
+keeps its last goal velocity when its client dies (``research/pitfalls.md`` 11). Every velocity
+command therefore passes :meth:`SafetyFilter.filter`, which applies these rules in order:
+
+1. ``nonfinite``: a NaN or infinite command, joint position, state age, singularity measure or
+   gradient → all zeros.
+2. ``stale``: no joint state (``state_age`` None), or one older than ``stale_timeout`` (or dated
+   more than ``stale_timeout`` in the future, i.e. disagreeing clocks) → all zeros.
+3. ``clamped``: each ``|qdot_i|`` is clamped to ``vmax_i`` (per joint, as the servo's
+   Velocity_Limit would; the direction of a multi-joint command may change).
+4. ``limit``, per joint, for motion *outward* (towards the nearer limit in the direction of
+   motion; motion inward is never restricted, even beyond a limit). With ``d`` the distance to
+   that limit and ``m = position_margin``:
+
+   - ``d <= m`` (inside the margin, or beyond the limit) → that joint is stopped;
+   - ``m < d < 2m`` (the ramp-down zone) → its speed is scaled by ``(d − m)/m``, from 1 at
+     ``2m`` down to 0 at ``m``;
+   - with ``dt`` (the command period [s]) its speed is also capped at ``(d − m)/dt``, so that a
+     servo that tracked the command would not pass ``limit − m`` within one period;
+   - with ``max_accel`` its speed is also capped at ``sqrt(2 max_accel (d − m))``, the speed from
+     which the joint can brake at ``max_accel`` before it reaches ``limit − m``;
+   - with ``ramp_time`` (τ, the servo's velocity ramp, e.g. a Dynamixel time-based
+     Profile_Acceleration of 300 ms → 0.3 s): a servo told to stop keeps moving while it ramps
+     down, so the filter models the servo's actual velocity ``w`` as a first-order lag of its own
+     outputs, ``dw/dt = (u − w)/τ`` (the predictor's ramp model). Commanding ``u`` for one period
+     ``dt`` and zero after it moves the joint exactly ``u·dt + w·τ`` further, so the outward speed
+     is capped at ``(d − m − w·τ)/dt`` (at 0 if that is negative): the joint comes to rest before
+     ``limit − m`` even at full speed. Without ``dt`` the cap is ``(d − m)/τ``, right only once
+     the servo has caught up. Without ``ramp_time``, on hardware with a 0.3 s ramp a joint
+     stopped at the margin at π rad/s would coast on by about 0.5 rad.
+5. ``singular``: with a ``singularity_measure`` below ``singularity_slowdown`` the whole command
+   is scaled by ``(measure − stop)/(slowdown − stop)``, clipped to [0, 1]: linearly down to zero at
+   ``singularity_stop``. The measure is whatever distance-like quantity the caller uses, 0 at the
+   singularity; its units are the thresholds' units. For the PX100 straight-arm singularity the
+   project uses a measure that equals the elbow's distance from the straight-arm angle [rad] near
+   it (e.g. ``|sin(q_elbow − q_elbow*)|``), so the defaults mean "slow down within 0.15 rad, stop
+   at 0.03 rad". Scaling everything would trap an arm that is already inside the stop zone, so a
+   caller may pass the measure's gradient ``d measure/d q`` (n,): a command that does not decrease
+   the measure (``gradient · qdot >= 0``) then passes unscaled.
+6. ``accel`` (only with ``max_accel`` and ``dt``): speeding up is rate-limited to
+   ``max_accel·dt`` per call relative to the previous output; slowing down (towards zero) is never
+   delayed, so every stop above takes effect at once.
+
+Apart from the previous output (rule 6) and the modelled servo velocity (rule 4 with
+``ramp_time``), both cleared by :meth:`SafetyFilter.reset`, the filter is a pure function of its
+inputs. Each rule that changes the command adds a flag and a readable reason to the
+:class:`FilterResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ACCEL",
+    "CLAMPED",
+    "LIMIT",
+    "NONFINITE",
+    "SINGULAR",
+    "STALE",
+    "FilterResult",
+    "SafetyConfig",
+    "SafetyFilter",
+]
+
+NONFINITE = "nonfinite"
+STALE = "stale"
+CLAMPED = "clamped"
+LIMIT = "limit"
+SINGULAR = "singular"
+ACCEL = "accel"
+
+
+def _array(value: Any, name: str, n: int | None = None) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim != 1 or (n is not None and arr.shape != (n,)):
+        expected = "(n,)" if n is None else f"({n},)"
+        raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class SafetyConfig:
+    """Limits and thresholds of the :class:`SafetyFilter`.
+
+    Attributes:
+        lower: Lower joint position limits [rad], shape (n,).
+        upper: Upper joint position limits [rad], shape (n,).
+        vmax: Joint speed limits [rad/s], shape (n,), > 0.
+        position_margin: Distance from a limit at which outward motion stops [rad]; the ramp-down
+            zone extends to twice this.
+        stale_timeout: Largest accepted age of the joint state [s].
+        singularity_slowdown: Measure below which commands are scaled down (the measure's units;
+            ≈ rad of elbow distance for the PX100, see the module docs).
+        singularity_stop: Measure at and below which commands are scaled to zero.
+        max_accel: Acceleration the arm can be relied on to achieve [rad/s²], a number or shape
+            (n,), or None: rate-limits speeding up and sets the braking distance before a limit.
+        ramp_time: The servos' velocity ramp time [s] (time-based profile acceleration), or None:
+            caps outward speed near a limit so that the coast after a stop stays outside the
+            margin.
+        joint_names: Names used in the reasons; default ``joint0``, ``joint1``, ...
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    vmax: np.ndarray
+    position_margin: float = 0.05
+    stale_timeout: float = 0.2
+    singularity_slowdown: float = 0.15
+    singularity_stop: float = 0.03
+    max_accel: float | np.ndarray | None = None
+    ramp_time: float | None = None
+    joint_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        lower = _array(self.lower, "lower")
+        n = lower.size
+        if n == 0:
+            raise ValueError("lower must have at least one joint, got shape (0,)")
+        upper = _array(self.upper, "upper", n)
+        vmax = _array(self.vmax, "vmax", n)
+        for name, arr in (("lower", lower), ("upper", upper), ("vmax", vmax)):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be finite, got {arr}")
+            arr.setflags(write=False)
+        if not np.all(lower < upper):
+            raise ValueError(f"lower must be < upper for every joint, got {lower} and {upper}")
+        if not np.all(vmax > 0):
+            raise ValueError(f"vmax must be > 0 [rad/s], got {vmax}")
+        margin = float(self.position_margin)
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"position_margin must be >= 0 [rad], got {self.position_margin}")
+        if not np.all(upper - lower > 4 * margin):
+            raise ValueError(f"position_margin {margin} too large: the ramp zones (2 x margin) of "
+                             "a joint's two limits would overlap")
+        timeout = float(self.stale_timeout)
+        if not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"stale_timeout must be > 0 [s], got {self.stale_timeout}")
+        slow, stop = float(self.singularity_slowdown), float(self.singularity_stop)
+        if not (math.isfinite(slow) and math.isfinite(stop) and 0 <= stop < slow):
+            raise ValueError("need 0 <= singularity_stop < singularity_slowdown, got "
+                             f"{self.singularity_stop} and {self.singularity_slowdown}")
+        accel: float | np.ndarray | None = None
+        if self.max_accel is not None:
+            accel = np.array(self.max_accel, dtype=float)
+            if accel.shape not in ((), (n,)):
+                raise ValueError(f"max_accel must be a number or have shape ({n},), got "
+                                 f"{accel.shape}")
+            if not np.all(np.isfinite(accel) & (accel > 0)):
+                raise ValueError(f"max_accel must be > 0 [rad/s^2], got {self.max_accel}")
+            accel = np.broadcast_to(accel, (n,)).copy()
+            accel.setflags(write=False)
+        ramp = None if self.ramp_time is None else float(self.ramp_time)
+        if ramp is not None and not (math.isfinite(ramp) and ramp > 0):
+            raise ValueError(f"ramp_time must be > 0 [s] or None, got {self.ramp_time}")
+        names = tuple(self.joint_names) or tuple(f"joint{j}" for j in range(n))
+        if len(names) != n:
+            raise ValueError(f"joint_names must have {n} entries, got {len(names)}")
+        for attr, value in (("lower", lower), ("upper", upper), ("vmax", vmax),
+                            ("position_margin", margin), ("stale_timeout", timeout),
+                            ("singularity_slowdown", slow), ("singularity_stop", stop),
+                            ("max_accel", accel), ("ramp_time", ramp), ("joint_names", names)):
+            object.__setattr__(self, attr, value)
+
+    @property
+    def n_joints(self) -> int:
+        return self.lower.size
+
+    @classmethod
+    def from_model(cls, model: Any, **kwargs: Any) -> SafetyConfig:
+        """Build a config from any object with ``joint_names``, ``lower``, ``upper`` and
+        ``velocity_limits`` (a robot model); ``kwargs`` set the other fields."""
+        return cls(lower=model.lower, upper=model.upper, vmax=model.velocity_limits,
+                   joint_names=tuple(model.joint_names), **kwargs)
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """What the filter lets through.
+
+    Attributes:
+        qdot: The safe joint velocity command [rad/s], shape (n,).
+        reasons: One readable sentence per change, e.g.
+            ``"elbow: 0.030 rad from upper limit moving outward: stopped"``.
+        flags: The rules that changed the command: a subset of ``{"nonfinite", "stale",
+            "clamped", "limit", "singular", "accel"}``.
+    """
+
+    qdot: np.ndarray
+    reasons: tuple[str, ...] = ()
+    flags: frozenset[str] = frozenset()
+
+    @property
+    def modified(self) -> bool:
+        """True if any rule changed the command."""
+        return bool(self.flags)
+
+
+class SafetyFilter:
+    """Make joint velocity commands safe; see the module docstring for the rules.
+
+    Example:
+        >>> import numpy as np
+        >>> f = SafetyFilter(SafetyConfig(lower=[-1.0], upper=[1.0], vmax=[2.0],
+        ...                               joint_names=("elbow",)))
+        >>> r = f.filter([0.5], q=[0.97], state_age=0.01)
+        >>> r.qdot.tolist(), r.reasons
+        ([0.0], ('elbow: 0.030 rad from upper limit moving outward: stopped',))
+        >>> f.filter([-0.5], q=[0.97], state_age=0.01).qdot.tolist()  # inward is allowed
+        [-0.5]
+    """
+
+    def __init__(self, config: SafetyConfig) -> None:
+        self.config = config
+        self._previous = np.zeros(config.n_joints)
+        self._servo_velocity = np.zeros(config.n_joints)  # modelled, with ramp_time
+
+    def reset(self) -> None:
+        """Forget the previous output and assume the arm at rest, e.g. before a new dance."""
+        self._previous = np.zeros(self.config.n_joints)
+        self._servo_velocity = np.zeros(self.config.n_joints)
+
+    def filter(self, qdot_cmd: Any, q: Any, state_age: float | None,
+               singularity_measure: float | None = None, dt: float | None = None,
+               singularity_gradient: Any = None) -> FilterResult:
+        """Return the safe version of a joint velocity command.
+
+        Args:
+            qdot_cmd: Requested joint velocities [rad/s], shape (n,).
+            q: Measured joint positions [rad], shape (n,).
+            state_age: Age of the joint state ``q`` [s] (now − its stamp), or None if there is
+                none.
+            singularity_measure: The singularity measure at ``q`` (see the module docs), or None
+                to skip rule 5.
+            dt: The command period [s], > 0, or None; enables the one-period cap of rule 4 and
+                the rate limit of rule 6.
+            singularity_gradient: d measure / d q at ``q``, shape (n,), or None.
+
+        Returns:
+            The :class:`FilterResult`.
+
+        Raises:
+            ValueError: an argument has the wrong shape, or ``dt`` is not > 0.
+        """
+        cfg = self.config
+        n = cfg.n_joints
+        cmd = _array(qdot_cmd, "qdot_cmd", n)
+        q = _array(q, "q", n)
+        grad = None if singularity_gradient is None else _array(
+            singularity_gradient, "singularity_gradient", n)
+        if dt is not None:
+            dt = float(dt)
+            if not (math.isfinite(dt) and dt > 0):
+                raise ValueError(f"dt must be > 0 [s], got {dt}")
+        names = cfg.joint_names
+
+        # 1. Non-finite input.
+        bad = [f"qdot_cmd[{names[j]}]={cmd[j]}" for j in np.flatnonzero(~np.isfinite(cmd))]
+        bad += [f"q[{names[j]}]={q[j]}" for j in np.flatnonzero(~np.isfinite(q))]
+        for label, value in (("state_age", state_age), ("singularity_measure",
+                                                         singularity_measure)):
+            if value is not None and not math.isfinite(float(value)):
+                bad.append(f"{label}={value}")
+        if grad is not None and not np.all(np.isfinite(grad)):
+            bad.append("singularity_gradient is not finite")
+        if bad:
+            return self._zeros(NONFINITE, "non-finite input (" + ", ".join(bad)
+                               + "): all joints stopped")
+
+        # 2. Stale or missing joint state.
+        if state_age is None:
+            return self._zeros(STALE, "no joint state received: all joints stopped")
+        age = float(state_age)
+        if age > cfg.stale_timeout:
+            return self._zeros(STALE, f"joint state {age:.3f} s old (timeout "
+                               f"{cfg.stale_timeout:g} s): all joints stopped")
+        if age < -cfg.stale_timeout:
+            return self._zeros(STALE, f"joint state stamped {-age:.3f} s in the future (clocks "
+                               "disagree): all joints stopped")
+
+        out = cmd.copy()
+        flags: set[str] = set()
+        reasons: list[str] = []
+
+        # 3. Speed limits.
+        over = np.abs(out) > cfg.vmax
+        for j in np.flatnonzero(over):
+            clamped = math.copysign(cfg.vmax[j], out[j])
+            reasons.append(f"{names[j]}: {out[j]:+.3f} rad/s clamped to {clamped:+.3f} rad/s")
+            out[j] = clamped
+        if over.any():
+            flags.add(CLAMPED)
+
+        # 4. Position limits, for outward motion only.
+        m = cfg.position_margin
+        for j in range(n):
+            v = out[j]
+            if v == 0.0:
+                continue
+            side = "upper" if v > 0 else "lower"
+            d = cfg.upper[j] - q[j] if v > 0 else q[j] - cfg.lower[j]
+            if d <= m:
+                where = (f"{-d:.3f} rad beyond {side} limit" if d < 0
+                         else f"{d:.3f} rad from {side} limit")
+                reasons.append(f"{names[j]}: {where} moving outward: stopped")
+                out[j] = 0.0
+                flags.add(LIMIT)
+                continue
+            speed = cap = abs(v)
+            room = d - m  # > 0: distance left before the margin
+            if m > 0 and d < 2 * m:
+                cap = speed * room / m
+            if dt is not None:
+                cap = min(cap, room / dt)
+            if cfg.max_accel is not None:
+                cap = min(cap, math.sqrt(2.0 * float(cfg.max_accel[j]) * room))
+            if cfg.ramp_time is not None:
+                if dt is None:
+                    cap = min(cap, room / cfg.ramp_time)
+                else:
+                    coast = math.copysign(1.0, v) * self._servo_velocity[j] * cfg.ramp_time
+                    cap = min(cap, max(0.0, (room - coast) / dt))
+            if cap < speed:
+                out[j] = math.copysign(cap, v)
+                reasons.append(f"{names[j]}: {d:.3f} rad from {side} limit: slowed from "
+                               f"{speed:.3f} to {cap:.3f} rad/s")
+                flags.add(LIMIT)
+
+        # 5. Singularity.
+        if singularity_measure is not None:
+            measure = float(singularity_measure)
+            slow, stop = cfg.singularity_slowdown, cfg.singularity_stop
+            approaching = grad is None or float(grad @ out) < 0.0
+            if measure < slow and approaching and np.any(out != 0.0):
+                scale = min(1.0, max(0.0, (measure - stop) / (slow - stop)))
+                out *= scale
+                flags.add(SINGULAR)
+                action = "stopped" if scale == 0.0 else f"command scaled by {scale:.3f}"
+                reasons.append(f"near singularity (measure {measure:.4f} < {slow:g}): {action}")
+
+        # 6. Rate limit on speeding up; slowing down passes at once.
+        if cfg.max_accel is not None and dt is not None:
+            step = cfg.max_accel * dt
+            prev = self._previous
+            limited = np.clip(out, np.minimum(prev, 0.0) - step, np.maximum(prev, 0.0) + step)
+            for j in np.flatnonzero(limited != out):
+                reasons.append(f"{names[j]}: speeding up limited to {cfg.max_accel[j]:g} rad/s^2:"
+                               f" {out[j]:+.3f} -> {limited[j]:+.3f} rad/s")
+                flags.add(ACCEL)
+            out = limited
+
+        out = out + 0.0  # no negative zeros in commands
+        self._advance(out, dt)
+        return FilterResult(out, tuple(reasons), frozenset(flags))
+
+    def _advance(self, out: np.ndarray, dt: float | None) -> None:
+        """Remember this output and advance the servo model over the period it is held."""
+        self._previous = out.copy()
+        tau = self.config.ramp_time
+        if tau is not None:
+            if dt is None:
+                self._servo_velocity = out.copy()  # no time base: assume it has caught up
+            else:
+                a = math.exp(-dt / tau)
+                self._servo_velocity = out + (self._servo_velocity - out) * a
+
+    def _zeros(self, flag: str, reason: str) -> FilterResult:
+        out = np.zeros(self.config.n_joints)
+        self._advance(out, None)
+        return FilterResult(out, (reason,), frozenset({flag}))

@@ -1,0 +1,166 @@
+"""Conversions between ROS 2 messages and the numpy core, with validation.
+
+The only module besides the nodes that touches message types. Every reader validates what it is
+given and raises :class:`MessageError` (a ``ValueError``) with a sentence saying what was wrong, so
+that a node can log it and carry on with the next message.
+
+Twists are (ω, v): ``geometry_msgs/Twist.angular`` is ω [rad/s], ``.linear`` is v [m/s].
+Quaternions in ROS messages are (x, y, z, w).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped, Vector3
+
+from xsarm_twist.core.lie import ANG, LIN, quaternion_xyzw_from_rotation
+from xsarm_twist.ros.tf_graph import TransformItem
+
+
+class MessageError(ValueError):
+    """A message that cannot be used, with the reason."""
+
+
+# ---------------------------------------------------------------------------------------- time
+def stamp_to_ns(stamp: TimeMsg) -> int:
+    """``builtin_interfaces/Time`` → integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> TimeMsg:
+    """Integer nanoseconds (≥ 0) → ``builtin_interfaces/Time``."""
+    ns = int(ns)
+    if ns < 0:
+        raise MessageError(f"a ROS stamp cannot be negative, got {ns} ns")
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+# ---------------------------------------------------------------------------------- joint states
+@dataclass(frozen=True)
+class JointSample:
+    """A joint state mapped to a model's joint order by name.
+
+    Attributes:
+        stamp_ns: Header stamp [ns].
+        q: Positions [rad], shape (n,), in the order asked for.
+        qdot: Velocities [rad/s], shape (n,), or None when the message carries none (the
+            Interbotix simulator leaves the field empty).
+        missing: Names asked for but absent from the message.
+    """
+
+    stamp_ns: int
+    q: np.ndarray
+    qdot: np.ndarray | None
+    missing: tuple[str, ...] = ()
+
+
+def joint_sample(msg, joint_names: Sequence[str]) -> JointSample:
+    """Map a ``sensor_msgs/JointState`` to ``joint_names`` by name, never by index (pitfall 4).
+
+    Raises:
+        MessageError: name/position lengths differ, a velocity array of the wrong length, duplicate
+            names, a wanted joint missing, or a non-finite value in a wanted entry.
+    """
+    names = list(msg.name)
+    positions = list(msg.position)
+    velocities = list(msg.velocity)
+    if len(names) != len(positions):
+        raise MessageError(f"JointState has {len(names)} names but {len(positions)} positions")
+    if velocities and len(velocities) != len(names):
+        raise MessageError(f"JointState has {len(names)} names but {len(velocities)} velocities")
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise MessageError(f"JointState names repeat: {dup}")
+    index = {n: i for i, n in enumerate(names)}
+    missing = tuple(n for n in joint_names if n not in index)
+    if missing:
+        raise MessageError(f"JointState lacks joints {list(missing)} (has {names})")
+    idx = [index[n] for n in joint_names]
+    q = np.array([positions[i] for i in idx], dtype=float)
+    qdot = np.array([velocities[i] for i in idx], dtype=float) if velocities else None
+    if not np.all(np.isfinite(q)) or (qdot is not None and not np.all(np.isfinite(qdot))):
+        raise MessageError(f"JointState has a non-finite value for one of {list(joint_names)}")
+    return JointSample(stamp_to_ns(msg.header.stamp), q, qdot, missing)
+
+
+# ------------------------------------------------------------------------------------ transforms
+def tf_message_items(msg) -> list[TransformItem]:
+    """``tf2_msgs/TFMessage`` → :class:`TransformItem` list (validated later by the TF graph)."""
+    items = []
+    for ts in msg.transforms:
+        t, r = ts.transform.translation, ts.transform.rotation
+        items.append(
+            TransformItem(
+                parent=ts.header.frame_id,
+                child=ts.child_frame_id,
+                stamp_ns=stamp_to_ns(ts.header.stamp),
+                translation=(t.x, t.y, t.z),
+                quaternion_xyzw=(r.x, r.y, r.z, r.w),
+            )
+        )
+    return items
+
+
+def transform_msg(T_parent_child: np.ndarray) -> Transform:
+    """4×4 rigid transform → ``geometry_msgs/Transform`` (quaternion x, y, z, w)."""
+    T = np.asarray(T_parent_child, dtype=float)
+    if T.shape != (4, 4):
+        raise MessageError(f"T_parent_child must have shape (4, 4), got {T.shape}")
+    q = quaternion_xyzw_from_rotation(T[:3, :3])
+    out = Transform()
+    out.translation.x, out.translation.y, out.translation.z = (float(v) for v in T[:3, 3])
+    out.rotation.x, out.rotation.y, out.rotation.z, out.rotation.w = (float(v) for v in q)
+    return out
+
+
+def transform_stamped(parent: str, child: str, stamp_ns: int, T_parent_child: np.ndarray) -> TransformStamped:
+    """Pose of ``child`` in ``parent`` at ``stamp_ns`` → ``geometry_msgs/TransformStamped``."""
+    ts = TransformStamped()
+    ts.header.frame_id = parent
+    ts.header.stamp = ns_to_stamp(stamp_ns)
+    ts.child_frame_id = child
+    ts.transform = transform_msg(T_parent_child)
+    return ts
+
+
+# ---------------------------------------------------------------------------------------- twists
+def _vec3(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def twist_msg(V: np.ndarray) -> Twist:
+    """Twist (ω, v), shape (6,) → ``geometry_msgs/Twist`` (angular = ω, linear = v)."""
+    V = np.asarray(V, dtype=float)
+    if V.shape != (6,):
+        raise MessageError(f"V must have shape (6,) as (omega, v), got {V.shape}")
+    return Twist(angular=_vec3(V[ANG]), linear=_vec3(V[LIN]))
+
+
+def twist_stamped(V: np.ndarray, frame_id: str, stamp_ns: int) -> TwistStamped:
+    """Twist (ω, v) in ``frame_id`` at ``stamp_ns`` → ``geometry_msgs/TwistStamped``."""
+    out = TwistStamped()
+    out.header.frame_id = frame_id
+    out.header.stamp = ns_to_stamp(stamp_ns)
+    out.twist = twist_msg(V)
+    return out
+
+
+def twist_from_msg(msg: Twist) -> np.ndarray:
+    """``geometry_msgs/Twist`` → (ω, v), shape (6,)."""
+    return np.array(
+        [msg.angular.x, msg.angular.y, msg.angular.z, msg.linear.x, msg.linear.y, msg.linear.z], dtype=float
+    )
+
+
+def finite_floats(values: Sequence[float], what: str) -> list[float]:
+    """Return values as floats, or raise MessageError naming ``what`` if one is NaN or inf."""
+    out = [float(v) for v in values]
+    bad = [i for i, v in enumerate(out) if not math.isfinite(v)]
+    if bad:
+        raise MessageError(f"{what}: non-finite value at index {bad}")
+    return out

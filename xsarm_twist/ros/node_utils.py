@@ -1,0 +1,92 @@
+"""Small helpers shared by the nodes: parameters, QoS profiles, throttled logging, clean main()."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: /tf_static is latched: a late subscriber still gets every static transform.
+TF_STATIC_QOS = QoSProfile(
+    depth=100,
+    history=HistoryPolicy.KEEP_LAST,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    reliability=ReliabilityPolicy.RELIABLE,
+)
+TF_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+#: Joint states and commands, as xs_sdk declares them (depth 10).
+STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+#: Monitor outputs: deep enough that a recorder in the same process never drops a sample.
+OUTPUT_QOS = QoSProfile(depth=50, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def declare(node: Node, name: str, default):
+    """Declare a parameter once and return its value."""
+    return node.declare_parameter(name, default).value
+
+
+class Throttle:
+    """Log a given key at most once per ``period_s`` of wall time, counting what was suppressed."""
+
+    def __init__(self, node: Node, period_s: float = 2.0):
+        self._node = node
+        self._period = period_s
+        self._last: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
+
+    def warn(self, key: str, message: str) -> None:
+        self.counts[key] = self.counts.get(key, 0) + 1
+        now = time.monotonic()
+        if now - self._last.get(key, -1e9) >= self._period:
+            self._last[key] = now
+            n = self.counts[key]
+            suffix = f" ({n} so far)" if n > 1 else ""
+            self._node.get_logger().warning(f"{message}{suffix}")
+
+
+def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None) -> int:
+    """Spin one node until Ctrl-C or SIGTERM, then run ``on_exit(node)`` while ROS is still up.
+
+    rclpy's own signal handler would shut the context down before a final message could be
+    published (pitfall 11), so it is replaced by ours: the signal only ends the spin loop.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"flag": False}
+
+    def _handler(signum, frame):
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop["flag"] and rclpy.ok() and not getattr(node, "finished", False):
+            executor.spin_once(timeout_sec=0.05)
+    except Exception as exc:  # keep the way out (zero command) even after a bug
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None and on_exit is not None:
+            try:
+                on_exit(node)
+            except Exception as exc:
+                print(f"error during shutdown: {exc}", file=sys.stderr)
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return code

@@ -1,0 +1,240 @@
+"""Record topics to an MCAP file that Foxglove, PlotJuggler and ``ros2 bag`` open.
+
+The file follows MCAP's ``ros2`` profile, as ``ros2 bag record -s mcap`` writes it: one schema per
+message type (encoding ``ros2msg``, named ``pkg/msg/Type``, the full definition from
+:mod:`xsarm_twist.ros.msgdefs`), one channel per topic (message encoding ``cdr``, with the
+publishers' ``offered_qos_profiles`` so that ``ros2 bag play`` republishes ``/tf_static`` latched),
+and the serialized CDR bytes exactly as received (subscriptions with ``raw=True``: nothing is
+deserialized). ``log_time`` and ``publish_time`` are the node clock at reception [ns], which is sim
+time when the node runs with ``use_sim_time``.
+
+Chunks are flushed to disk at least every ``flush_period_s`` of wall time, so a recorder killed
+without :meth:`RecorderNode.close` loses at most that much; :mod:`xsarm_twist.analysis.recording`
+reads such a truncated file up to the last complete chunk.
+"""
+
+from __future__ import annotations
+
+import datetime
+import threading
+import time
+from functools import partial
+from pathlib import Path
+
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+from interbotix_xs_msgs.msg import JointGroupCommand
+from mcap.writer import CompressionType, Writer
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from tf2_msgs.msg import TFMessage
+
+from xsarm_twist import __version__
+from xsarm_twist.ros.msgdefs import message_definition, type_name_of
+from xsarm_twist.ros.node_utils import OUTPUT_QOS, TF_STATIC_QOS, Throttle
+
+#: Name of the MCAP metadata record this recorder writes.
+METADATA_NAME = "xsarm_twist"
+COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+#: Every topic other than /tf_static: reliable, volatile, deep enough not to drop a burst.
+RECORD_QOS = OUTPUT_QOS
+_INFINITE_NS = 2**63 - 1
+
+
+def default_topics(robot: str = "px100") -> dict[str, type]:
+    """The topics of a twist-monitor run (topic → message class), for a robot namespace."""
+    ns = f"/{robot}"
+    return {
+        f"{ns}/joint_states": JointState,
+        f"{ns}/commands/joint_group": JointGroupCommand,
+        "/tf": TFMessage,
+        "/tf_static": TFMessage,
+        "/end_eff_vel": Twist,
+        "/vel_err": Twist,
+        f"{ns}/twist/measured": TwistStamped,
+        f"{ns}/twist/jacobian": TwistStamped,
+        f"{ns}/twist/error": TwistStamped,
+        f"{ns}/ee_point_velocity": Vector3Stamped,
+        f"{ns}/manipulability": Float64MultiArray,
+        f"{ns}/dance/phase": String,
+    }
+
+
+DEFAULT_TOPICS: dict[str, type] = default_topics()
+
+
+def _duration_yaml(ns: int, indent: str) -> str:
+    # rosbag2 (Humble) writes "infinite" as the largest rmw_time_t.
+    if ns >= _INFINITE_NS or ns < 0:
+        sec, nsec = 2147483647, 4294967295
+    else:
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+    return f"{indent}sec: {sec}\n{indent}nsec: {nsec}\n"
+
+
+def qos_profiles_yaml(profiles: list[QoSProfile]) -> str:
+    """QoS profiles in the YAML of rosbag2's ``offered_qos_profiles`` (Humble's numeric enums)."""
+    out = []
+    for p in profiles:
+        out.append(
+            f"- history: {int(p.history)}\n"
+            f"  depth: {int(p.depth)}\n"
+            f"  reliability: {int(p.reliability)}\n"
+            f"  durability: {int(p.durability)}\n"
+            f"  deadline:\n{_duration_yaml(p.deadline.nanoseconds, '    ')}"
+            f"  lifespan:\n{_duration_yaml(p.lifespan.nanoseconds, '    ')}"
+            f"  liveliness: {int(p.liveliness)}\n"
+            f"  liveliness_lease_duration:\n{_duration_yaml(p.liveliness_lease_duration.nanoseconds, '    ')}"
+            f"  avoid_ros_namespace_conventions: {'true' if p.avoid_ros_namespace_conventions else 'false'}\n"
+        )
+    return "".join(out)
+
+
+class RecorderNode(Node):
+    """Subscribe to topics and write every message to an MCAP file.
+
+    Args:
+        path: Output file (its directory is created).
+        topics: Topic → message class; default :data:`DEFAULT_TOPICS`.
+        metadata: Extra key/value pairs for the file's ``xsarm_twist`` metadata record (e.g.
+            ``{"profile": "handout", "estimator": "midpoint"}``).
+        compression: ``"zstd"``, ``"lz4"`` or ``"none"`` (chunk compression).
+        chunk_size: Bytes of messages per chunk before it is compressed and written.
+        flush_period_s: Wall time after which a partly filled chunk is written anyway [s].
+        node_name: ROS node name.
+        **node_kwargs: Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``).
+
+    Raises:
+        OSError: The file cannot be created.
+        xsarm_twist.ros.msgdefs.MessageDefinitionError: A topic's type has no definition.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        topics: dict[str, type] | None = None,
+        *,
+        metadata: dict[str, str] | None = None,
+        compression: str = "zstd",
+        chunk_size: int = 256 * 1024,
+        flush_period_s: float = 1.0,
+        node_name: str = "xsarm_twist_recorder",
+        **node_kwargs,
+    ):
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression must be one of {sorted(COMPRESSIONS)}, got {compression!r}")
+        topics = dict(DEFAULT_TOPICS if topics is None else topics)
+        # Definitions first: a type without one fails here, before the node and the file exist.
+        type_names = {t: type_name_of(cls) for t, cls in topics.items()}
+        definitions = {name: message_definition(name) for name in set(type_names.values())}
+        super().__init__(node_name, **node_kwargs)
+        self.path = Path(path)
+        self.topics: dict[str, type] = topics
+        #: Messages written per topic.
+        self.message_counts: dict[str, int] = {t: 0 for t in self.topics}
+        #: Messages that could not be written (each is logged, throttled).
+        self.write_errors = 0
+        self._flush_period_s = flush_period_s
+        self._throttle = Throttle(self)
+        self._lock = threading.Lock()
+        self._closed = False
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
+        self._writer.start(profile="ros2", library=f"xsarm_twist {__version__} recorder")
+        info = {
+            "recorder": "xsarm_twist.ros.recorder",
+            "version": __version__,
+            "started_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "topics": " ".join(self.topics),
+        }
+        info.update({str(k): str(v) for k, v in (metadata or {}).items()})
+        self._writer.add_metadata(METADATA_NAME, info)
+        self._schema_ids = {
+            name: self._writer.register_schema(name, "ros2msg", text.encode("utf-8"))
+            for name, text in sorted(definitions.items())
+        }
+        self._type_names = type_names
+        self._channel_ids: dict[str, int] = {}
+        self._sequences: dict[str, int] = {}
+        self._last_flush = time.monotonic()
+
+        for topic, cls in self.topics.items():
+            qos = TF_STATIC_QOS if topic == "/tf_static" else RECORD_QOS
+            self.create_subscription(cls, topic, partial(self._on_message, topic), qos, raw=True)
+        self.get_logger().info(f"recording {len(self.topics)} topics to {self.path}")
+
+    # ------------------------------------------------------------------ writing
+    def _channel_for(self, topic: str) -> int:
+        """Register the topic's channel at its first message, when its publishers are known."""
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            try:
+                offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            except Exception:  # graph query unavailable: the subscription's own profile is the best guess
+                offered = []
+            if not offered:
+                offered = [TF_STATIC_QOS if topic == "/tf_static" else RECORD_QOS]
+            channel_id = self._writer.register_channel(
+                topic,
+                "cdr",
+                self._schema_ids[self._type_names[topic]],
+                {"offered_qos_profiles": qos_profiles_yaml(offered)},
+            )
+            self._channel_ids[topic] = channel_id
+            self._sequences[topic] = 0
+        return channel_id
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        with self._lock:
+            if self._closed:
+                return
+            try:
+                channel_id = self._channel_for(topic)
+                sequence = self._sequences[topic]
+                self._writer.add_message(channel_id, log_time=now_ns, data=bytes(data), publish_time=now_ns,
+                                         sequence=sequence)
+                self._sequences[topic] = (sequence + 1) % 2**32
+                self.message_counts[topic] += 1
+                if time.monotonic() - self._last_flush >= self._flush_period_s:
+                    self._last_flush = time.monotonic()
+                    self._writer.flush()
+            except Exception as exc:  # a full disk must not take the monitor's process down
+                self.write_errors += 1
+                self._throttle.warn("write", f"recorder: cannot write a {topic} message to {self.path}: {exc}")
+
+    # ------------------------------------------------------------------ finishing
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def total_messages(self) -> int:
+        return sum(self.message_counts.values())
+
+    def close(self) -> None:
+        """Finish the file (summary, indexes, footer) and close it. Safe to call more than once."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._writer.finish()
+            except Exception as exc:
+                self.get_logger().error(f"recorder: cannot finish {self.path}: {exc}")
+            finally:
+                try:
+                    self._file.close()
+                except OSError as exc:
+                    self.get_logger().error(f"recorder: cannot close {self.path}: {exc}")
+        self.get_logger().info(f"recorded {self.total_messages()} messages to {self.path}")
+
+    def on_shutdown(self) -> None:
+        """Runner hook: finish the file while ROS is still up."""
+        self.close()
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()

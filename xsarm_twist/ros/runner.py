@@ -1,0 +1,190 @@
+"""Run several nodes in one process and one executor, in real time or on a lock-stepped sim clock.
+
+``fast=True``: every node is created with ``use_sim_time`` and the runner owns the clock. It
+advances time straight to the next timer deadline of any node, sets every node's clock to it,
+publishes ``/clock`` (for processes outside this one), and runs callbacks until none is ready
+before advancing again. Messages between nodes of one process are delivered by Fast DDS
+intra-process inside ``publish``, so each step's chain (arm → joint state → TF → monitor →
+recorder) completes within that step: a run is deterministic and limited only by CPU, not by wall
+time. ``fast=False``: plain real-time spinning.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from xsarm_twist.ros.conversions import ns_to_stamp
+
+#: Sim time starts here rather than at 0, so that "no stamp yet" (0) is never a valid sample time.
+SIM_START_NS = 1_000_000_000
+
+
+class Runner:
+    """Own an executor, a set of nodes and (in fast mode) the simulated clock.
+
+    Args:
+        fast: Lock-stepped simulated time instead of real time.
+        max_step_s: Upper bound on one clock advance in fast mode [s].
+        context: rclpy context (default: the global one, which must be initialised).
+    """
+
+    def __init__(self, fast: bool, max_step_s: float = 0.01, context=None):
+        self.fast = fast
+        self.context = context
+        self.executor = SingleThreadedExecutor(context=context)
+        self.nodes: list[Node] = []
+        self._max_step_ns = int(max_step_s * 1e9)
+        self.now_ns = SIM_START_NS
+        self._clock_node: Node | None = None
+        self._clock_pub = None
+        if fast:
+            self._clock_node = Node("xsarm_twist_clock", context=context)
+            self._clock_pub = self._clock_node.create_publisher(Clock, "/clock", 10)
+        self.stop_requested = False
+
+    def node_kwargs(self) -> dict:
+        """Keyword arguments to construct a node for this runner (sim time in fast mode)."""
+        kw = {"context": self.context} if self.context is not None else {}
+        if self.fast:
+            kw["parameter_overrides"] = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+        return kw
+
+    def add(self, node: Node) -> Node:
+        if self.fast:
+            self._set_clock(node)
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    # ------------------------------------------------------------------ fast-mode clock
+    def _set_clock(self, node: Node) -> None:
+        clock = node.get_clock()
+        if hasattr(clock, "set_ros_time_override"):
+            clock.set_ros_time_override(rclpy.time.Time(nanoseconds=self.now_ns, clock_type=clock.clock_type))
+
+    def _advance_to(self, t_ns: int) -> None:
+        self.now_ns = t_ns
+        for node in self.nodes:
+            self._set_clock(node)
+        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+
+    def drain(self, max_callbacks: int = 100_000) -> int:
+        """Run ready callbacks until none is ready; return how many ran."""
+        ran = 0
+        while ran < max_callbacks:
+            try:
+                handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
+            except (rclpy.executors.TimeoutException, rclpy.executors.ShutdownException):
+                break
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+            ran += 1
+        return ran
+
+    def _next_deadline_ns(self) -> int:
+        step = self._max_step_ns
+        for node in self.nodes:
+            for timer in node.timers:
+                if timer.is_canceled():
+                    continue
+                left = timer.time_until_next_call()
+                if left is not None and 0 < left < step:
+                    step = left
+        return self.now_ns + max(step, 1)
+
+    def step(self) -> None:
+        """Fast mode: run what is ready, then advance the clock to the next deadline."""
+        self.drain()
+        self._advance_to(self._next_deadline_ns())
+        self.drain()
+
+    # ------------------------------------------------------------------ running
+    def run(
+        self,
+        until: Callable[[], bool] | None = None,
+        duration_s: float | None = None,
+        wall_timeout_s: float | None = None,
+        on_progress: Callable[[float], None] | None = None,
+        handle_signals: bool = True,
+    ) -> str:
+        """Run until ``until()`` is true, ``duration_s`` of (sim or real) time passed, a signal, or
+        the wall-clock timeout. Returns the reason: ``'done'``, ``'duration'``, ``'signal'``, ``'timeout'``.
+        """
+        t0_wall = time.monotonic()
+        t0 = self.elapsed_ns()
+        old = {}
+        if handle_signals:
+            def _handler(signum, frame):
+                self.stop_requested = True
+
+            for s in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    old[s] = signal.signal(s, _handler)
+                except ValueError:  # not the main thread
+                    pass
+        last_progress = -1.0
+        try:
+            while True:
+                if self.stop_requested:
+                    return "signal"
+                if until is not None and until():
+                    return "done"
+                elapsed = (self.elapsed_ns() - t0) * 1e-9
+                if duration_s is not None and elapsed >= duration_s:
+                    return "duration"
+                if wall_timeout_s is not None and time.monotonic() - t0_wall > wall_timeout_s:
+                    return "timeout"
+                if on_progress is not None and time.monotonic() - last_progress > 0.2:
+                    last_progress = time.monotonic()
+                    on_progress(elapsed)
+                if self.fast:
+                    self.step()
+                else:
+                    try:
+                        self.executor.spin_once(timeout_sec=0.02)
+                    except ExternalShutdownException:
+                        return "signal"
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def elapsed_ns(self) -> int:
+        if self.fast:
+            return self.now_ns
+        return time.monotonic_ns()
+
+    def shutdown(self) -> None:
+        """Destroy every node (call each node's ``on_shutdown()`` first, while ROS is up)."""
+        for node in self.nodes:
+            hook = getattr(node, "on_shutdown", None)
+            if hook is not None:
+                try:
+                    hook()
+                except Exception as exc:  # keep going: every node must get its chance
+                    node.get_logger().error(f"shutdown hook failed: {exc}")
+        try:
+            if self.fast:
+                self.drain()
+            else:
+                deadline = time.monotonic() + 0.1
+                while time.monotonic() < deadline:
+                    self.executor.spin_once(timeout_sec=0.01)
+        except Exception:
+            pass
+        for node in self.nodes:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.nodes.clear()
+        if self._clock_node is not None:
+            self._clock_node.destroy_node()
+            self._clock_node = None
+        self.executor.shutdown()
