@@ -266,6 +266,17 @@ def test_prediction_saturates_at_vmax_but_keeps_the_command():
     assert p.qdot_cmd[0, 0] == 5.0
 
 
+def test_prediction_describe_lists_every_joint_and_the_singularity():
+    p = predict_trajectory(load_dance(DANCES / "wave.yaml", NAMES), SLEEP, LOWER, UPPER, VMAX)
+    text = p.describe(elbow_distance)
+    assert text.startswith("dance 'wave': 15 s")
+    for name in NAMES:
+        assert f"  {name}" in text
+    assert "singularity measure min 0.2341 at t=9.750 s (hello)" in text
+    with pytest.raises(ValueError, match="needs a prediction made with lower and upper"):
+        predict_trajectory(load_dance(DANCES / "wave.yaml"), SLEEP).limit_clearance()
+
+
 def test_prediction_argument_checks():
     d = dance_from([{"duration": 1, "velocity": [0, 0, 0, 0]}])
     with pytest.raises(ValueError, match=r"q0 must have shape \(4,\) \[rad\].*got \(3,\)"):
@@ -333,10 +344,14 @@ def test_several_episodes_and_the_ramp_down_tail_are_reported():
     d = dance_from([{"name": "push", "duration": 1.0, "velocity": [0, 0, 1.0, 0]}])
     q0 = np.array([0.0, 0.0, UPPER[2] - 0.05 - 0.9, 0.0])
     (v,) = check_dance(d, q0, LOWER, UPPER, VMAX)
-    assert (v.kind, v.segment_name) == ("upper", "push") and v.t == pytest.approx(0.9, abs=0.002)
+    assert (v.kind, v.segment_name) == ("upper", "push") and 0.9 - 1e-9 <= v.t <= 0.9 + 0.002 + 1e-9
     (v,) = check_dance(d, q0, LOWER, UPPER, VMAX, accel_time_s=0.3)
     assert v.kind == "upper" and v.segment_index == -1 and "after the end" in v.message
-    assert v.value == pytest.approx(q0[2] + 1.0, abs=1e-3)  # the ramp shifts, it does not add
+    # The ramp shifts the motion in time, it does not add to it: at rest (after 5 tau) the elbow is
+    # where the ideal prediction ends, less the e^-5 that is still to come.
+    v_end = 1.0 - math.exp(-1.0 / 0.3)
+    at_rest = q0[2] + (1.0 - 0.3 * v_end) + v_end * 0.3 * (1 - math.exp(-5))
+    assert v.value == pytest.approx(at_rest, abs=1e-12) and q0[2] + 1.0 - at_rest < 0.002
 
 
 def test_a_start_inside_the_margin_may_stay_or_move_inward_but_not_further_out():

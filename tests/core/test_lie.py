@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import modern_robotics as mr
+import mpmath
 import numpy as np
 import pytest
 from scipy.linalg import expm, logm
@@ -143,12 +144,31 @@ def test_exp_se3_pure_translation_and_quarter_turn():
 # ----------------------------------------------------------------------------------- oracles
 
 
+# scipy's expm (Padé scaling and squaring) loses up to ~60 ulps·θ on these matrices (measured
+# against 40-digit mpmath); the closed forms are within ~1 ulp·θ. Hence two oracles: mpmath for
+# accuracy on a few samples, scipy for breadth with its own error bound.
+EXPM_ATOL_PER_RAD = 100 * EPS
+
+
+def _mp_expm(X):
+    with mpmath.workdps(30):
+        return np.array(mpmath.expm(mpmath.matrix(X.tolist())).tolist(), dtype=float)
+
+
+def test_exp_so3_and_se3_are_accurate_to_ulps_vs_mpmath(rng):
+    w = np.concatenate([edge_rotation_vectors(rng), unit_vectors(rng, 8) * rng.uniform(0, 10, (8, 1))])
+    V = np.concatenate([w, rng.normal(size=w.shape)], axis=1)
+    for wi, Vi in zip(w, V):
+        scale = max(1.0, np.linalg.norm(Vi))
+        assert np.abs(exp_so3(wi) - _mp_expm(hat3(wi))).max() <= 4 * EPS * scale
+        assert np.abs(exp_se3(Vi) - _mp_expm(hat6(Vi))).max() <= 8 * EPS * scale**2
+
+
 def test_exp_so3_matches_scipy_expm_incl_edges(rng):
     w = np.concatenate([edge_rotation_vectors(rng), unit_vectors(rng, 50) * rng.uniform(0, 10, (50, 1))])
     R = exp_so3(w)
     for wi, Ri in zip(w, R):
-        # expm is accurate to a few ulps of ‖[ω]‖; allow 8 ulps of max(1, θ)
-        assert np.allclose(Ri, expm(hat3(wi)), rtol=0, atol=8 * EPS * max(1.0, np.linalg.norm(wi)))
+        assert np.allclose(Ri, expm(hat3(wi)), rtol=0, atol=EXPM_ATOL_PER_RAD * max(1.0, np.linalg.norm(wi)))
 
 
 def test_exp_se3_matches_scipy_expm_incl_edges(rng):
@@ -157,7 +177,7 @@ def test_exp_se3_matches_scipy_expm_incl_edges(rng):
     T = exp_se3(V)
     for Vi, Ti in zip(V, T):
         scale = max(1.0, np.linalg.norm(Vi))
-        assert np.allclose(Ti, expm(hat6(Vi)), rtol=0, atol=16 * EPS * scale)
+        assert np.allclose(Ti, expm(hat6(Vi)), rtol=0, atol=EXPM_ATOL_PER_RAD * scale**2)
 
 
 def test_log_se3_matches_scipy_logm(rng):

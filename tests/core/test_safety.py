@@ -149,25 +149,34 @@ def test_braking_cap_from_max_accel():
     assert r.qdot[ELBOW] == pytest.approx(math.sqrt(2 * 2.0 * 0.15))
 
 
-def test_ramp_time_cap_leaves_room_for_the_servo_to_coast():
+def servo_lag_run(filt: SafetyFilter, tau: float, steps: int = 400, dt: float = 0.02) -> float:
+    """Command the elbow outward at full speed through ``filt`` into a servo with a first-order
+    velocity lag of ``tau`` (integrated exactly per period); return its furthest position."""
+    q, w = MID.copy(), np.zeros(4)
+    q[ELBOW] = 0.0
+    furthest = -math.inf
+    a = math.exp(-dt / tau)
+    for _ in range(steps):
+        u = run(filt, elbow_cmd(VMAX[ELBOW]), q=q, dt=dt).qdot
+        q = q + u * dt + (w - u) * tau * (1 - a)
+        w = u + (w - u) * a
+        furthest = max(furthest, q[ELBOW])
+    return furthest
+
+
+def test_ramp_time_keeps_a_lagging_servo_out_of_the_margin():
     tau = 0.3
-    f = make(ramp_time=tau)
-    r = run(f, elbow_cmd(3.0), q=at(ELBOW, UPPER[ELBOW] - 0.5))
-    assert r.qdot[ELBOW] == pytest.approx(0.45 / tau)
-    # Closed loop with a first-order servo lag of tau: commanded outward at full speed, the joint
-    # still stops short of limit - margin (plain filter: it coasts far beyond).
-    def final_position(filt):
-        q, v, dt = MID.copy(), np.zeros(4), 0.02
-        q[ELBOW] = 0.0
-        worst = -math.inf
-        for _ in range(500):
-            u = run(filt, elbow_cmd(VMAX[ELBOW]), q=q, dt=dt).qdot
-            v = u + (v - u) * math.exp(-dt / tau)
-            q = q + v * dt
-            worst = max(worst, q[ELBOW])
-        return worst
-    assert final_position(make(ramp_time=tau)) <= UPPER[ELBOW] - 0.05 + 0.01
-    assert final_position(make()) > UPPER[ELBOW] + 0.3
+    limit = UPPER[ELBOW] - 0.05
+    assert servo_lag_run(make(), tau) > UPPER[ELBOW] + 0.3  # without: it coasts far past the limit
+    furthest = servo_lag_run(make(ramp_time=tau), tau)
+    assert limit - 0.02 < furthest <= limit + 1e-9  # with: it comes to rest just inside
+    # A servo faster than modelled is stopped earlier still (the model is conservative).
+    assert servo_lag_run(make(ramp_time=tau), 0.05) <= limit + 1e-9
+
+
+def test_ramp_time_without_dt_caps_at_room_over_tau():
+    r = run(make(ramp_time=0.3), elbow_cmd(3.0), q=at(ELBOW, UPPER[ELBOW] - 0.5))
+    assert r.qdot[ELBOW] == pytest.approx(0.45 / 0.3)
 
 
 @pytest.mark.parametrize(("measure", "scale"), [

@@ -62,7 +62,7 @@ def replay(
     events: Iterable[Event],
     model: RobotModel | None = None,
     estimator: str = "log_midpoint",
-    qdot_source: str = "auto",
+    qdot_source: str = "positions",
     world_frame: str = "world",
     ee_frame: str = "px100/ee_gripper_link",
     base_frame: str = "px100/base_link",
@@ -149,7 +149,7 @@ def replay_classroom(
     return TwistSeries.from_comparisons(out, estimator="classroom", qdot_source="measured")
 
 
-def build_summary(rec, estimator: str = "log_midpoint", qdot_source: str = "auto", profile: str | None = None,
+def build_summary(rec, estimator: str = "log_midpoint", qdot_source: str = "positions", profile: str | None = None,
                   model: RobotModel | None = None) -> tuple[dict, dict[str, TwistSeries]]:
     """The ``summary.json`` contract for a recording, and the series behind it.
 

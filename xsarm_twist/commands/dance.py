@@ -24,6 +24,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.add_argument("--check", action="store_true",
                    help="only validate the file and predict from the sleep pose; no ROS, no motion")
+    p.set_defaults(run=run)
     return p
 
 

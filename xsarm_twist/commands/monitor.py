@@ -18,10 +18,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                               description=__doc__.splitlines()[0].split(": ", 1)[1])
     p.add_argument("--estimator", choices=ESTIMATORS, default="log_midpoint",
                    help="how the measured twist is derived from TF (default: log_midpoint; classroom = the handout)")
-    p.add_argument("--qdot-source", choices=("auto", "measured", "positions"), default="auto",
-                   help="joint velocities for J q̇ (default auto: measured if joint states carry them)")
+    p.add_argument("--qdot-source", choices=("positions", "measured", "auto"), default="positions",
+                   help="joint velocities for J q̇: secant of positions over the pose interval (default), "
+                        "reported velocities, or auto")
     p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
+    p.set_defaults(run=run)
     return p
 
 

@@ -29,6 +29,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Interbotix mode config (default: config/modes_velocity.yaml)")
     p.add_argument("--motor-config", metavar="FILE", default="", help="Interbotix motor config (default: config/px100.yaml)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.set_defaults(run=run)
     return p
 
 

@@ -7,10 +7,16 @@ analysis of a recording run the same code:
   twist estimator (:mod:`xsarm_twist.core.estimators`); with the default ``log_midpoint`` it is
   ``log(T_k T_{k−1}⁻¹)/dt`` at the interval's midpoint ``t_{k−½}``, dt from the stamps;
 - the *Jacobian* twist is ``V_world = Ad(T_world_base) J_base(q) q̇`` evaluated at the very same
-  instant, with q interpolated from the joint states and q̇ either the measured joint velocities
-  interpolated to that instant (``measured``) or the secant of the positions over the estimator's
-  own interval (``positions``: right when the velocity field is empty, as in the Interbotix
-  simulator, pitfall 10);
+  instant, with q interpolated from the joint states and q̇ either
+
+  * ``positions`` (default): the secant of the joint positions over the estimator's own pose
+    interval. The pose difference measures the motion over exactly that interval, so this q̇ is
+    the one consistent with it to second order, whatever the servo's velocity resolution, and it
+    needs no velocity field (the Interbotix simulator sends none, pitfall 10);
+  * ``measured``: the joint velocities reported in the joint states, interpolated to the instant.
+    This also tests the servo's velocity read-back: on the XL430 it is quantised to 0.229 rpm
+    (0.024 rad/s), which floors the error at a few percent of a typical dance twist;
+  * ``auto``: ``measured`` when the joint states carry velocities, else ``positions``;
 - ``error = measured − jacobian``, both in ``world`` coordinates, (ω, v).
 
 Stamps are integer nanoseconds; internally they are taken relative to the first stamp seen so
@@ -29,7 +35,7 @@ from xsarm_twist.core.kinematics import fk_and_jacobian_space, straight_arm_dist
 from xsarm_twist.core.lie import ANG, LIN, adjoint
 from xsarm_twist.core.model import RobotModel
 
-QDOT_SOURCES = ("auto", "measured", "positions")
+QDOT_SOURCES = ("positions", "measured", "auto")
 #: Below this straight-arm distance [rad] a comparison is flagged as near-singular.
 NEAR_SINGULAR_RAD = 0.05
 
@@ -134,8 +140,8 @@ class TwistComparator:
     Args:
         model: The arm (joint names, screw axes, home pose, ``T_world_base``).
         estimator: One of :data:`xsarm_twist.core.estimators.ESTIMATORS`.
-        qdot_source: ``auto`` (measured when the joint states carry velocities, else positions),
-            ``measured`` or ``positions``.
+        qdot_source: ``positions`` (secant over the pose interval), ``measured`` (reported joint
+            velocities) or ``auto`` (measured when present, else positions); see the module doc.
         T_world_base: Pose of the base in the world frame; defaults to the model's. The monitor
             passes the one it read from ``/tf_static`` rather than assuming identity.
     """
@@ -144,7 +150,7 @@ class TwistComparator:
         self,
         model: RobotModel,
         estimator: str = "log_midpoint",
-        qdot_source: str = "auto",
+        qdot_source: str = "positions",
         T_world_base: np.ndarray | None = None,
         history_s: float = 5.0,
     ):
@@ -276,7 +282,7 @@ class TwistComparator:
             contributions_world=contributions,
             q=q,
             qdot=qdot,
-            straight_arm_distance=float(straight_arm_distance(self.model, q)),
+            straight_arm_distance=float(straight_arm_distance(q, self.model)),
             qdot_source=qdot_source,
         )
 

@@ -17,8 +17,8 @@ NaN inputs propagate to NaN outputs (only the quaternion functions reject non-fi
 
 Numerics: the closed forms (Rodrigues, MR eq. 3.51; the SE(3) exponential, MR eq. 3.88; its
 logarithm, MR Algorithm in §3.3.3.2 / eq. 3.92) contain ratios such as ``(1 − cos θ)/θ²`` that lose
-all precision or divide by zero as θ → 0. Below :data:`TAYLOR_ANGLE` they are replaced by their
-Taylor series (terms up to θ⁸, truncation error < 1e-17 there). Above :data:`LARGE_ANGLE` the log's
+all precision or divide by zero as θ → 0. Below :data:`SMALL_ANGLE` (ratios without cancellation) or
+:data:`TAYLOR_ANGLE` (ratios with cancellation) they are replaced by their Taylor series. Above :data:`LARGE_ANGLE` the log's
 rotation axis is read from the symmetric part of R, because the antisymmetric part ``sin θ·[ŵ]``
 vanishes at θ = π; this keeps ``log`` accurate up to and including θ = π.
 
@@ -40,6 +40,7 @@ import numpy as np
 __all__ = [
     "ANG",
     "LIN",
+    "SMALL_ANGLE",
     "TAYLOR_ANGLE",
     "LARGE_ANGLE",
     "MIN_QUATERNION_NORM",
@@ -63,11 +64,19 @@ ANG = slice(0, 3)
 LIN = slice(3, 6)
 """Linear part v of a twist (ω, v) [m/s] or of a Jacobian's rows."""
 
-TAYLOR_ANGLE = 0.2
-"""[rad] Below this angle the trigonometric ratios use their Taylor series (to θ⁸).
+SMALL_ANGLE = 1e-4
+"""[rad] Below this angle sin θ/θ, (1 − cos θ)/θ² and θ/sin θ use their Taylor series (to θ⁸).
 
-At 0.2 rad the truncation error of every series is below 1e-17, while the closed forms still have
-at most ~3e-14 relative cancellation error in their smallest coefficient, multiplied by θ² ≤ 0.04.
+Their closed forms have no cancellation (1 − cos θ is evaluated as 2 sin²(θ/2)), so the series is
+needed only to avoid 0/0; at 1e-4 rad its truncation error is below 1e-40.
+"""
+
+TAYLOR_ANGLE = 0.2
+"""[rad] Below this angle (θ − sin θ)/θ³ and (1 − (θ/2)cot(θ/2))/θ² use their Taylor series (to θ⁸).
+
+Both closed forms cancel catastrophically as θ → 0 (relative error ~6ε/θ² and ~12ε/θ²), but they
+multiply terms of size θ², so the absolute error stays ~10ε on either side of the switch; at 0.2 rad
+the series' truncation error is below 2e-16 relative.
 """
 
 LARGE_ANGLE = 0.5 * math.pi
@@ -107,9 +116,9 @@ def _series(coeffs: tuple[float, ...], x2):
     return acc
 
 
-def _ratio(theta: np.ndarray, closed, coeffs: tuple[float, ...]) -> np.ndarray:
-    """Evaluate a θ-ratio: its closed form where θ ≥ TAYLOR_ANGLE, else its series."""
-    small = theta < TAYLOR_ANGLE
+def _ratio(theta: np.ndarray, closed, coeffs: tuple[float, ...], below: float) -> np.ndarray:
+    """Evaluate a θ-ratio: its closed form where θ ≥ ``below``, else its series."""
+    small = theta < below
     safe = np.where(small, 1.0, theta)  # the closed form never sees θ ≈ 0
     return np.where(small, _series(coeffs, theta * theta), closed(safe))
 
@@ -137,8 +146,8 @@ def _ginv(t):
 
 
 # Scalar twins of the ratios, for the per-call paths (plain floats, same formulas).
-def _ratio_scalar(theta: float, closed, coeffs: tuple[float, ...]) -> float:
-    if theta < TAYLOR_ANGLE:
+def _ratio_scalar(theta: float, closed, coeffs: tuple[float, ...], below: float) -> float:
+    if theta < below:
         return _series(coeffs, theta * theta)
     return closed(theta)
 
@@ -244,8 +253,8 @@ def exp_so3(w) -> np.ndarray:
     """
     w = _as_float_array(w, "w", (3,))
     theta = np.sqrt(np.einsum("...i,...i->...", w, w))
-    A = _ratio(theta, _sinc, _SINC)[..., None, None]
-    B = _ratio(theta, _cosc, _COSC)[..., None, None]
+    A = _ratio(theta, _sinc, _SINC, SMALL_ANGLE)[..., None, None]
+    B = _ratio(theta, _cosc, _COSC, SMALL_ANGLE)[..., None, None]
     R = B * (w[..., :, None] * w[..., None, :]) + A * hat3(w)
     R += np.cos(theta)[..., None, None] * np.eye(3)
     return R
@@ -269,9 +278,9 @@ def exp_se3(V) -> np.ndarray:
     w = V[..., ANG]
     v = V[..., LIN]
     theta = np.sqrt(np.einsum("...i,...i->...", w, w))
-    A = _ratio(theta, _sinc, _SINC)
-    B = _ratio(theta, _cosc, _COSC)
-    C = _ratio(theta, _sinc3, _SINC3)
+    A = _ratio(theta, _sinc, _SINC, SMALL_ANGLE)
+    B = _ratio(theta, _cosc, _COSC, SMALL_ANGLE)
+    C = _ratio(theta, _sinc3, _SINC3, TAYLOR_ANGLE)
     T = np.zeros(V.shape[:-1] + (4, 4))
     W = hat3(w)
     T[..., :3, :3] = B[..., None, None] * (w[..., :, None] * w[..., None, :]) + A[..., None, None] * W
@@ -298,7 +307,7 @@ def _log_so3_components(r00, r01, r02, r10, r11, r12, r20, r21, r22):
     a2 = (r10 - r01) * 0.5
     s = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     theta = np.arctan2(s, c)  # well conditioned near 0 and π, unlike arccos
-    k = _ratio(theta, _inv_sinc_safe, _INV_SINC)  # θ / sin θ, valid for θ < LARGE_ANGLE
+    k = _ratio(theta, _inv_sinc_safe, _INV_SINC, SMALL_ANGLE)  # θ / sin θ, valid for θ < LARGE_ANGLE
     w0 = k * a0
     w1 = k * a1
     w2 = k * a2
@@ -350,7 +359,7 @@ def _log_so3_scalar(r00, r01, r02, r10, r11, r12, r20, r21, r22):
     s = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     theta = math.atan2(s, c)
     if theta <= LARGE_ANGLE:
-        k = _ratio_scalar(theta, _inv_sinc_scalar, _INV_SINC)
+        k = _ratio_scalar(theta, _inv_sinc_scalar, _INV_SINC, SMALL_ANGLE)
         return k * a0, k * a1, k * a2, theta
     omc = 1.0 - c
     d0 = r00 - c
@@ -377,7 +386,7 @@ def _log_se3_components(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2)
     v = G⁻¹(ω) p = p − ½ ω×p + D(θ) ω×(ω×p), D = (1 − (θ/2)cot(θ/2))/θ² (MR eq. 3.92).
     """
     w0, w1, w2, theta = _log_so3_components(r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    D = _ratio(theta, _ginv, _GINV)
+    D = _ratio(theta, _ginv, _GINV, TAYLOR_ANGLE)
     x0 = w1 * p2 - w2 * p1  # ω × p
     x1 = w2 * p0 - w0 * p2
     x2 = w0 * p1 - w1 * p0
@@ -393,7 +402,7 @@ def _log_se3_components(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2)
 def _log_se3_scalar(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2):
     """Scalar twin of :func:`_log_se3_components` (same operation order)."""
     w0, w1, w2, theta = _log_so3_scalar(r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    D = _ratio_scalar(theta, _ginv_scalar, _GINV)
+    D = _ratio_scalar(theta, _ginv_scalar, _GINV, TAYLOR_ANGLE)
     x0 = w1 * p2 - w2 * p1
     x1 = w2 * p0 - w0 * p2
     x2 = w0 * p1 - w1 * p0

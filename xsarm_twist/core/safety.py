@@ -272,18 +272,18 @@ class SafetyFilter:
             bad.append("singularity_gradient is not finite")
         if bad:
             return self._zeros(NONFINITE, "non-finite input (" + ", ".join(bad)
-                               + "): all joints stopped")
+                               + "): all joints stopped", dt)
 
         # 2. Stale or missing joint state.
         if state_age is None:
-            return self._zeros(STALE, "no joint state received: all joints stopped")
+            return self._zeros(STALE, "no joint state received: all joints stopped", dt)
         age = float(state_age)
         if age > cfg.stale_timeout:
             return self._zeros(STALE, f"joint state {age:.3f} s old (timeout "
-                               f"{cfg.stale_timeout:g} s): all joints stopped")
+                               f"{cfg.stale_timeout:g} s): all joints stopped", dt)
         if age < -cfg.stale_timeout:
             return self._zeros(STALE, f"joint state stamped {-age:.3f} s in the future (clocks "
-                               "disagree): all joints stopped")
+                               "disagree): all joints stopped", dt)
 
         out = cmd.copy()
         flags: set[str] = set()
@@ -364,14 +364,11 @@ class SafetyFilter:
         """Remember this output and advance the servo model over the period it is held."""
         self._previous = out.copy()
         tau = self.config.ramp_time
-        if tau is not None:
-            if dt is None:
-                self._servo_velocity = out.copy()  # no time base: assume it has caught up
-            else:
-                a = math.exp(-dt / tau)
-                self._servo_velocity = out + (self._servo_velocity - out) * a
+        if tau is not None and dt is not None:  # without a time base the model cannot advance
+            a = math.exp(-dt / tau)
+            self._servo_velocity = out + (self._servo_velocity - out) * a
 
-    def _zeros(self, flag: str, reason: str) -> FilterResult:
+    def _zeros(self, flag: str, reason: str, dt: float | None) -> FilterResult:
         out = np.zeros(self.config.n_joints)
-        self._advance(out, None)
+        self._advance(out, dt)
         return FilterResult(out, (reason,), frozenset({flag}))

@@ -30,11 +30,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_or_raise
-from xsarm_twist.core.kinematics import straight_arm_distance
+from xsarm_twist.core.kinematics import elbow_singular_angle, straight_arm_distance
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.safety import SafetyConfig, SafetyFilter
 from xsarm_twist.resources import data_path
-from xsarm_twist.ros.conversions import MessageError, joint_sample, stamp_to_ns
+from xsarm_twist.ros.conversions import MessageError, joint_sample
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, run_node
 
 PHASE_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -62,15 +62,18 @@ class DanceCommanderNode(Node):
         self.dance = load_dance(self.dance_file)  # DanceError (a ValueError) names the file and field
         if list(self.dance.joints) != self.joint_names:
             raise DanceError(f"{self.dance_file}: joints {list(self.dance.joints)} must be {self.joint_names}")
+        # ramp_time: the servo's profile acceleration makes the arm coast after a stop command;
+        # the filter caps outward speed so that even the coast ends before limit − margin.
         self.safety = SafetyFilter(
-            SafetyConfig(
-                lower=np.asarray(self.model.lower),
-                upper=np.asarray(self.model.upper),
-                vmax=np.asarray(self.model.velocity_limits),
+            SafetyConfig.from_model(
+                self.model,
                 position_margin=self.margin,
                 stale_timeout=self.stale_timeout,
+                ramp_time=self.profile_acceleration / 1000.0 if self.profile_acceleration > 0 else None,
             )
         )
+        self._q3_singular = elbow_singular_angle(self.model)
+        self._elbow = self.model.index_of("elbow")
         ns = f"/{self.robot}"
         self.cmd_pub = self.create_publisher(JointGroupCommand, f"{ns}/commands/joint_group", STATE_QOS)
         self.phase_pub = self.create_publisher(String, f"{ns}/dance/phase", PHASE_QOS)
@@ -129,7 +132,7 @@ class DanceCommanderNode(Node):
         try:
             validate_dance_or_raise(
                 self.dance, self._q, self.model.lower, self.model.upper, self.model.velocity_limits,
-                margin=self.margin,
+                margin=self.margin, singularity_measure=lambda q: straight_arm_distance(q, self.model),
             )
         except DanceError as exc:
             self._refuse(str(exc))
@@ -165,8 +168,12 @@ class DanceCommanderNode(Node):
             self.phase = segment
             self.phase_pub.publish(String(data=segment))
         age = None if self._q_stamp_ns is None else (now - self._q_stamp_ns) * 1e-9
+        # the measure's gradient lets motion away from the straight arm through unscaled
+        gradient = np.zeros(len(self.joint_names))
+        gradient[self._elbow] = 1.0 if self._q[self._elbow] >= self._q3_singular else -1.0
         result = self.safety.filter(
-            qdot, self._q, age, singularity_measure=straight_arm_distance(self.model, self._q), dt=self._period
+            qdot, self._q, age, singularity_measure=straight_arm_distance(self._q, self.model), dt=self._period,
+            singularity_gradient=gradient,
         )
         for flag in result.flags:
             self.filter_flags[flag] = self.filter_flags.get(flag, 0) + 1

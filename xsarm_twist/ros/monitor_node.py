@@ -42,7 +42,15 @@ from xsarm_twist.ros.conversions import (
     twist_msg,
     twist_stamped,
 )
-from xsarm_twist.ros.node_utils import OUTPUT_QOS, STATE_QOS, TF_QOS, TF_STATIC_QOS, Throttle, declare, run_node
+from xsarm_twist.ros.node_utils import (
+    OUTPUT_QOS,
+    STATE_QOS,
+    TF_QOS,
+    TF_STATIC_QOS,
+    Throttle,
+    declare,
+    run_node,
+)
 from xsarm_twist.ros.tf_graph import TfError, TfGraph
 
 #: A joint state older than this when a pose arrives means the data is stale [s].
@@ -59,7 +67,7 @@ class TwistMonitorNode(Node):
         self.ee_frame = declare(self, "ee_frame", f"{self.robot}/ee_gripper_link")
         self.base_frame = declare(self, "base_frame", f"{self.robot}/base_link")
         self.estimator = declare(self, "estimator", "log_midpoint")
-        self.qdot_source = declare(self, "qdot_source", "auto")
+        self.qdot_source = declare(self, "qdot_source", "positions")
         self.classroom_period = float(declare(self, "classroom_period", 0.1))
         self.singular_warn = float(declare(self, "singular_warn_rad", 0.05))
         if self.estimator not in ESTIMATORS:
