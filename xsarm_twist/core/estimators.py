@@ -132,7 +132,9 @@ def validate_pose(T, name: str = "T", tol: float = RIGID_TOL) -> np.ndarray:
     flat = T.reshape(-1, 4, 4)
 
     def where(i: int) -> str:
-        return name if T.ndim == 2 else f"{name}[{np.unravel_index(i, T.shape[:-2])}]".replace(",)", ")")
+        if T.ndim == 2:
+            return name
+        return f"{name}[{', '.join(str(int(k)) for k in np.unravel_index(i, T.shape[:-2]))}]"
 
     finite = np.isfinite(flat).all(axis=(1, 2))
     if not finite.all():

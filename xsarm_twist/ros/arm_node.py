@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
-from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, run_node
+from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, quiet_publisher, run_node
 from xsarm_twist.sim.configs import finger_position, load_mode_config, load_motor_config
 from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
 
@@ -96,7 +96,7 @@ class ArmSimNode(Node):
 
         self._throttle = Throttle(self)
         self.stop_events: list = []
-        self.pub = self.create_publisher(JointState, "joint_states", STATE_QOS)
+        self.pub = quiet_publisher(self, JointState, "joint_states", STATE_QOS)
         self.create_subscription(JointGroupCommand, "commands/joint_group", self._on_group, STATE_QOS)
         self.create_subscription(JointSingleCommand, "commands/joint_single", self._on_single, STATE_QOS)
         self.create_service(OperatingModes, "set_operating_modes", self._srv_modes)

@@ -89,7 +89,7 @@ class DanceCommanderNode(Node):
         self.commands_sent = 0
         self._q: np.ndarray | None = None
         self._q_stamp_ns: int | None = None
-        self._t_created_ns = self.get_clock().now().nanoseconds
+        self._t_created_ns: int | None = None  # first tick: the clock may be switched to sim time after construction
         self._t_start_ns: int | None = None
         self._mode_future = None
         self._period = 1.0 / float(self.dance.rate_hz)
@@ -112,6 +112,8 @@ class DanceCommanderNode(Node):
     # ------------------------------------------------------------------ state machine
     def _on_tick(self) -> None:
         now = self.get_clock().now().nanoseconds
+        if self._t_created_ns is None:
+            self._t_created_ns = now
         if self.state == "waiting":
             self._wait(now)
         elif self.state == "switching":

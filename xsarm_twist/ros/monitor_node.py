@@ -49,6 +49,7 @@ from xsarm_twist.ros.node_utils import (
     TF_STATIC_QOS,
     Throttle,
     declare,
+    quiet_publisher,
     run_node,
 )
 from xsarm_twist.ros.tf_graph import TfError, TfGraph
@@ -89,15 +90,15 @@ class TwistMonitorNode(Node):
             self.tf.watch(self.world_frame, self.ee_frame, self._on_pose)
 
         ns = f"/{self.robot}"
-        self.pub_end_eff_vel = self.create_publisher(Twist, "/end_eff_vel", OUTPUT_QOS)
-        self.pub_vel_err = self.create_publisher(Twist, "/vel_err", OUTPUT_QOS)
-        self.pub_measured = self.create_publisher(TwistStamped, f"{ns}/twist/measured", OUTPUT_QOS)
-        self.pub_jacobian = self.create_publisher(TwistStamped, f"{ns}/twist/jacobian", OUTPUT_QOS)
-        self.pub_error = self.create_publisher(TwistStamped, f"{ns}/twist/error", OUTPUT_QOS)
-        self.pub_pdot = self.create_publisher(Vector3Stamped, f"{ns}/ee_point_velocity", OUTPUT_QOS)
-        self.pub_manip = self.create_publisher(Float64MultiArray, f"{ns}/manipulability", OUTPUT_QOS)
+        self.pub_end_eff_vel = quiet_publisher(self, Twist, "/end_eff_vel", OUTPUT_QOS)
+        self.pub_vel_err = quiet_publisher(self, Twist, "/vel_err", OUTPUT_QOS)
+        self.pub_measured = quiet_publisher(self, TwistStamped, f"{ns}/twist/measured", OUTPUT_QOS)
+        self.pub_jacobian = quiet_publisher(self, TwistStamped, f"{ns}/twist/jacobian", OUTPUT_QOS)
+        self.pub_error = quiet_publisher(self, TwistStamped, f"{ns}/twist/error", OUTPUT_QOS)
+        self.pub_pdot = quiet_publisher(self, Vector3Stamped, f"{ns}/ee_point_velocity", OUTPUT_QOS)
+        self.pub_manip = quiet_publisher(self, Float64MultiArray, f"{ns}/manipulability", OUTPUT_QOS)
         self.pub_contrib = {
-            j: self.create_publisher(TwistStamped, f"{ns}/twist/contribution/{j}", OUTPUT_QOS)
+            j: quiet_publisher(self, TwistStamped, f"{ns}/twist/contribution/{j}", OUTPUT_QOS)
             for j in self.joint_names
         }
         self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)

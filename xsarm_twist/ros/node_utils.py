@@ -25,6 +25,36 @@ STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=Re
 OUTPUT_QOS = QoSProfile(depth=50, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 
+try:  # Iron and newer
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+except ImportError:  # Humble
+    from rclpy.qos_event import PublisherEventCallbacks, SubscriptionEventCallbacks
+
+
+def _no_default_events(cls):
+    try:
+        return cls(use_default_callbacks=False)
+    except TypeError:  # an rclpy without the option: keep its defaults
+        return None
+
+
+def quiet_publisher(node: Node, msg_type, topic: str, qos):
+    """A publisher without rclpy's default QoS-event handler.
+
+    Each default handler is one more entity in every executor wait set; a node with many outputs
+    (the monitor) or a recorder with many inputs then pays for them at every callback. The other
+    side of a QoS mismatch still reports it.
+    """
+    return node.create_publisher(msg_type, topic, qos, event_callbacks=_no_default_events(PublisherEventCallbacks))
+
+
+def quiet_subscription(node: Node, msg_type, topic: str, callback, qos, **kwargs):
+    """A subscription without rclpy's default QoS-event handler (see :func:`quiet_publisher`)."""
+    return node.create_subscription(
+        msg_type, topic, callback, qos, event_callbacks=_no_default_events(SubscriptionEventCallbacks), **kwargs
+    )
+
+
 def declare(node: Node, name: str, default):
     """Declare a parameter once and return its value."""
     return node.declare_parameter(name, default).value

@@ -32,7 +32,7 @@ from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
 from xsarm_twist.ros.msgdefs import message_definition, type_name_of
-from xsarm_twist.ros.node_utils import OUTPUT_QOS, TF_STATIC_QOS, Throttle
+from xsarm_twist.ros.node_utils import OUTPUT_QOS, TF_STATIC_QOS, Throttle, quiet_subscription
 
 #: Name of the MCAP metadata record this recorder writes.
 METADATA_NAME = "xsarm_twist"
@@ -163,7 +163,7 @@ class RecorderNode(Node):
 
         for topic, cls in self.topics.items():
             qos = TF_STATIC_QOS if topic == "/tf_static" else RECORD_QOS
-            self.create_subscription(cls, topic, partial(self._on_message, topic), qos, raw=True)
+            quiet_subscription(self, cls, topic, partial(self._on_message, topic), qos, raw=True)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.path}")
 
     # ------------------------------------------------------------------ writing

@@ -1,9 +1,10 @@
 """Run several nodes in one process and one executor, in real time or on a lock-stepped sim clock.
 
-``fast=True``: every node is created with ``use_sim_time`` and the runner owns the clock. It
-advances time straight to the next timer deadline of any node, sets every node's clock to it,
-publishes ``/clock`` (for processes outside this one), and runs callbacks until none is ready
-before advancing again. Messages between nodes of one process are delivered by Fast DDS
+``fast=True``: the runner owns the clock. It advances time straight to the next timer deadline of
+any node, sets every node's ROS clock to it (the same override ``use_sim_time`` applies from
+``/clock``, set directly so that no ``/clock`` callback runs per node and step), publishes
+``/clock`` when a process outside this one subscribes to it, and runs callbacks until none is
+ready before advancing again. Messages between nodes of one process are delivered by Fast DDS
 intra-process inside ``publish``, so each step's chain (arm → joint state → TF → monitor →
 recorder) completes within that step: a run is deterministic and limited only by CPU, not by wall
 time. ``fast=False``: plain real-time spinning.
@@ -18,7 +19,6 @@ from collections.abc import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from xsarm_twist.ros.conversions import ns_to_stamp
@@ -51,10 +51,9 @@ class Runner:
         self.stop_requested = False
 
     def node_kwargs(self) -> dict:
-        """Keyword arguments to construct a node for this runner (sim time in fast mode)."""
+        """Keyword arguments to construct a node for this runner."""
         kw = {"context": self.context} if self.context is not None else {}
-        if self.fast:
-            kw["parameter_overrides"] = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+        kw["parameter_overrides"] = []
         return kw
 
     def add(self, node: Node) -> Node:
@@ -67,14 +66,17 @@ class Runner:
     # ------------------------------------------------------------------ fast-mode clock
     def _set_clock(self, node: Node) -> None:
         clock = node.get_clock()
-        if hasattr(clock, "set_ros_time_override"):
-            clock.set_ros_time_override(rclpy.time.Time(nanoseconds=self.now_ns, clock_type=clock.clock_type))
+        if not clock.ros_time_is_active:
+            # what rclpy's TimeSource does for use_sim_time, without its /clock subscription
+            clock._set_ros_time_is_active(True)
+        clock.set_ros_time_override(rclpy.time.Time(nanoseconds=self.now_ns, clock_type=clock.clock_type))
 
     def _advance_to(self, t_ns: int) -> None:
         self.now_ns = t_ns
         for node in self.nodes:
             self._set_clock(node)
-        self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
+        if self._clock_pub.get_subscription_count() > 0:
+            self._clock_pub.publish(Clock(clock=ns_to_stamp(t_ns)))
 
     def drain(self, max_callbacks: int = 100_000) -> int:
         """Run ready callbacks until none is ready; return how many ran."""
@@ -102,8 +104,7 @@ class Runner:
         return self.now_ns + max(step, 1)
 
     def step(self) -> None:
-        """Fast mode: run what is ready, then advance the clock to the next deadline."""
-        self.drain()
+        """Fast mode: advance the clock to the next deadline, then run what became ready."""
         self._advance_to(self._next_deadline_ns())
         self.drain()
 

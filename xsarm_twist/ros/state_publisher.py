@@ -9,45 +9,107 @@ joint state is turned into TF only if its stamp is at least 1/f after the last o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
+from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import MessageError, stamp_to_ns, transform_stamped
-from xsarm_twist.ros.node_utils import STATE_QOS, TF_QOS, TF_STATIC_QOS, Throttle, declare, run_node
+from xsarm_twist.ros.node_utils import (
+    STATE_QOS,
+    TF_QOS,
+    TF_STATIC_QOS,
+    Throttle,
+    declare,
+    quiet_publisher,
+    run_node,
+)
+
+
+def _quat_mul(a, b):
+    """Hamilton product of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
 
 
 class StateTree:
     """The URDF's joints split into fixed and moving, with transforms for given positions.
 
-    Pure computation (no ROS): ``moving_transforms(positions)`` returns ``(parent, child,
-    T_parent_child)`` for every moving joint whose position (or mimic master's) is known.
+    Pure computation (no ROS). ``moving_poses(positions)`` returns ``(parent, child, translation,
+    quaternion_xyzw)`` for every moving joint whose position (or mimic master's) is known; it works
+    on plain floats from each joint's precomputed origin, since it runs for every joint state.
+    ``moving_transforms`` gives the same as 4×4 matrices through the URDF model (the reference).
     """
 
     def __init__(self, urdf: Urdf):
         self.urdf = urdf
         self.fixed = list(urdf.fixed_joints())
         self.moving = list(urdf.moving_joints())
+        self._origins = {}
+        for j in self.moving:
+            T = j.T_parent_joint
+            self._origins[j.name] = (
+                tuple(float(v) for v in T[:3, 3]),
+                tuple(float(v) for v in quaternion_xyzw_from_rotation(T[:3, :3])),
+                tuple(float(v) for v in j.axis),
+                tuple(float(v) for v in T[:3, :3] @ j.axis),
+            )
 
     def fixed_transforms(self) -> list[tuple[str, str, np.ndarray]]:
         return [(j.parent, j.child, self.urdf.joint_transform(j, 0.0)) for j in self.fixed]
 
+    def _value(self, j, positions: dict[str, float]) -> float | None:
+        if j.mimic_joint:
+            if j.mimic_joint not in positions:
+                return None
+            return j.mimic_multiplier * positions[j.mimic_joint] + j.mimic_offset
+        return positions.get(j.name)
+
     def moving_transforms(self, positions: dict[str, float]) -> list[tuple[str, str, np.ndarray]]:
         out = []
         for j in self.moving:
-            if j.mimic_joint:
-                if j.mimic_joint not in positions:
-                    continue
-                value = j.mimic_multiplier * positions[j.mimic_joint] + j.mimic_offset
-            elif j.name in positions:
-                value = positions[j.name]
-            else:
-                continue
-            out.append((j.parent, j.child, self.urdf.joint_transform(j, value)))
+            value = self._value(j, positions)
+            if value is not None:
+                out.append((j.parent, j.child, self.urdf.joint_transform(j, value)))
         return out
+
+    def moving_poses(self, positions: dict[str, float]) -> list[tuple[str, str, tuple, tuple]]:
+        out = []
+        for j in self.moving:
+            value = self._value(j, positions)
+            if value is None:
+                continue
+            p0, q0, axis, axis_parent = self._origins[j.name]
+            if j.type == "prismatic":
+                p = (p0[0] + axis_parent[0] * value, p0[1] + axis_parent[1] * value, p0[2] + axis_parent[2] * value)
+                q = q0
+            else:
+                s, c = math.sin(0.5 * value), math.cos(0.5 * value)
+                p = p0
+                q = _quat_mul(q0, (axis[0] * s, axis[1] * s, axis[2] * s, c))
+            out.append((j.parent, j.child, p, q))
+        return out
+
+
+def _transform_stamped(parent: str, child: str, stamp, p, q) -> TransformStamped:
+    ts = TransformStamped()
+    ts.header.frame_id = parent
+    ts.header.stamp = stamp
+    ts.child_frame_id = child
+    t, r = ts.transform.translation, ts.transform.rotation
+    t.x, t.y, t.z = p
+    r.x, r.y, r.z, r.w = q
+    return ts
 
 
 class StatePublisherNode(Node):
@@ -65,8 +127,8 @@ class StatePublisherNode(Node):
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
         self._last_ns: int | None = None
         self._throttle = Throttle(self)
-        self.tf_pub = self.create_publisher(TFMessage, "/tf", TF_QOS)
-        self.tf_static_pub = self.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
+        self.tf_pub = quiet_publisher(self, TFMessage, "/tf", TF_QOS)
+        self.tf_static_pub = quiet_publisher(self, TFMessage, "/tf_static", TF_STATIC_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_state, STATE_QOS)
         self._publish_static()
         self.get_logger().info(
@@ -100,11 +162,11 @@ class StatePublisherNode(Node):
                 self._throttle.warn("backwards", "joint_states stamp went backwards; resetting the rate cap")
             elif stamp - self._last_ns < self._min_period_ns or stamp == self._last_ns:
                 return
-        transforms = self.tree.moving_transforms(values)
-        if not transforms:
+        poses = self.tree.moving_poses(values)
+        if not poses:
             return
         self._last_ns = stamp
-        self.tf_pub.publish(TFMessage(transforms=[transform_stamped(p, c, stamp, T) for p, c, T in transforms]))
+        self.tf_pub.publish(TFMessage(transforms=[_transform_stamped(a, b, msg.header.stamp, p, q) for a, b, p, q in poses]))
 
 
 def main(args=None) -> int:
