@@ -15,7 +15,7 @@ import importlib
 import re
 import sys
 
-SUBCOMMANDS = ["demo", "sim", "monitor", "dance", "record", "kinematics"]
+SUBCOMMANDS = ["demo", "sim", "monitor", "dance", "record", "kinematics", "analyze", "sweep", "derive", "columns", "singularities"]
 """Subcommand module names under ``xsarm_twist.commands``, in ``--help`` order."""
 
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)

@@ -320,7 +320,7 @@ def test_manipulability_measures(model, rng):
     Jw = Js[:, ANG, :]
     for k in range(30):
         lengths, dirs = man.angular_axes.lengths[k], man.angular_axes.directions[k]
-        assert np.all(np.diff(lengths) <= 0) and lengths[2] < 1e-7
+        assert np.all(np.diff(lengths) <= 0) and lengths[2] < 1e-15
         assert np.allclose(dirs.T @ dirs, np.eye(3), atol=1e-14)
         A = Jw[k] @ Jw[k].T
         assert np.allclose(A @ dirs, dirs * lengths**2, atol=1e-14)

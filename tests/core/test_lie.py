@@ -182,7 +182,7 @@ def test_exp_se3_matches_scipy_expm_incl_edges(rng):
 
 def test_log_se3_matches_scipy_logm(rng):
     V = random_twists(rng, 40, max_angle=math.pi - 0.1)
-    for Vi, Ti in zip(V, exp_se3(V)):
+    for Ti in exp_se3(V):
         L = logm(Ti)
         # scipy's logm (inverse scaling and squaring) is accurate to ~1e-13 here
         assert np.allclose(log_se3(Ti), vee6(np.real(L)), rtol=0, atol=1e-11)

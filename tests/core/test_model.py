@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from kin_helpers import random_q
 
 from xsarm_twist.core.kinematics import fk_space_poe
 from xsarm_twist.core.model import (
@@ -17,8 +18,6 @@ from xsarm_twist.core.model import (
 )
 from xsarm_twist.core.urdf import Urdf, UrdfError
 from xsarm_twist.resources import data_path
-
-from kin_helpers import random_q
 
 # Interbotix toolbox, mr_descriptions.px100 (px100-facts §2): Slist columns (ω, v) and M.
 INTERBOTIX_SLIST = np.array(

@@ -142,8 +142,13 @@ def compute(q, qdot) -> dict:
     }
 
 
+def _z(v: float, prec: int = 6) -> float:
+    """Print values that round to zero as 0 (not "-0.000000")."""
+    return 0.0 if abs(v) < 0.5 * 10.0**-prec else v
+
+
 def _fmt_row(label: str, values, width: int = 13, prec: int = 6) -> str:
-    return f"  {label:<6}" + "".join(f"{v:>{width}.{prec}f}" for v in values)
+    return f"  {label:<6}" + "".join(f"{_z(v, prec):>{width}.{prec}f}" for v in values)
 
 
 def _table(r: dict) -> str:
@@ -157,24 +162,24 @@ def _table(r: dict) -> str:
         f"T_base_ee: pose of {f['ee']} in {f['base']} (translation [m])",
     ]
     out += [_fmt_row("", row) for row in r["T_base_ee"]]
-    out.append("  translation [m]  " + "  ".join(f"{v:.6f}" for v in r["translation"]))
-    out.append("  quaternion (x, y, z, w)  " + "  ".join(f"{v:.6f}" for v in r["quaternion_xyzw"]))
+    out.append("  translation [m]  " + "  ".join(f"{_z(v):.6f}" for v in r["translation"]))
+    out.append("  quaternion (x, y, z, w)  " + "  ".join(f"{_z(v):.6f}" for v in r["quaternion_xyzw"]))
     rows = ("wx", "wy", "wz", "vx", "vy", "vz")
     header = "  " + " " * 6 + "".join(f"{n:>13}" for n in names)
     for key, title in (("J_space", f"J_space (J_s, {f['base']} coordinates)"), ("J_body", f"J_body (J_b, {f['ee']} coordinates)")):
         out += ["", f"{title}: rows w [rad/s per rad/s], v [m/s per rad/s]", header]
         out += [_fmt_row(rows[i], row) for i, row in enumerate(r[key])]
     out += ["", "Twists (w [rad/s], v [m/s]) and ee point velocity [m/s]", "  " + " " * 11 + "".join(f"{n:>11}" for n in rows)]
-    out.append(f"  {'V_space':<9}" + "".join(f"{v:>11.6f}" for v in r["V_space"]) + f"   in {f['base']}")
-    out.append(f"  {'V_body':<9}" + "".join(f"{v:>11.6f}" for v in r["V_body"]) + f"   in {f['ee']}")
-    out.append(f"  {'p_dot':<9}" + " " * 33 + "".join(f"{v:>11.6f}" for v in r["p_dot"]) + f"   in {f['base']}")
+    out.append(f"  {'V_space':<9}" + "".join(f"{_z(v):>11.6f}" for v in r["V_space"]) + f"   in {f['base']}")
+    out.append(f"  {'V_body':<9}" + "".join(f"{_z(v):>11.6f}" for v in r["V_body"]) + f"   in {f['ee']}")
+    out.append(f"  {'p_dot':<9}" + " " * 33 + "".join(f"{_z(v):>11.6f}" for v in r["p_dot"]) + f"   in {f['base']}")
     m = r["manipulability"]
     out += [
         "",
         "Manipulability",
         f"  yoshikawa sqrt(det(J_b^T J_b))   {m['yoshikawa']:.6g}",
         f"  condition number of J_b          {m['condition_number']:.6g}",
-        "  angular ellipsoid semi-axes      " + "  ".join(f"{v:.6g}" for v in m["angular_axes"]["lengths"]) + "  [rad/s]",
+        "  angular ellipsoid semi-axes      " + "  ".join(f"{_z(v, 9):.6g}" for v in m["angular_axes"]["lengths"]) + "  [rad/s]",
         "  linear (p_dot) semi-axes         " + "  ".join(f"{v:.6g}" for v in m["linear_axes"]["lengths"]) + "  [m/s]",
         f"  straight-arm distance |q3 - ({m['elbow_singular_angle']:.4f})|  "
         f"{m['straight_arm_distance']:.6f} rad ({math.degrees(m['straight_arm_distance']):.2f} deg)",

@@ -65,6 +65,9 @@ __all__ = [
 ]
 
 
+_SINGLE = (4,)
+
+
 def _as_q(model: RobotModel, q, name: str = "q") -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     if q.ndim < 1 or q.shape[-1] != model.n:
@@ -151,6 +154,8 @@ def fk_space(model: RobotModel, q) -> np.ndarray:
     """
     g = model.planar_geometry
     if g is not None:
+        if type(q) is np.ndarray and q.shape == _SINGLE:  # the per-call fast path
+            return _fk_single(g, *q.tolist())
         v = _q_floats(q)
         if v is not None:
             return _fk_single(g, *v)
@@ -178,6 +183,8 @@ def jacobian_space(model: RobotModel, q) -> np.ndarray:
     """
     g = model.planar_geometry
     if g is not None:
+        if type(q) is np.ndarray and q.shape == _SINGLE:  # the per-call fast path
+            return _jac_single(g, *q.tolist())
         v = _q_floats(q)
         if v is not None:
             return _jac_single(g, *v)
@@ -197,6 +204,8 @@ def fk_and_jacobian_space(model: RobotModel, q):
     """
     g = model.planar_geometry
     if g is not None:
+        if type(q) is np.ndarray and q.shape == _SINGLE:  # the per-call fast path
+            return _fk_jac_single(g, *q.tolist())
         v = _q_floats(q)
         if v is not None:
             return _fk_jac_single(g, *v)
@@ -317,6 +326,7 @@ class Manipulability:
         condition_number: σ_max/σ_min of J_ee (inf when rank-deficient), mixed units.
         singular_values: Singular values of J_ee, descending, shape (..., n).
         angular_axes: Ellipsoid of ω from J_ω J_ωᵀ (J_ω = angular rows of J_base), base axes.
+            The PX100's ω spans only two directions, so its third semi-axis is 0.
         linear_axes: Ellipsoid of the ee point velocity ṗ from J_ṗ J_ṗᵀ, base axes. (Using v_s's
             rows instead would describe the velocity of the point at the base origin.)
         straight_arm_distance: For a waist + planar 3R model, |q3 − q3_singular| wrapped to
@@ -332,10 +342,11 @@ class Manipulability:
 
 
 def _ellipsoid(A: np.ndarray) -> EllipsoidAxes:
-    lam, vec = np.linalg.eigh(A @ np.swapaxes(A, -1, -2))  # ascending
-    lam = lam[..., ::-1]
-    vec = vec[..., :, ::-1]
-    return EllipsoidAxes(np.sqrt(np.maximum(lam, 0.0)), vec)
+    # The axes of {A q̇ : ‖q̇‖ = 1} are the eigenvectors of A Aᵀ with semi-axes sqrt(λ). The SVD
+    # A = U Σ Vᵀ gives the same (U, Σ) without squaring: a rank-deficient direction comes out
+    # ~1e-16 long rather than sqrt(rounding) ~1e-8.
+    U, sv, _ = np.linalg.svd(A, full_matrices=False)  # descending
+    return EllipsoidAxes(sv, U)
 
 
 def _scalar(x):

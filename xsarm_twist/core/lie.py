@@ -16,11 +16,13 @@ checked; a wrong shape raises ``ValueError`` naming the argument, the expected a
 NaN inputs propagate to NaN outputs (only the quaternion functions reject non-finite input).
 
 Numerics: the closed forms (Rodrigues, MR eq. 3.51; the SE(3) exponential, MR eq. 3.88; its
-logarithm, MR Algorithm in §3.3.3.2 / eq. 3.92) contain ratios such as ``(1 − cos θ)/θ²`` that lose
-all precision or divide by zero as θ → 0. Below :data:`SMALL_ANGLE` (ratios without cancellation) or
-:data:`TAYLOR_ANGLE` (ratios with cancellation) they are replaced by their Taylor series. Above :data:`LARGE_ANGLE` the log's
-rotation axis is read from the symmetric part of R, because the antisymmetric part ``sin θ·[ŵ]``
-vanishes at θ = π; this keeps ``log`` accurate up to and including θ = π.
+logarithm, MR §3.3.3.2 / eq. 3.92) contain ratios such as ``(θ − sin θ)/θ³`` that lose precision
+or divide by zero as θ → 0. Below :data:`SMALL_ANGLE` (ratios without cancellation) or
+:data:`TAYLOR_ANGLE` (ratios with cancellation) they are replaced by their Taylor series. Above
+:data:`LARGE_ANGLE` the log's rotation axis is read from the symmetric part of R, because the
+antisymmetric part ``sin θ·[ŵ]`` vanishes at θ = π; this keeps ``log`` accurate up to and including
+θ = π. The angle itself is ``atan2(|sin θ·ŵ|, cos θ)``, well conditioned everywhere (``arccos`` is
+not, near 0 and π). Round trips ``log(exp(V))`` are exact to a few ulps over [0, π] (tested).
 
 Example:
     >>> import numpy as np
@@ -301,7 +303,7 @@ def _log_so3_components(r00, r01, r02, r10, r11, r12, r20, r21, r22):
     The arithmetic is ordered exactly as in :func:`_log_so3_scalar` so that the streaming
     (per-sample) and batch estimators agree to the last bits.
     """
-    c = ((r00 + r11) + r22 - 1.0) * 0.5  # cos θ (MR eq. 3.54)
+    c = ((r00 + r11) + r22 - 1.0) * 0.5  # cos θ = (tr R − 1)/2 (MR §3.2.3.3)
     a0 = (r21 - r12) * 0.5  # sin θ · ŵ
     a1 = (r02 - r20) * 0.5
     a2 = (r10 - r01) * 0.5

@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from math import cos, sin
 
 import numpy as np
 
@@ -71,6 +72,12 @@ class PlanarArmGeometry:
     elbow: tuple[float, float]
     wrist: tuple[float, float]
     ee: tuple[float, float]
+    # (P2x, P2z, d2x, d2z, d3x, d3z, d4x, d4z): shoulder point and link vectors, for the hot paths
+    links: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        (ax, az), (bx, bz), (cx, cz), (ex, ez) = self.shoulder, self.elbow, self.wrist, self.ee
+        object.__setattr__(self, "links", (ax, az, bx - ax, bz - az, cx - bx, cz - bz, ex - cx, ez - cz))
 
     @property
     def elbow_singular_angle(self) -> float:
@@ -126,27 +133,16 @@ def _default_geometry() -> PlanarArmGeometry:
 # single configuration: plain floats (numpy call overhead would dominate)
 
 
-def _elbow_wrist(g: PlanarArmGeometry, q2: float, q3: float):
-    """Return (P3x, P3z, P4x, P4z, φ3): elbow and wrist axis points in the arm plane [m]."""
-    (ax, az), (bx, bz), (cx, cz) = g.shoulder, g.elbow, g.wrist
-    p3 = q2 + q3
-    c2, s2 = math.cos(q2), math.sin(q2)
-    c3, s3 = math.cos(p3), math.sin(p3)
-    dx, dz = bx - ax, bz - az
-    P3x = ax + dx * c2 + dz * s2
-    P3z = az - dx * s2 + dz * c2
-    dx, dz = cx - bx, cz - bz
-    return P3x, P3z, P3x + dx * c3 + dz * s3, P3z - dx * s3 + dz * c3, p3
-
-
+# The three functions below repeat the same few lines on purpose: a helper call costs ~0.1 µs,
+# a noticeable share of a ~1.3 µs Jacobian.
 def _fk_single(g: PlanarArmGeometry, q1: float, q2: float, q3: float, q4: float) -> np.ndarray:
-    _, _, P4x, P4z, p3 = _elbow_wrist(g, q2, q3)
+    P2x, P2z, d2x, d2z, d3x, d3z, d4x, d4z = g.links
+    p3 = q2 + q3
     p4 = p3 + q4
-    c4, s4 = math.cos(p4), math.sin(p4)
-    dx, dz = g.ee[0] - g.wrist[0], g.ee[1] - g.wrist[1]
-    Pex = P4x + dx * c4 + dz * s4
-    Pez = P4z - dx * s4 + dz * c4
-    c1, s1 = math.cos(q1), math.sin(q1)
+    c2, s2, c3, s3, c4, s4 = cos(q2), sin(q2), cos(p3), sin(p3), cos(p4), sin(p4)
+    Pex = P2x + d2x * c2 + d2z * s2 + d3x * c3 + d3z * s3 + d4x * c4 + d4z * s4
+    Pez = P2z - d2x * s2 + d2z * c2 - d3x * s3 + d3z * c3 - d4x * s4 + d4z * c4
+    c1, s1 = cos(q1), sin(q1)
     T = _empty((4, 4))
     _PACK16(
         T, 0,
@@ -159,13 +155,19 @@ def _fk_single(g: PlanarArmGeometry, q1: float, q2: float, q3: float, q4: float)
 
 
 def _jac_single(g: PlanarArmGeometry, q1: float, q2: float, q3: float, q4: float) -> np.ndarray:
-    P3x, P3z, P4x, P4z, _ = _elbow_wrist(g, q2, q3)
-    P2x, P2z = g.shoulder
-    c1, s1 = math.cos(q1), math.sin(q1)
+    P2x, P2z, d2x, d2z, d3x, d3z, _, _ = g.links
+    p3 = q2 + q3
+    c2, s2, c3, s3 = cos(q2), sin(q2), cos(p3), sin(p3)
+    P3x = P2x + d2x * c2 + d2z * s2
+    P3z = P2z - d2x * s2 + d2z * c2
+    P4x = P3x + d3x * c3 + d3z * s3
+    P4z = P3z - d3x * s3 + d3z * c3
+    c1, s1 = cos(q1), sin(q1)
+    m1 = -s1
     J = _empty((6, 4))
     _PACK24(
         J, 0,
-        0.0, -s1, -s1, -s1,
+        0.0, m1, m1, m1,
         0.0, c1, c1, c1,
         1.0, 0.0, 0.0, 0.0,
         0.0, -P2z * c1, -P3z * c1, -P4z * c1,
@@ -176,18 +178,22 @@ def _jac_single(g: PlanarArmGeometry, q1: float, q2: float, q3: float, q4: float
 
 
 def _fk_jac_single(g: PlanarArmGeometry, q1: float, q2: float, q3: float, q4: float):
-    P3x, P3z, P4x, P4z, p3 = _elbow_wrist(g, q2, q3)
+    P2x, P2z, d2x, d2z, d3x, d3z, d4x, d4z = g.links
+    p3 = q2 + q3
     p4 = p3 + q4
-    c4, s4 = math.cos(p4), math.sin(p4)
-    dx, dz = g.ee[0] - g.wrist[0], g.ee[1] - g.wrist[1]
-    Pex = P4x + dx * c4 + dz * s4
-    Pez = P4z - dx * s4 + dz * c4
-    c1, s1 = math.cos(q1), math.sin(q1)
-    P2x, P2z = g.shoulder
+    c2, s2, c3, s3, c4, s4 = cos(q2), sin(q2), cos(p3), sin(p3), cos(p4), sin(p4)
+    P3x = P2x + d2x * c2 + d2z * s2
+    P3z = P2z - d2x * s2 + d2z * c2
+    P4x = P3x + d3x * c3 + d3z * s3
+    P4z = P3z - d3x * s3 + d3z * c3
+    Pex = P4x + d4x * c4 + d4z * s4
+    Pez = P4z - d4x * s4 + d4z * c4
+    c1, s1 = cos(q1), sin(q1)
+    m1 = -s1
     T = _empty((4, 4))
     _PACK16(
         T, 0,
-        c1 * c4, -s1, c1 * s4, c1 * Pex,
+        c1 * c4, m1, c1 * s4, c1 * Pex,
         s1 * c4, c1, s1 * s4, s1 * Pex,
         -s4, 0.0, c4, Pez,
         0.0, 0.0, 0.0, 1.0,
@@ -195,7 +201,7 @@ def _fk_jac_single(g: PlanarArmGeometry, q1: float, q2: float, q3: float, q4: fl
     J = _empty((6, 4))
     _PACK24(
         J, 0,
-        0.0, -s1, -s1, -s1,
+        0.0, m1, m1, m1,
         0.0, c1, c1, c1,
         1.0, 0.0, 0.0, 0.0,
         0.0, -P2z * c1, -P3z * c1, -P4z * c1,

@@ -19,6 +19,7 @@ from collections.abc import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from xsarm_twist.ros.conversions import ns_to_stamp
@@ -49,11 +50,20 @@ class Runner:
             self._clock_node = Node("xsarm_twist_clock", context=context)
             self._clock_pub = self._clock_node.create_publisher(Clock, "/clock", 10)
         self.stop_requested = False
+        self._unmatched = False
 
     def node_kwargs(self) -> dict:
-        """Keyword arguments to construct a node for this runner."""
+        """Keyword arguments to construct a node for this runner.
+
+        In fast mode the nodes get no parameter services (and, on Jazzy and newer, no type
+        description service): each service is one more entity that every executor wait scans, and
+        nothing outside the process can keep up with a lock-stepped clock anyway.
+        """
         kw = {"context": self.context} if self.context is not None else {}
         kw["parameter_overrides"] = []
+        if self.fast:
+            kw["start_parameter_services"] = False
+            kw["parameter_overrides"].append(Parameter("start_type_description_service", value=False))
         return kw
 
     def add(self, node: Node) -> Node:
@@ -61,7 +71,29 @@ class Runner:
             self._set_clock(node)
         self.executor.add_node(node)
         self.nodes.append(node)
+        self._unmatched = True
         return node
+
+    def wait_for_matching(self, timeout_s: float = 5.0) -> bool:
+        """Wait (wall time) until every publisher of the runner's nodes is matched with every one of
+        their subscriptions on its topic.
+
+        DDS discovery is asynchronous even inside one process: a message published before its
+        subscriber is matched is lost. In fast mode no sim time passes while waiting, so the first
+        samples of a run are never dropped. Returns False if the timeout expired first.
+        """
+        self._unmatched = False
+        wanted: dict[str, int] = {}
+        for node in self.nodes:
+            for sub in node.subscriptions:
+                wanted[sub.topic_name] = wanted.get(sub.topic_name, 0) + 1
+        pubs = [p for node in self.nodes for p in node.publishers if p.topic_name in wanted]
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() >= wanted[p.topic_name] for p in pubs):
+                return True
+            time.sleep(0.002)
+        return False
 
     # ------------------------------------------------------------------ fast-mode clock
     def _set_clock(self, node: Node) -> None:
@@ -80,16 +112,26 @@ class Runner:
 
     def drain(self, max_callbacks: int = 100_000) -> int:
         """Run ready callbacks until none is ready; return how many ran."""
+        if self._unmatched:
+            self.wait_for_matching()
+        # One wait yields what was ready when it was taken; a callback's own publications are only
+        # seen by the next wait. Rounds repeat until one finds nothing, so a whole chain of hops
+        # (arm -> state publisher -> monitor -> recorder) completes within the step.
         ran = 0
         while ran < max_callbacks:
-            try:
-                handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
-            except (rclpy.executors.TimeoutException, rclpy.executors.ShutdownException):
+            round_ran = 0
+            while True:
+                try:
+                    handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
+                except (rclpy.executors.TimeoutException, rclpy.executors.ShutdownException):
+                    break
+                handler()
+                if handler.exception() is not None:
+                    raise handler.exception()
+                round_ran += 1
+            ran += round_ran
+            if round_ran == 0:
                 break
-            handler()
-            if handler.exception() is not None:
-                raise handler.exception()
-            ran += 1
         return ran
 
     def _next_deadline_ns(self) -> int:

@@ -1,0 +1,89 @@
+"""``make bench``: every benchmark side by side in one run; writes bench/results.json and a table.
+
+Single-threaded BLAS (set before numpy is imported) so that per-call numbers compare like with
+like. Speed targets are read from these numbers, never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import kinematics as kin_bench  # noqa: E402
+import ros_bench  # noqa: E402
+
+
+def machine() -> dict:
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numpy
+
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": numpy.__version__,
+            "platform": platform.platform()}
+
+
+def table(results: dict) -> str:
+    k = results["kinematics"]
+    r = results["ros"]
+    lines = ["| measurement | value |", "|---|---|"]
+    for name, us in k.get("per_call_us", {}).items():
+        lines.append(f"| per call: {name} | {us:.2f} µs |")
+    for name, v in k.get("batch", {}).items():
+        if isinstance(v, (int, float)):
+            lines.append(f"| batch: {name} | {v:,.0f} |")
+    for name, v in k.get("ratios", {}).items():
+        lines.append(f"| ratio: {name} | {v:.3g} |")
+    mc = r["monitor_cost"]
+    lines.append(f"| monitor: core comparison per pose sample | {mc['core_comparison_us']:.1f} µs |")
+    lines.append(f"| monitor: TF graph + comparison per pose sample | {mc['tf_graph_and_comparison_us']:.1f} µs |")
+    sim = r["simulator"]
+    lines.append(f"| simulator (arm + state publisher, 100 Hz) real-time factor, --fast | {sim['real_time_factor']:.1f}× |")
+    lines.append(f"| `xsarm-twist demo --fast` wall time incl. start-up (handout dance, 11 s) | "
+                 f"{r['demo_fast']['wall_s_best']:.2f} s |")
+    for key in ("latency_100hz", "latency_1000hz"):
+        lat = r[key]
+        if lat.get("p50_ms") is not None:
+            lines.append(f"| TF → monitor → error round trip at {lat['rate_hz']:g} Hz: p50 / p99 | "
+                         f"{lat['p50_ms']:.2f} / {lat['p99_ms']:.2f} ms ({lat['received']}/{lat['sent']}) |")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    t0 = time.perf_counter()
+    results = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
+    print("bench: kinematics (ours vs Pinocchio vs modern_robotics) ...", file=sys.stderr, flush=True)
+    results["kinematics"] = kin_bench.run()
+    print("bench: ROS pipeline ...", file=sys.stderr, flush=True)
+    results["ros"] = ros_bench.run()
+    ratios = dict(results["kinematics"].get("ratios", {}))
+    ratios["simulator_real_time_factor"] = results["ros"]["simulator"]["real_time_factor"]
+    results["ratios"] = ratios
+    results["wall_s"] = time.perf_counter() - t0
+    out = HERE / "results.json"
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(table(results))
+    print(f"\nmachine: {results['machine']['cpu']} ({results['machine']['cores']} cores), "
+          f"Python {results['machine']['python']}; wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,159 @@
+"""Analyse a recording: the demo's ``summary.json`` contract plus every estimator and the timing.
+
+:func:`analyze_recording` runs :func:`~xsarm_twist.analysis.evaluate.build_summary` (so its
+``phases``, ``overall`` and ``baseline_classroom`` equal the demo's to the last bit for the same
+estimator and q̇ source), then replays the same messages through every estimator of
+:data:`~xsarm_twist.core.estimators.ESTIMATORS` (event-driven, dt from the stamps) and adds:
+
+- ``estimators``: the overall metrics of each, plus ``classroom_timer`` (= ``baseline_classroom``,
+  the handout's 10 Hz timer with a fixed 0.1 s);
+- ``qdot_sources``: the main estimator's overall metrics with q̇ from the joint positions and,
+  when the joint states carry them, from the reported velocities;
+- ``timing``: the stream rates and the classroom window factors of
+  :func:`~xsarm_twist.analysis.timing.stream_timing`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from xsarm_twist.analysis.evaluate import build_summary, events_from_recording, replay
+from xsarm_twist.analysis.metrics import TwistSeries, summarize
+from xsarm_twist.analysis.recording import RecordingError
+from xsarm_twist.analysis.timing import stream_timing
+from xsarm_twist.core.comparison import QDOT_SOURCES
+from xsarm_twist.core.estimators import ESTIMATORS
+from xsarm_twist.core.model import RobotModel, px100_model
+
+__all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze_recording", "estimator_overview",
+           "default_estimator", "default_qdot_source"]
+
+DEFAULT_QDOT_SOURCE = "positions"
+ESTIMATOR_DESCRIPTIONS = {
+    "log_midpoint": "log(T_k T_{k-1}^-1)/dt stamped at the interval midpoint, dt from the stamps (order 2)",
+    "midpoint_inverse": "(T_k - T_{k-1})/dt ((T_k + T_{k-1})/2)^-1 at the midpoint (order 2)",
+    "central": "(T_{k+1} - T_{k-1})/(t_{k+1} - t_{k-1}) T_k^-1 stamped at t_k (order 2)",
+    "classroom": "(T_k - T_{k-1})/dt T_k^-1 stamped at t_k, on every TF sample, dt from the stamps (order 1)",
+    "classroom_timer": "the handout's node: 10 Hz timer, latest transform, fixed dt = 0.1 s (baseline_classroom)",
+}
+
+
+@dataclass
+class Analysis:
+    """The result of :func:`analyze_recording`.
+
+    Attributes:
+        summary: The ``summary.json`` dict.
+        series: ``{estimator: main series, "classroom": timer baseline}`` as from build_summary
+            (what :func:`~xsarm_twist.analysis.report.write_report` takes).
+        by_estimator: Event-driven replays per estimator name of ESTIMATORS.
+    """
+
+    summary: dict
+    series: dict[str, TwistSeries]
+    by_estimator: dict[str, TwistSeries] = field(default_factory=dict)
+
+
+def default_estimator(rec) -> str:
+    """The estimator the recording's monitor ran (metadata), else ``log_midpoint``."""
+    e = rec.metadata.get("estimator", "")
+    return e if e in ESTIMATORS else "log_midpoint"
+
+
+def default_qdot_source(rec) -> str:
+    """The q̇ source the recording's monitor used (metadata), else :data:`DEFAULT_QDOT_SOURCE`."""
+    s = rec.metadata.get("qdot_source", "")
+    return s if s in QDOT_SOURCES else DEFAULT_QDOT_SOURCE
+
+
+def _frames(rec) -> str:
+    pairs = sorted({f"{it.parent} -> {it.child}" for _, items in rec.tf_static + rec.tf for it in items})
+    return "; ".join(pairs[:12]) + (" ..." if len(pairs) > 12 else "") if pairs else "none"
+
+
+def estimator_overview(rec, qdot_source: str, model: RobotModel | None = None, events=None,
+                       known: dict[str, TwistSeries] | None = None, baseline: dict | None = None
+                       ) -> tuple[dict, dict[str, TwistSeries]]:
+    """Overall metrics of every estimator on the same messages.
+
+    Args:
+        rec: The recording.
+        qdot_source: For the Jacobian side of every replay.
+        model: The robot (default PX100).
+        events: Pre-merged events (computed when None).
+        known: Already replayed series by estimator name (reused, not recomputed).
+        baseline: ``baseline_classroom`` of the summary, reported as ``classroom_timer``.
+
+    Returns:
+        (block, series by estimator).
+    """
+    model = model or px100_model()
+    events = events if events is not None else events_from_recording(rec, model)
+    out, series = {}, {}
+    for name in ESTIMATORS:
+        s = (known or {}).get(name)
+        if s is None:
+            s = replay(events, model, name, qdot_source)
+        series[name] = s
+        overall = summarize(s, list(rec.phases), rec.origin_ns)["overall"]
+        out[name] = {**overall, "description": ESTIMATOR_DESCRIPTIONS[name]}
+    if baseline is not None:
+        out["classroom_timer"] = {k: v for k, v in baseline.items() if k != "phases"}
+        out["classroom_timer"]["description"] = ESTIMATOR_DESCRIPTIONS["classroom_timer"]
+    return out, series
+
+
+def qdot_source_overview(rec, estimator: str, model: RobotModel | None = None, events=None,
+                         known: dict[str, TwistSeries] | None = None) -> dict:
+    """Overall metrics of ``estimator`` with q̇ from positions and (if present) measured velocities."""
+    model = model or px100_model()
+    events = events if events is not None else events_from_recording(rec, model)
+    sources = ["positions"] + (["measured"] if rec.joint_states.velocity is not None else [])
+    out = {}
+    for src in sources:
+        s = (known or {}).get(src)
+        if s is None:
+            s = replay(events, model, estimator, src)
+        out[src] = summarize(s, list(rec.phases), rec.origin_ns)["overall"]
+    return out
+
+
+def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None = None,
+                      profile: str | None = None, model: RobotModel | None = None) -> Analysis:
+    """Analyse a recording (see the module docstring).
+
+    Args:
+        rec: A :class:`~xsarm_twist.analysis.recording.Recording`.
+        estimator: Main estimator (default: the recording's, else ``log_midpoint``).
+        qdot_source: ``positions``, ``measured`` or ``auto`` (default: the recording's, else positions).
+        profile: Label for ``summary["profile"]`` (default: the recording's metadata).
+        model: The robot (default PX100).
+
+    Raises:
+        ValueError: an unknown estimator or q̇ source, or joints missing from the joint states.
+        RecordingError: the messages give no comparison at all (e.g. no TF path world → ee).
+    """
+    model = model or px100_model()
+    estimator = estimator or default_estimator(rec)
+    qdot_source = qdot_source or default_qdot_source(rec)
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}; choose from {list(ESTIMATORS)}")
+    if qdot_source not in QDOT_SOURCES:
+        raise ValueError(f"unknown qdot source {qdot_source!r}; choose from {list(QDOT_SOURCES)}")
+    summary, series = build_summary(rec, estimator=estimator, qdot_source=qdot_source, profile=profile, model=model)
+    main = series[estimator]
+    if not len(main):
+        raise RecordingError(
+            f"{rec.path}: no comparisons: the TF messages never give {model.world_frame} -> {model.ee_frame} "
+            f"while joint states cover it (is /tf_static missing?); transforms present: {_frames(rec)}")
+    events = events_from_recording(rec, model)
+    block, by_estimator = estimator_overview(rec, qdot_source, model, events, known={estimator: main},
+                                             baseline=summary["baseline_classroom"])
+    summary["estimators"] = block
+    known_src = {qdot_source: main} if qdot_source != "auto" else {}
+    summary["qdot_sources"] = {"estimator": estimator,
+                               **qdot_source_overview(rec, estimator, model, events, known_src)}
+    summary["timing"] = stream_timing(rec, model)
+    summary["warnings"] = list(rec.warnings)
+    summary["truncated"] = bool(rec.truncated)
+    return Analysis(summary, series, by_estimator)

@@ -1,0 +1,293 @@
+"""Presentation MathML for the report's method section, written without any network dependency.
+
+Browsers render MathML Core natively (Chromium ≥ 109, Firefox, Safari), so the report needs no
+MathJax or web fonts. The helpers below build MathML strings; :func:`method_equations` assembles
+the equations the course asks students to report, with the PX100's numbers taken from the model
+(screw axes, home pose M) and the closed-form J_s(q) from :mod:`xsarm_twist.analysis.derive`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from html import escape
+
+import numpy as np
+
+from xsarm_twist.core.model import RobotModel
+
+__all__ = ["mi", "mn", "mo", "row", "sub", "sup", "frac", "matrix", "math_block", "method_equations"]
+
+
+def mi(x: str, normal: bool = False) -> str:
+    return f'<mi mathvariant="normal">{escape(x)}</mi>' if normal else f"<mi>{escape(x)}</mi>"
+
+
+def mn(x) -> str:
+    return f"<mn>{escape(str(x))}</mn>"
+
+
+def mo(x: str, stretchy: bool | None = None) -> str:
+    attr = "" if stretchy is None else f' stretchy="{str(stretchy).lower()}"'
+    return f"<mo{attr}>{escape(x)}</mo>"
+
+
+def row(*parts: str) -> str:
+    return "<mrow>" + "".join(parts) + "</mrow>"
+
+
+def sub(base: str, s: str) -> str:
+    return f"<msub>{base}{s}</msub>"
+
+
+def sup(base: str, s: str) -> str:
+    return f"<msup>{base}{s}</msup>"
+
+
+def subsup(base: str, s: str, p: str) -> str:
+    return f"<msubsup>{base}{s}{p}</msubsup>"
+
+
+def frac(a: str, b: str) -> str:
+    return f"<mfrac>{a}{b}</mfrac>"
+
+
+def dot(x: str) -> str:
+    return f'<mover accent="true">{x}<mo>˙</mo></mover>'
+
+
+def hat(x: str) -> str:
+    return f'<mover accent="true">{x}<mo>^</mo></mover>'
+
+
+def text(x: str) -> str:
+    return f"<mtext>{escape(x)}</mtext>"
+
+
+def space(em: float = 0.5) -> str:
+    return f'<mspace width="{em}em"></mspace>'
+
+
+def fenced(x: str, left: str = "(", right: str = ")") -> str:
+    return row(mo(left), x, mo(right))
+
+
+def matrix(rows: Sequence[Sequence[str]], left: str = "[", right: str = "]") -> str:
+    body = "".join("<mtr>" + "".join(f"<mtd>{c}</mtd>" for c in r) + "</mtr>" for r in rows)
+    return row(mo(left), f"<mtable>{body}</mtable>", mo(right))
+
+
+def math_block(*parts: str) -> str:
+    return '<math display="block">' + row(*parts) + "</math>"
+
+
+def _num(x: float, digits: int = 6) -> str:
+    v = float(x) + 0.0
+    if v == int(v) and abs(v) < 1e6:
+        s = str(int(v))
+    else:
+        s = f"{v:.{digits}g}"
+    return row(mo("−"), mn(s[1:])) if s.startswith("-") else mn(s)
+
+
+# ------------------------------------------------------------------ common symbols
+def _T(k: str = "") -> str:
+    return sub(mi("T"), mn(k) if k.isdigit() else row(*_index(k))) if k else mi("T")
+
+
+def _index(k: str) -> list[str]:
+    # "k-1" → k − 1, "k+1" → k + 1, "k-½" → k − ½
+    for op, sym in (("-", "−"), ("+", "+")):
+        if op in k:
+            a, b = k.split(op, 1)
+            return [mi(a), mo(sym), mn(b) if b[0].isdigit() or b == "½" else mi(b)]
+    return [mi(k)]
+
+
+def _t(k: str) -> str:
+    return sub(mi("t"), row(*_index(k)))
+
+
+def _V(s: str = "s") -> str:
+    return sub(mi("𝒱"), mi(s))
+
+
+def _bracket(x: str) -> str:
+    return row(mo("["), x, mo("]"))
+
+
+def _inv(x: str) -> str:
+    return sup(x, row(mo("−"), mn(1)))
+
+
+def _q(i: str) -> str:
+    return sub(mi("q"), mi(i) if not i.isdigit() else mn(i))
+
+
+def _S(i: str) -> str:
+    return sub(mi("S"), mi(i) if not i.isdigit() else mn(i))
+
+
+def _exp(S: str, q: str) -> str:
+    return sup(mi("e", normal=True), row(_bracket(S), q))
+
+
+# ------------------------------------------------------------------ equations
+def _quaternion() -> str:
+    x, y, z, w = mi("x"), mi("y"), mi("z"), mi("w")
+
+    def sq(a):
+        return sup(a, mn(2))
+
+    def one_minus(a, b):
+        return row(mn(1), mo("−"), mn(2), fenced(row(sq(a), mo("+"), sq(b))))
+
+    def two(a, b, op, c, d):
+        return row(mn(2), fenced(row(a, b, mo(op), c, d)))
+
+    R = matrix([
+        [one_minus(y, z), two(x, y, "−", z, w), two(x, z, "+", y, w)],
+        [two(x, y, "+", z, w), one_minus(x, z), two(y, z, "−", x, w)],
+        [two(x, z, "−", y, w), two(y, z, "+", x, w), one_minus(x, y)],
+    ])
+    return math_block(mi("R"), fenced(row(x, mo(","), y, mo(","), z, mo(","), w)), mo("="), R, mo(","),
+                      space(1), _T(), mo("="), matrix([[mi("R"), mi("p")], [mn(0), mn(1)]]), mo(","), space(1),
+                      mi("p"), mo("="), fenced(row(sub(mi("t"), mi("x")), mo(","), sub(mi("t"), mi("y")), mo(","),
+                                                   sub(mi("t"), mi("z")))))
+
+
+def _twist_definition() -> str:
+    w = sub(mi("ω"), mi("s"))
+    v = sub(mi("v"), mi("s"))
+    return math_block(_bracket(_V()), mo("="), dot(_T()), _inv(_T()), mo("="),
+                      matrix([[_bracket(w), v], [mn(0), mn(0)]]), mo(","), space(1),
+                      _inv(_T()), mo("="), matrix([[sup(mi("R"), mi("T", normal=True)),
+                                                    row(mo("−"), sup(mi("R"), mi("T", normal=True)), mi("p"))],
+                                                   [mn(0), mn(1)]]), mo(","), space(1),
+                      _bracket(w), mo("="), dot(mi("R")), sup(mi("R"), mi("T", normal=True)), mo(","), space(0.5),
+                      v, mo("="), dot(mi("p")), mo("−"), dot(mi("R")), sup(mi("R"), mi("T", normal=True)), mi("p"))
+
+
+def _discrete_forms() -> list[tuple[str, str]]:
+    Tk, Tk1, Tkp = _T("k"), _T("k-1"), _T("k+1")
+    dt = row(_t("k"), mo("−"), _t("k-1"))
+    mid = sub(mi("t"), row(mi("k"), mo("−"), frac(mn(1), mn(2))))
+    Vhat = hat(_V())
+    classroom = math_block(_bracket(row(Vhat, fenced(_t("k")))), mo("="), frac(row(Tk, mo("−"), Tk1), row(mi("Δ"), mi("t"))),
+                           _inv(Tk), mo(","), space(1), mi("Δ"), mi("t"), mo("="), mn("0.1"), text(" s (fixed)"))
+    log = math_block(row(Vhat, fenced(mid)), mo("="), frac(sup(row(mi("log", normal=True), fenced(row(Tk, _inv(Tk1)))),
+                                                             mo("∨")), fenced(dt)), mo(","), space(1), mid, mo("="),
+                     frac(row(_t("k-1"), mo("+"), _t("k")), mn(2)))
+    midinv = math_block(_bracket(row(Vhat, fenced(mid))), mo("="), frac(row(Tk, mo("−"), Tk1), fenced(dt)),
+                        _inv(fenced(frac(row(Tk, mo("+"), Tk1), mn(2)))))
+    central = math_block(_bracket(row(Vhat, fenced(_t("k")))), mo("="),
+                         frac(row(Tkp, mo("−"), Tk1), row(_t("k+1"), mo("−"), _t("k-1"))), _inv(Tk))
+    return [
+        ("Classroom (the handout): forward difference, fixed Δt, stamped at the end of its interval — first order, "
+         "error ≈ (Δt/2)|d𝒱/dt|.", classroom),
+        ("Log at the midpoint (ours): exact for a constant twist; second order, error ≈ Δt²|𝒱̈|/24, "
+         "with Δt from the message stamps.", log),
+        ("Midpoint inverse: the same difference with the inverse of the average pose, stamped at the midpoint "
+         "— second order.", midinv),
+        ("Central difference: one sample of delay, second order.", central),
+    ]
+
+
+def _home_pose(model: RobotModel) -> str:
+    M = np.asarray(model.M_base_ee)
+    return math_block(mi("M"), mo("="), matrix([[_num(M[r, c]) for c in range(4)] for r in range(4)]),
+                      text(f"  ({model.ee_frame} in {model.base_frame} at q = 0, metres)"))
+
+
+def screw_table_html(model: RobotModel) -> str:
+    """An HTML table of the model's screw axes S_i = (ω_i, v_i), one row per joint."""
+    S = np.asarray(model.S_space)
+    head = "<tr><th>i</th><th>joint</th><th>ω<sub>x</sub></th><th>ω<sub>y</sub></th><th>ω<sub>z</sub></th>" \
+           "<th>v<sub>x</sub> [m]</th><th>v<sub>y</sub> [m]</th><th>v<sub>z</sub> [m]</th></tr>"
+    rows = []
+    for i, name in enumerate(model.joint_names):
+        cells = "".join(f"<td>{(S[r, i] + 0.0):.6g}</td>" for r in range(6))
+        rows.append(f"<tr><td>{i + 1}</td><td>{escape(name)}</td>{cells}</tr>")
+    return f'<table class="num">{head}{"".join(rows)}</table>'
+
+
+def _jacobian_columns() -> str:
+    Ad = sub(mi("Ad", normal=True), row(_exp(_S("1"), _q("1")), mo("⋯"),
+                                        _exp(sub(mi("S"), row(mi("i"), mo("−"), mn(1))),
+                                             sub(mi("q"), row(mi("i"), mo("−"), mn(1))))))
+    return math_block(sub(mi("J"), row(mi("s"), mn(1))), mo("="), _S("1"), mo(","), space(1),
+                      sub(mi("J"), row(mi("s"), mi("i"))), mo("="), Ad, fenced(_S("i")), mo(","), space(1),
+                      sub(mi("Ad", normal=True), mi("T")), mo("="),
+                      matrix([[mi("R"), mn(0)], [row(_bracket(mi("p")), mi("R")), mi("R")]]))
+
+
+def _twist_equations() -> str:
+    w, v = sub(mi("ω"), mi("s")), sub(mi("v"), mi("s"))
+    qd = dot(mi("q"))
+    return math_block(_V(), mo("="), sub(mi("J"), mi("s")), fenced(mi("q")), qd, mo("="),
+                      row(*[x for i in (1, 2) for x in (sub(mi("J"), row(mi("s"), mn(i))), sub(qd, mn(i)), mo("+"))]),
+                      mo("⋯"), mo(","), space(1), dot(mi("p")), mo("="), v, mo("+"), w, mo("×"), mi("p"), mo(","),
+                      space(1), _V("b"), mo("="), sub(mi("Ad", normal=True), _inv(_T())), _V())
+
+
+def _comparison() -> str:
+    ts = sup(mi("t"), mo("*"))
+    e = mi("e")
+    qd = dot(mi("q"))
+    return math_block(e, fenced(ts), mo("="), hat(_V()), fenced(ts), mo("−"), sub(mi("J"), mi("s")),
+                      fenced(row(mi("q"), fenced(ts))), qd, fenced(ts), mo(","), space(1), qd, mo("≈"),
+                      frac(row(mi("q"), fenced(_t("k")), mo("−"), mi("q"), fenced(_t("k-1"))),
+                           row(_t("k"), mo("−"), _t("k-1"))))
+
+
+def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> list[tuple[str, str, str]]:
+    """The method section as (heading, explanation, MathML/HTML) triples.
+
+    Args:
+        model: The robot: its screw axes and home pose are printed from it.
+        jacobian_mathml: Presentation MathML of the symbolic J_s(q) (from
+            :func:`xsarm_twist.analysis.derive.format_mathml`); omitted when None.
+    """
+    out = [
+        ("Quaternion (x, y, z, w) to rotation matrix",
+         "ROS sends unit quaternions scalar last, (x, y, z, w) (pitfall 1: the textbook's scalar-first "
+         "formula with ROS's order gives a wrong rotation). With the translation t this gives the "
+         "homogeneous transform T = T_world_ee of each TF sample.", _quaternion()),
+        ("Twist from the transform and its derivative",
+         "The spatial twist 𝒱_s = (ω_s, v_s) in world coordinates (MR eq. 3.70); v_s is the velocity of the "
+         "body point at the world origin, not of the gripper.", _twist_definition()),
+    ]
+    for expl, eq in _discrete_forms():
+        out.append(("Discrete form", expl, eq))
+    out.append(("Screw axes and home pose of the " + model.name.upper(),
+                f"From the URDF chain {model.base_frame} → {model.ee_frame} at q = 0: for a revolute joint with "
+                "unit axis ω through the point q, S = (ω, −ω × q) (MR §4.1).",
+                screw_table_html(model) + _home_pose(model)))
+    out.append(("Forward kinematics by the product of exponentials",
+                "MR eq. 4.14 and Rodrigues' formula (eq. 3.51).", _poe()))
+    out.append(("Space Jacobian",
+                "Column i is joint i's screw axis carried to the present configuration by the joints before it "
+                "(MR eq. 5.11): the running product of all earlier exponentials, not only the previous one "
+                "(pitfall 2).", _jacobian_columns()))
+    if jacobian_mathml:
+        out.append(("J_s(q) of the " + model.name.upper() + " in closed form",
+                    "Derived symbolically with sympy from the screw axes above (trigsimp); q = (waist, shoulder, "
+                    "elbow, wrist_angle), lengths in m. The wrist does not appear: the last column of J_s never "
+                    "depends on its own joint.",
+                    '<math display="block">' + row(sub(mi("J"), mi("s")), fenced(mi("q")), mo("=")) +
+                    jacobian_mathml + "</math>"))
+    out.append(("Twist and velocity equations",
+                "The Jacobian twist, the velocity of the end-effector point (pitfall 12) and the body twist.",
+                _twist_equations()))
+    out.append(("What is compared",
+                "Both twists at the same instant t* (the estimate's stamp), q interpolated there and q̇ the secant of "
+                "the joint positions over the same pose interval (not the command sent now, pitfall 8).",
+                _comparison()))
+    return out
+
+
+def _poe() -> str:
+    return math_block(_T(), fenced(mi("q")), mo("="), _exp(_S("1"), _q("1")), _exp(_S("2"), _q("2")), mo("⋯"),
+                      _exp(_S("n"), _q("n")), mi("M"), mo(","), space(1),
+                      sup(mi("e", normal=True), row(_bracket(mi("ω")), mi("θ"))), mo("="), mi("I"), mo("+"),
+                      mi("sin"), mi("θ"), _bracket(mi("ω")), mo("+"), fenced(row(mn(1), mo("−"), mi("cos"), mi("θ"))),
+                      sup(_bracket(mi("ω")), mn(2)))

@@ -1,0 +1,302 @@
+"""The figures of the analysis: PNG files of a fixed size, drawn with matplotlib's Agg renderer.
+
+Every function writes one PNG of :data:`WIDTH_PX` × :data:`HEIGHT_PX` pixels (``FIGSIZE`` at
+``DPI``; no tight bounding box, so the size is exact) and returns its path. Figures are built with
+:class:`matplotlib.figure.Figure` directly, not ``pyplot``: no global state, no GUI backend, safe
+to call from any thread. Times are seconds since the recording's origin; twists are (ω, v) in
+world coordinates; phases (``[(time_ns, name)]``, as in the recording) are shaded and labelled.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from xsarm_twist.analysis.metrics import TwistSeries, phase_spans
+from xsarm_twist.core.kinematics import fk_space, manipulability
+from xsarm_twist.core.lie import ANG, LIN
+from xsarm_twist.core.model import RobotModel
+
+__all__ = [
+    "DPI",
+    "FIGSIZE",
+    "WIDTH_PX",
+    "HEIGHT_PX",
+    "plot_twist_components",
+    "plot_errors",
+    "plot_contributions",
+    "plot_manipulability",
+    "plot_sweep",
+    "plot_singularity_map",
+    "ERROR_FLOOR",
+]
+
+DPI = 100
+FIGSIZE = (12.0, 8.0)
+WIDTH_PX = int(FIGSIZE[0] * DPI)
+HEIGHT_PX = int(FIGSIZE[1] * DPI)
+_PHASE_COLORS = ("#e8eef7", "#f7f0e4")
+_JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
+_COMPONENTS = ("ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]", "v_x [m/s]", "v_y [m/s]", "v_z [m/s]")
+
+
+def _figure() -> Figure:
+    return Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI, format="png")
+    return path
+
+
+def _times(series: TwistSeries, origin_ns: int) -> np.ndarray:
+    return (series.stamps_ns - origin_ns) * 1e-9
+
+
+def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_first_ns: int, t_last_ns: int,
+                  label_axes=()) -> None:
+    """Shade each phase span on every axes; write its name at the top of ``label_axes``."""
+    if not phases:
+        return
+    spans = phase_spans(phases, t_first_ns, t_last_ns)
+    total = max((spans[-1][2] - spans[0][1]) * 1e-9, 1e-9)
+    narrow_prev = False
+    for k, (name, a, b) in enumerate(spans):
+        t0, t1 = (a - origin_ns) * 1e-9, (b - origin_ns) * 1e-9
+        for ax in axes:
+            ax.axvspan(t0, t1, color=_PHASE_COLORS[k % 2], zorder=0, lw=0)
+        # a narrow span right after another narrow one gets its label one line higher
+        narrow = (t1 - t0) < 0.08 * total
+        y = 1.045 if narrow and narrow_prev else 1.0
+        narrow_prev = narrow and not narrow_prev
+        for ax in label_axes:
+            ax.text(0.5 * (t0 + t1), y, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                    fontsize=8, color="#444444", clip_on=False)
+
+
+def _span_ns(series: TwistSeries, origin_ns: int) -> tuple[int, int]:
+    if len(series):
+        return int(series.stamps_ns[0]), int(series.stamps_ns[-1])
+    return origin_ns, origin_ns
+
+
+def plot_twist_components(series: TwistSeries, path: str | Path, phases: Sequence[tuple[int, str]] = (),
+                          origin_ns: int = 0, measured_label: str | None = None) -> Path:
+    """Measured (from TF) and Jacobian twist, one subplot per component (ω x,y,z | v x,y,z)."""
+    fig = _figure()
+    axes = fig.subplots(3, 2, sharex=True)
+    t = _times(series, origin_ns)
+    label = measured_label or f"from TF ({series.estimator or 'measured'})"
+    for c in range(6):
+        ax = axes[c % 3, c // 3]
+        ax.plot(t, series.V_measured[:, c], color="#1f77b4", lw=1.4, label=label)
+        ax.plot(t, series.V_jacobian[:, c], ".", color="#d62728", ms=3, label="J_s(q) q̇")
+        ax.set_ylabel(_COMPONENTS[c])
+        ax.grid(True, lw=0.3)
+    a, b = _span_ns(series, origin_ns)
+    _shade_phases(axes.ravel(), phases, origin_ns, a, b, label_axes=(axes[0, 0], axes[0, 1]))
+    axes[2, 0].set_xlabel("t [s]")
+    axes[2, 1].set_xlabel("t [s]")
+    axes[0, 1].legend(loc="upper right", fontsize=8)
+    fig.suptitle("End-effector twist V_world: measured from TF vs Jacobian (ω left, v right)")
+    return _save(fig, path)
+
+
+ERROR_FLOOR = {"angular": 1e-10, "linear": 1e-10}
+"""Errors below these [rad/s], [m/s] are rounding: the error plot draws them on its bottom edge."""
+
+
+def _floored_norm(x: np.ndarray, floor: float) -> np.ndarray:
+    return np.maximum(np.linalg.norm(x, axis=-1), floor)
+
+
+def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Sequence[tuple[int, str]] = (),
+                origin_ns: int = 0) -> Path:
+    """|error| of ω and of v over time (log scale), one line per labelled series."""
+    fig = _figure()
+    axes = fig.subplots(2, 1, sharex=True)
+    styles = (("#1f77b4", "-", 1.3), ("#d62728", "-", 1.0), ("#2ca02c", "--", 1.0), ("#9467bd", ":", 1.0))
+    first, last = None, None
+    for k, (label, s) in enumerate(series.items()):
+        if not len(s):
+            continue
+        color, ls, lw = styles[k % len(styles)]
+        t = _times(s, origin_ns)
+        axes[0].plot(t, _floored_norm(s.error[:, ANG], ERROR_FLOOR["angular"]), ls, color=color, lw=lw, label=label)
+        axes[1].plot(t, _floored_norm(s.error[:, LIN], ERROR_FLOOR["linear"]), ls, color=color, lw=lw, label=label)
+        a, b = _span_ns(s, origin_ns)
+        first = a if first is None else min(first, a)
+        last = b if last is None else max(last, b)
+    for ax, unit, part in zip(axes, ("|e_ω| [rad/s]", "|e_v| [m/s]"), ("angular", "linear")):
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=0.5 * ERROR_FLOOR[part])
+        ax.set_ylabel(unit)
+        ax.grid(True, which="both", lw=0.3)
+        ax.text(0.005, 0.01, f"≤ {ERROR_FLOOR[part]:g}: rounding", transform=ax.transAxes, fontsize=7,
+                color="#666666", va="bottom")
+    if first is not None:
+        _shade_phases(axes, phases, origin_ns, first, last, label_axes=(axes[0],))
+    axes[0].legend(loc="lower right", fontsize=9)
+    axes[1].set_xlabel("t [s]")
+    fig.suptitle("Twist error |measured − J_s(q) q̇| over time")
+    return _save(fig, path)
+
+
+def _positions_world(model: RobotModel, q: np.ndarray) -> np.ndarray:
+    if q.shape[0] == 0:
+        return np.zeros((0, 3))
+    T = np.asarray(model.T_world_base) @ fk_space(model, q)
+    return T[:, :3, 3]
+
+
+def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
+                       phases: Sequence[tuple[int, str]] = (), origin_ns: int = 0) -> Path:
+    """Each joint's contribution J_i q̇_i to ω_s and to the tool point velocity ṗ over time.
+
+    Left: the size of each contribution. Right: its signed component along the total, so the
+    joints' lines add up to the total's magnitude (black).
+    """
+    fig = _figure()
+    axes = fig.subplots(2, 2, sharex=True)
+    t = _times(series, origin_ns)
+    C = series.contributions  # (N, n, 6)
+    p = _positions_world(model, series.q)
+    w_parts = C[:, :, ANG]
+    pdot_parts = C[:, :, LIN] + np.cross(w_parts, p[:, None, :])
+    totals = (series.V_jacobian[:, ANG], series.p_dot)
+    for row, (parts, total, name, unit) in enumerate(
+            ((w_parts, totals[0], "ω_s", "rad/s"), (pdot_parts, totals[1], "ṗ", "m/s"))):
+        norm = np.linalg.norm(total, axis=1)
+        # the direction of a near-zero total is noise: no components below 5 % of its peak
+        floor = max(1e-9, 0.05 * float(norm.max())) if norm.size else 1e-9
+        safe = np.where(norm > floor, norm, np.nan)
+        for i, joint in enumerate(model.joint_names):
+            color = _JOINT_COLORS[i % len(_JOINT_COLORS)]
+            axes[row, 0].plot(t, np.linalg.norm(parts[:, i], axis=1), color=color, lw=1.2, label=joint)
+            axes[row, 1].plot(t, np.einsum("nk,nk->n", parts[:, i], total) / safe, color=color, lw=1.2, label=joint)
+        axes[row, 1].plot(t, norm, color="black", lw=1.0, ls="--", label=f"|{name}|")
+        axes[row, 0].set_ylabel(f"|J_i q̇_i| part of {name} [{unit}]")
+        axes[row, 1].set_ylabel(f"component along {name} [{unit}]")
+        for ax in axes[row]:
+            ax.grid(True, lw=0.3)
+    a, b = _span_ns(series, origin_ns)
+    _shade_phases(axes.ravel(), phases, origin_ns, a, b, label_axes=(axes[0, 0], axes[0, 1]))
+    axes[0, 1].legend(loc="upper right", fontsize=8)
+    axes[1, 0].set_xlabel("t [s]")
+    axes[1, 1].set_xlabel("t [s]")
+    fig.suptitle("Each joint's share of the twist: J_i q̇_i (ω_s top, tool point velocity ṗ bottom)")
+    return _save(fig, path)
+
+
+def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path,
+                        phases: Sequence[tuple[int, str]] = (), origin_ns: int = 0,
+                        thresholds: Mapping[str, float] | None = None) -> Path:
+    """Yoshikawa manipulability, condition number of J_b and straight-arm distance along the path.
+
+    Args:
+        thresholds: Straight-arm distances [rad] to mark, label → value.
+    """
+    fig = _figure()
+    axes = fig.subplots(3, 1, sharex=True)
+    t = _times(series, origin_ns)
+    if len(series):
+        m = manipulability(model, series.q)
+        yosh, cond = np.atleast_1d(m.yoshikawa), np.atleast_1d(m.condition_number)
+        dist = np.atleast_1d(m.straight_arm_distance) if m.straight_arm_distance is not None else series.straight_arm_distance
+    else:
+        yosh = cond = dist = np.zeros(0)
+    axes[0].plot(t, yosh, color="#1f77b4")
+    axes[0].set_ylabel("Yoshikawa √det(J_bᵀJ_b)")
+    axes[1].plot(t, cond, color="#ff7f0e")
+    axes[1].set_yscale("log")
+    axes[1].set_ylabel("condition number of J_b")
+    axes[2].plot(t, dist, color="#2ca02c", label="|q3 − q3_singular|")
+    for k, (label, value) in enumerate((thresholds or {}).items()):
+        axes[2].axhline(value, color=("#d62728", "#9467bd", "#8c564b")[k % 3], ls="--", lw=1.0,
+                        label=f"{label} ({value:g} rad)")
+    axes[2].set_ylim(bottom=0.0)
+    axes[2].set_ylabel("straight-arm distance [rad]")
+    axes[2].legend(loc="upper right", fontsize=8)
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, which="both", lw=0.3)
+    a, b = _span_ns(series, origin_ns)
+    _shade_phases(axes, phases, origin_ns, a, b, label_axes=(axes[0],))
+    fig.suptitle("How well the arm can move along the path (mixed units: rad and m)")
+    return _save(fig, path)
+
+
+def plot_sweep(sweep: Mapping, path: str | Path) -> Path:
+    """RMS error of each estimator against the exact twist vs sampling period, log–log.
+
+    Args:
+        sweep: :meth:`xsarm_twist.analysis.sweep.SweepResult.as_dict` (``table``, ``slopes_*``).
+    """
+    fig = _figure()
+    axes = fig.subplots(1, 2)
+    table = sweep["table"]
+    names = list(dict.fromkeys(r["estimator"] for r in table))
+    markers = ("o", "s", "^", "D", "v")
+    for ax, part, unit in ((axes[0], "angular", "rad/s"), (axes[1], "linear", "m/s")):
+        slopes = sweep.get(f"slopes_{part}", {})
+        for k, name in enumerate(names):
+            rows = sorted((r for r in table if r["estimator"] == name), key=lambda r: r["dt"])
+            dt_ms = np.array([1e3 * r["dt"] for r in rows])
+            err = np.array([r[f"rms_error_{part}"] for r in rows])
+            slope = slopes.get(name, float("nan"))
+            ax.loglog(dt_ms, err, marker=markers[k % len(markers)], color=_JOINT_COLORS[k % len(_JOINT_COLORS)],
+                      label=f"{name}: slope {slope:.2f}")
+        ax.set_xlabel("sampling period dt [ms]")
+        ax.set_ylabel(f"RMS error of {'ω' if part == 'angular' else 'v'} [{unit}]")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(loc="lower right", fontsize=9, title="fitted slope of log error vs log dt")
+        top = ax.secondary_xaxis("top", functions=(lambda x: 1e3 / np.maximum(x, 1e-12),
+                                                   lambda x: 1e3 / np.maximum(x, 1e-12)))
+        top.set_xlabel("rate [Hz]")
+    fig.suptitle("Estimator error vs sampling rate (servo model, smooth motion, exact reference J_s(q) q̇)")
+    return _save(fig, path)
+
+
+def plot_singularity_map(shoulder: np.ndarray, elbow: np.ndarray, yoshikawa: np.ndarray, path: str | Path,
+                         singular_elbow: Sequence[float] = (), wrist: float = 0.0,
+                         paths: Sequence[Mapping] = (), limits: Mapping[str, tuple[float, float]] | None = None
+                         ) -> Path:
+    """Manipulability over the (shoulder, elbow) plane as a heat map, singular set and dance paths.
+
+    Args:
+        shoulder: Grid of shoulder angles [rad], shape (nx,).
+        elbow: Grid of elbow angles [rad], shape (ny,).
+        yoshikawa: Values, shape (ny, nx).
+        singular_elbow: Elbow angles [rad] of the straight-arm singularity to draw.
+        wrist: The wrist angle of the map [rad] (for the title).
+        paths: Each ``{"name", "shoulder" (m,), "elbow" (m,), "closest": (shoulder, elbow) | None}``.
+        limits: ``{"shoulder": (lo, hi), "elbow": (lo, hi)}``: the plot box [rad].
+    """
+    fig = _figure()
+    ax = fig.subplots(1, 1)
+    extent = (shoulder[0], shoulder[-1], elbow[0], elbow[-1])
+    im = ax.imshow(yoshikawa, origin="lower", extent=extent, aspect="auto", cmap="viridis", interpolation="nearest")
+    fig.colorbar(im, ax=ax, label="Yoshikawa manipulability √det(J_bᵀJ_b)")
+    for k, q3 in enumerate(singular_elbow):
+        ax.axhline(q3, color="white", ls="--", lw=1.5,
+                   label=f"straight arm, elbow = {q3:.4f} rad ({math.degrees(q3):.1f}°)" if k == 0 else None)
+    for k, p in enumerate(paths):
+        color = ("#ff7f0e", "#e377c2", "#d62728", "#17becf", "#bcbd22")[k % 5]
+        ax.plot(p["shoulder"], p["elbow"], color=color, lw=1.5, label=p["name"])
+        if p.get("closest") is not None:
+            ax.plot(*p["closest"], marker="o", ms=7, mfc="none", mec=color, mew=2)
+    if limits:
+        ax.set_xlim(*limits["shoulder"])
+        ax.set_ylim(*limits["elbow"])
+    ax.set_xlabel("shoulder q2 [rad]")
+    ax.set_ylabel("elbow q3 [rad]")
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
+    fig.suptitle(f"PX100 manipulability over the joint limits, wrist q4 = {wrist:.3g} rad "
+                 "(dance paths at their own wrist angles; ○ closest approach)")
+    return _save(fig, path)
