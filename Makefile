@@ -70,7 +70,7 @@ bench: env
 
 lint: env
 	@$(VENV)/bin/ruff check xsarm_twist tests bench tools
-	@if command -v python3.10 >/dev/null; then python3.10 -m compileall -q xsarm_twist tests bench tools >/dev/null && echo "python3.10 syntax check: ok"; else echo "python3.10 not found: syntax check skipped"; fi
+	@$(PY) -m pytest -q tests/test_py310_syntax.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -42,7 +42,7 @@ def monitor_cost(n: int = 3000) -> dict:
         samples.append((1_000_000_000 + k * dt_ns, q, qd, fk_space(model, q)))
     comp = TwistComparator(model)
     t0 = time.perf_counter()
-    for stamp, q, qd, T in samples:
+    for stamp, q, _qd, T in samples:
         comp.add_joint_state(stamp, q, None)
         comp.add_pose(stamp, T)
     core_us = (time.perf_counter() - t0) / n * 1e6
@@ -53,7 +53,7 @@ def monitor_cost(n: int = 3000) -> dict:
     graph = TfGraph()
     graph.watch("world", "px100/ee_gripper_link", lambda s, T: comp.add_pose(s, T))
     t0 = time.perf_counter()
-    for (stamp, q, qd, _), item in zip(samples, items):
+    for (stamp, q, _qd, _), item in zip(samples, items):
         comp.add_joint_state(stamp, q, None)
         graph.set_transforms([item])
     graph_us = (time.perf_counter() - t0) / n * 1e6
@@ -167,9 +167,9 @@ def simulator_rtf(sim_s: float = 10.0, repeats: int = 3) -> dict:
         rclpy.init(args=[], context=ctx)
         runner = Runner(fast=True, context=ctx)
         try:
-            def kw(**p):
+            def kw(runner=runner, **p):
                 k = runner.node_kwargs()
-                k["parameter_overrides"] = [Parameter(a, value=b) for a, b in p.items()]
+                k["parameter_overrides"] += [Parameter(a, value=b) for a, b in p.items()]
                 return k
 
             runner.add(ArmSimNode(namespace="px100", **kw(profile="hardware")))

@@ -27,7 +27,6 @@ from xsarm_twist.ros.arm_node import ArmSimNode
 from xsarm_twist.ros.conversions import ns_to_stamp, transform_stamped, twist_from_msg
 from xsarm_twist.ros.dance_node import DanceCommanderNode
 from xsarm_twist.ros.monitor_node import TwistMonitorNode
-from xsarm_twist.ros.state_publisher import StatePublisherNode
 
 pytestmark = pytest.mark.timeout(120)
 ARM = ["waist", "shoulder", "elbow", "wrist_angle"]
