@@ -173,6 +173,10 @@ def build_summary(rec, estimator: str = "log_midpoint", qdot_source: str = "posi
         "overall": s_main["overall"],
         "baseline_classroom": {**s_class["overall"], "phases": s_class["phases"]},
     }
+    if rec.joint_states.velocity is not None and main.qdot_source != "measured":
+        # the same comparison with the servos' reported velocities: what their resolution costs
+        measured = replay(events, model, estimator, "measured")
+        summary["with_reported_velocities"] = summarize(measured, phases, origin)["overall"]
     o, b = summary["overall"], summary["baseline_classroom"]
     summary["improvement_over_classroom"] = {
         part: (b[f"rms_error_{part}"] / o[f"rms_error_{part}"]) if o[f"rms_error_{part}"] > 0 else None

@@ -40,12 +40,18 @@ FIGSIZE = (12.0, 8.0)
 WIDTH_PX = int(FIGSIZE[0] * DPI)
 HEIGHT_PX = int(FIGSIZE[1] * DPI)
 _PHASE_COLORS = ("#e8eef7", "#f7f0e4")
+_LABEL_CHAR_PX = 5.2  # width of one character of an 8 pt label [px] at DPI 100
 _JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 _COMPONENTS = ("ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]", "v_x [m/s]", "v_y [m/s]", "v_z [m/s]")
 
 
-def _figure() -> Figure:
-    return Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+def _figure(left: float = 0.075, right: float = 0.985, bottom: float = 0.07, top: float = 0.9,
+            wspace: float = 0.22, hspace: float = 0.18) -> Figure:
+    # fixed margins rather than constrained layout: the figure size is fixed anyway, and the layout
+    # solver costs more than drawing the figure
+    fig = Figure(figsize=FIGSIZE, dpi=DPI)
+    fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
+    return fig
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
@@ -65,19 +71,26 @@ def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_fir
     if not phases:
         return
     spans = phase_spans(phases, t_first_ns, t_last_ns)
-    total = max((spans[-1][2] - spans[0][1]) * 1e-9, 1e-9)
-    narrow_prev = False
     for k, (name, a, b) in enumerate(spans):
-        t0, t1 = (a - origin_ns) * 1e-9, (b - origin_ns) * 1e-9
         for ax in axes:
-            ax.axvspan(t0, t1, color=_PHASE_COLORS[k % 2], zorder=0, lw=0)
-        # a narrow span right after another narrow one gets its label one line higher
-        narrow = (t1 - t0) < 0.08 * total
-        y = 1.045 if narrow and narrow_prev else 1.0
-        narrow_prev = narrow and not narrow_prev
+            ax.axvspan((a - origin_ns) * 1e-9, (b - origin_ns) * 1e-9, color=_PHASE_COLORS[k % 2], zorder=0, lw=0)
+    if not label_axes:
+        return
+    # labels go on the lowest line where they do not overlap the previous label (greedy, 3 lines)
+    ax0 = label_axes[0]
+    t_lo = (spans[0][1] - origin_ns) * 1e-9
+    t_hi = (spans[-1][2] - origin_ns) * 1e-9
+    width_px = ax0.get_position().width * FIGSIZE[0] * DPI
+    s_per_px = max(t_hi - t_lo, 1e-9) * 1.1 / width_px  # x limits have a 5 % margin either side
+    right_edge = [-math.inf, -math.inf, -math.inf]
+    for name, a, b in spans:
+        centre = 0.5 * (a + b - 2 * origin_ns) * 1e-9
+        half = 0.5 * (len(name) * _LABEL_CHAR_PX + 4) * s_per_px
+        level = next((i for i, edge in enumerate(right_edge) if centre - half > edge), 0)
+        right_edge[level] = centre + half
         for ax in label_axes:
-            ax.text(0.5 * (t0 + t1), y, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
-                    fontsize=8, color="#444444", clip_on=False)
+            ax.text(centre, 1.0 + 0.055 * level, name, transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=8, color="#444444", clip_on=False)
 
 
 def _span_ns(series: TwistSeries, origin_ns: int) -> tuple[int, int]:
@@ -119,7 +132,7 @@ def _floored_norm(x: np.ndarray, floor: float) -> np.ndarray:
 def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Sequence[tuple[int, str]] = (),
                 origin_ns: int = 0) -> Path:
     """|error| of ω and of v over time (log scale), one line per labelled series."""
-    fig = _figure()
+    fig = _figure(hspace=0.12)
     axes = fig.subplots(2, 1, sharex=True)
     styles = (("#1f77b4", "-", 1.3), ("#d62728", "-", 1.0), ("#2ca02c", "--", 1.0), ("#9467bd", ":", 1.0))
     first, last = None, None
@@ -162,7 +175,7 @@ def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
     Left: the size of each contribution. Right: its signed component along the total, so the
     joints' lines add up to the total's magnitude (black).
     """
-    fig = _figure()
+    fig = _figure(left=0.07, wspace=0.2, hspace=0.12)
     axes = fig.subplots(2, 2, sharex=True)
     t = _times(series, origin_ns)
     C = series.contributions  # (N, n, 6)
@@ -202,7 +215,7 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
     Args:
         thresholds: Straight-arm distances [rad] to mark, label → value.
     """
-    fig = _figure()
+    fig = _figure(left=0.085, hspace=0.12)
     axes = fig.subplots(3, 1, sharex=True)
     t = _times(series, origin_ns)
     if len(series):
@@ -214,7 +227,9 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
     axes[0].plot(t, yosh, color="#1f77b4")
     axes[0].set_ylabel("Yoshikawa √det(J_bᵀJ_b)")
     axes[1].plot(t, cond, color="#ff7f0e")
-    axes[1].set_yscale("log")
+    finite = cond[np.isfinite(cond)]
+    if finite.size and finite.max() > 10.0 * finite.min():  # log only where it spans a decade
+        axes[1].set_yscale("log")
     axes[1].set_ylabel("condition number of J_b")
     axes[2].plot(t, dist, color="#2ca02c", label="|q3 − q3_singular|")
     for k, (label, value) in enumerate((thresholds or {}).items()):
@@ -238,7 +253,7 @@ def plot_sweep(sweep: Mapping, path: str | Path) -> Path:
     Args:
         sweep: :meth:`xsarm_twist.analysis.sweep.SweepResult.as_dict` (``table``, ``slopes_*``).
     """
-    fig = _figure()
+    fig = _figure(left=0.07, bottom=0.08, top=0.86, wspace=0.2)
     axes = fig.subplots(1, 2)
     table = sweep["table"]
     names = list(dict.fromkeys(r["estimator"] for r in table))
@@ -278,11 +293,11 @@ def plot_singularity_map(shoulder: np.ndarray, elbow: np.ndarray, yoshikawa: np.
         paths: Each ``{"name", "shoulder" (m,), "elbow" (m,), "closest": (shoulder, elbow) | None}``.
         limits: ``{"shoulder": (lo, hi), "elbow": (lo, hi)}``: the plot box [rad].
     """
-    fig = _figure()
+    fig = _figure(left=0.07, right=0.95, bottom=0.08, top=0.92)
     ax = fig.subplots(1, 1)
     extent = (shoulder[0], shoulder[-1], elbow[0], elbow[-1])
     im = ax.imshow(yoshikawa, origin="lower", extent=extent, aspect="auto", cmap="viridis", interpolation="nearest")
-    fig.colorbar(im, ax=ax, label="Yoshikawa manipulability √det(J_bᵀJ_b)")
+    fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02, label="Yoshikawa manipulability √det(J_bᵀJ_b)")
     for k, q3 in enumerate(singular_elbow):
         ax.axhline(q3, color="white", ls="--", lw=1.5,
                    label=f"straight arm, elbow = {q3:.4f} rad ({math.degrees(q3):.1f}°)" if k == 0 else None)

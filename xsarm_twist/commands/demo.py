@@ -95,7 +95,7 @@ def run_pipeline(args, progress=None) -> dict:
         monitor = runner.add(TwistMonitorNode(model=model, **with_params(
             {"estimator": args.estimator, "qdot_source": args.qdot_source})))
         recorder = runner.add(RecorderNode(
-            str(mcap_path), metadata={"profile": args.profile, "estimator": args.estimator,
+            str(mcap_path), metadata={"profile": args.profile, "estimator": args.estimator, "qdot_source": args.qdot_source,
                                       "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)},
             **kw))
         dance_params = {"dance_file": str(args.dance)} if args.dance else {}
@@ -146,7 +146,9 @@ def format_table(summary: dict) -> str:
     lines = [head, "-" * len(head)]
 
     def pct(x):
-        return "—" if x is None else f"{100 * x:.3g}%"
+        if x is None:
+            return "—"
+        return "<0.001%" if x < 1e-5 else f"{100 * x:.3g}%"
 
     rows = [*summary["phases"], summary["overall"]]
     for p in rows:
@@ -158,6 +160,13 @@ def format_table(summary: dict) -> str:
             f"{pct(b['relative_error_angular']) if b else '—':>15} {pct(b['relative_error_linear']) if b else '—':>7}"
         )
     lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist")
+    rv = summary.get("with_reported_velocities")
+    if rv and rv.get("relative_error_angular") is not None:
+        lines.append(f"with the joint velocities the servos report instead of the position secant: rel ω "
+                     f"{pct(rv['relative_error_angular'])}, rel v {pct(rv['relative_error_linear'])} "
+                     f"(their 0.229 rpm resolution)" if summary.get("profile") == "hardware" else
+                     f"with the reported joint velocities instead of the position secant: rel ω "
+                     f"{pct(rv['relative_error_angular'])}, rel v {pct(rv['relative_error_linear'])}")
     imp = summary.get("improvement_over_classroom") or {}
     if imp.get("angular") and imp.get("linear"):
         lines.append(f"{summary['estimator']} is {imp['angular']:.0f}× (ω) and {imp['linear']:.0f}× (v) "

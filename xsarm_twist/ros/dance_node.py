@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from interbotix_xs_msgs.msg import JointGroupCommand
 from interbotix_xs_msgs.srv import OperatingModes
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -40,6 +41,8 @@ from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, run_node
 PHASE_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 #: How many zero commands are sent on the way out (a lost message must not leave the arm moving).
 ZERO_REPEATS = 3
+#: How long the way out waits for the arm to acknowledge the zero command [s].
+ACK_TIMEOUT_S = 1.0
 
 
 class DanceCommanderNode(Node):
@@ -220,10 +223,21 @@ class DanceCommanderNode(Node):
                 return
 
     def on_shutdown(self) -> None:
-        """Called by the runner and the entry point before the node is destroyed."""
+        """Called by the runner and the entry point before the node is destroyed.
+
+        The zeros are reliable, but a process that exits right after publishing can take them with
+        it before the arm's reader has them: wait until every matched reader acknowledged them.
+        """
         if self.state == "running":
             self.state = "stopped"
         self.stop_arm()
+        try:
+            if not self.cmd_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)):
+                self.get_logger().error(
+                    f"zero velocity not acknowledged by every subscriber within {ACK_TIMEOUT_S} s: check the arm"
+                )
+        except Exception as exc:  # an rclpy without the call, or a context already gone
+            self.get_logger().warning(f"could not wait for the zero command to be acknowledged: {exc}")
 
 
 def _on_exit(node: DanceCommanderNode) -> None:

@@ -1,0 +1,27 @@
+"""Shared fixtures of the analysis tests: one real demo recording per test session.
+
+The recording is made by the real pipeline (``xsarm-twist demo --fast --no-report``) in a
+subprocess, so the ROS context of the demo never mixes with the test process; its
+``summary.json`` is the reference the offline analysis must reproduce.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory) -> Path:
+    """Folder with ``run.mcap`` and ``summary.json`` of a fast demo (handout dance, hardware profile)."""
+    out = tmp_path_factory.mktemp("demo")
+    proc = subprocess.run([sys.executable, "-m", "xsarm_twist.cli", "demo", "--fast", "--no-report", "--json",
+                           "--out", str(out)], capture_output=True, text=True, timeout=110)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (out / "run.mcap").is_file() and (out / "summary.json").is_file()
+    json.loads((out / "summary.json").read_text())
+    return out
