@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -61,95 +60,49 @@ def monitor_cost(n: int = 3000) -> dict:
 
 
 def latency(rate_hz: float, seconds: float) -> dict:
-    """Round trip TF publish → monitor (another process) → /px100/twist/error received, wall clock.
-
-    The feeder publishes the joint state and the TF of each sample; the latency of sample k is the
-    time from publishing its TF to receiving the comparison that sample completed.
+    """TF arrival → ``/vel_err`` published (and → every output published), inside the monitor,
+    with a feeder process publishing joint states and TF in real time at ``rate_hz``; plus the DDS
+    transport delay (feeder publish → monitor callback), all from the monitor's own log.
     """
     import rclpy
-    from geometry_msgs.msg import TwistStamped
     from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
-    from tf2_msgs.msg import TFMessage
+    from rclpy.parameter import Parameter
 
-    from xsarm_twist.core.kinematics import fk_space
-    from xsarm_twist.core.model import px100_model
-    from xsarm_twist.ros.conversions import ns_to_stamp, stamp_to_ns, transform_stamped
-    from xsarm_twist.ros.node_utils import OUTPUT_QOS
+    from xsarm_twist.ros.monitor_node import TwistMonitorNode
 
-    model = px100_model()
-    monitor = subprocess.Popen([sys.executable, "-m", "xsarm_twist.cli", "monitor"], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True)
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)
-    node = rclpy.create_node("latency_feeder", context=ctx)
-    sent: dict[int, float] = {}
-    lat: list[float] = []
-    stamps: list[int] = []
-
-    def on_error(msg):
-        t_recv = time.perf_counter()
-        s = stamp_to_ns(msg.header.stamp)
-        k = int(np.searchsorted(stamps, s))  # the sample whose interval ends after the midpoint
-        if k < len(stamps) and stamps[k] in sent:
-            lat.append(t_recv - sent[stamps[k]])
-
-    node.create_subscription(TwistStamped, "/px100/twist/error", on_error, OUTPUT_QOS)
-    js_pub = node.create_publisher(JointState, "/px100/joint_states", 10)
-    tf_pub = node.create_publisher(TFMessage, "/tf", 100)
+    node = TwistMonitorNode(context=ctx, parameter_overrides=[Parameter("measure_latency", value=True)])
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    stop = threading.Event()
-
-    def spin():
-        while not stop.is_set():
-            ex.spin_once(timeout_sec=0.005)
-
-    th = threading.Thread(target=spin, daemon=True)
-    th.start()
+    feeder = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__), "feeder.py"), str(rate_hz),
+                               str(seconds)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
     try:
-        deadline = time.monotonic() + 20
-        while (tf_pub.get_subscription_count() == 0 or js_pub.get_subscription_count() == 0) and \
-                time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)
-        period = 1.0 / rate_hz
-        n = int(seconds * rate_hz)
-        t_start = time.perf_counter()
-        base_ns = time.time_ns()
-        for k in range(n):
-            target = t_start + k * period
-            while time.perf_counter() < target:
-                pass
-            stamp = base_ns + int(k * period * 1e9)
-            q, _ = _trajectory(k * period)
-            m = JointState(name=ARM, position=q.tolist())
-            m.header.stamp = ns_to_stamp(stamp)
-            js_pub.publish(m)
-            stamps.append(stamp)
-            tf = TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", stamp, fk_space(model, q))])
-            sent[stamp] = time.perf_counter()
-            tf_pub.publish(tf)
-        time.sleep(0.5)
+        deadline = time.monotonic() + seconds + 30
+        while feeder.poll() is None and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+        for _ in range(50):
+            ex.spin_once(timeout_sec=0.005)
     finally:
-        stop.set()
-        th.join(timeout=5)
+        if feeder.poll() is None:
+            feeder.kill()
+        feeder.wait(timeout=10)
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-        monitor.terminate()
-        try:
-            monitor.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            monitor.kill()
-    arr = np.array(lat) * 1e3
-    return {
-        "rate_hz": rate_hz,
-        "sent": len(stamps),
-        "received": int(arr.size),
-        "p50_ms": float(np.percentile(arr, 50)) if arr.size else None,
-        "p99_ms": float(np.percentile(arr, 99)) if arr.size else None,
-        "max_ms": float(arr.max()) if arr.size else None,
-    }
+    log = np.array(node.latency_log, dtype=float) * 1e-6
+    out = {"rate_hz": rate_hz, "sent": int(seconds * rate_hz), "received": int(len(log))}
+    if len(log):
+        vel_err, every, transport = log[:, 0], log[:, 1], log[:, 2]
+        out.update({
+            "p50_ms": float(np.percentile(vel_err, 50)), "p99_ms": float(np.percentile(vel_err, 99)),
+            "max_ms": float(vel_err.max()),
+            "all_outputs_p50_ms": float(np.percentile(every, 50)),
+            "all_outputs_p99_ms": float(np.percentile(every, 99)),
+            "transport_p50_ms": float(np.percentile(transport, 50)),
+            "transport_p99_ms": float(np.percentile(transport, 99)),
+        })
+    return out
 
 
 def simulator_rtf(sim_s: float = 10.0, repeats: int = 3) -> dict:

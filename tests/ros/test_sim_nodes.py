@@ -169,3 +169,63 @@ def test_interbotix_sim_profile_publishes_no_velocity_at_30_hz():
         tf_stamps = np.array([stamp_to_ns(m.transforms[0].header.stamp) for m in probe.received["/tf"]]) * 1e-9
         # robot_state_publisher's cap: 30 Hz input at a 20 Hz cap gives every other state (15 Hz)
         assert np.median(np.diff(tf_stamps)) == pytest.approx(2 / 30, rel=1e-6)
+
+
+def test_commander_switches_the_arm_to_velocity_mode_and_back(tmp_path):
+    from xsarm_twist.resources import data_path
+    from xsarm_twist.ros.dance_node import DanceCommanderNode
+
+    dance = tmp_path / "short.yaml"
+    dance.write_text("name: short\njoints: [waist, shoulder, elbow, wrist_angle]\nsegments:\n"
+                     "  - {name: turn, duration: 0.5, velocity: [0.2, 0, 0, 0]}\n")
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        arm = runner.add(ArmSimNode(namespace="px100", **with_params(
+            runner, profile="ideal", mode_configs=str(data_path("config", "modes_position.yaml")))))
+        assert arm.bank.mode("waist") == "position"
+        cmd = runner.add(DanceCommanderNode(**with_params(runner, dance_file=str(dance), switch_modes=True)))
+        modes = []
+        assert run_sim_until(runner, lambda: modes.append(arm.bank.mode("waist")) or cmd.finished, 5.0)
+        assert "velocity" in modes and cmd.state == "done"
+        run_sim_until(runner, lambda: arm.bank.mode("waist") == "position", 1.0)
+        assert arm.bank.mode("waist") == "position"
+        q = arm.bank.true_positions()
+        assert q[0] == pytest.approx(0.1, abs=0.03)  # 0.2 rad/s for 0.5 s, then held
+
+
+def test_sim_process_serves_clients_in_other_processes():
+    """`xsarm-twist sim` as its own process: joint states, TF and a service answered across processes."""
+    import os
+    import threading
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from tests.ros.helpers import cli, process
+
+    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]}
+    with process(cli("sim", "--profile", "interbotix-sim"), env), ros_context() as ctx:
+        node = rclpy.create_node("client", context=ctx)
+        states, tfs = [], []
+        node.create_subscription(JointState, "/px100/joint_states", states.append, 10)
+        node.create_subscription(TFMessage, "/tf_static", tfs.append, TF_STATIC_QOS)
+        client = node.create_client(RobotInfo, "/px100/get_robot_info")
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        stop = threading.Event()
+        th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)],
+                              daemon=True)
+        th.start()
+        try:
+            assert client.wait_for_service(timeout_sec=20.0)
+            future = client.call_async(RobotInfo.Request(cmd_type="group", name="arm"))
+            deadline = time.monotonic() + 10
+            while not (future.done() and states and tfs) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert future.done() and list(future.result().joint_names) == ARM
+            assert states and len(states[-1].velocity) == 0  # the Interbotix simulator's empty field
+            assert any(t.child_frame_id == "px100/base_link" for m in tfs for t in m.transforms)
+        finally:
+            stop.set()
+            th.join(timeout=5)
+            node.destroy_node()

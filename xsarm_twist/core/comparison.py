@@ -32,7 +32,7 @@ import numpy as np
 
 from xsarm_twist.core.estimators import ESTIMATORS, TwistEstimator
 from xsarm_twist.core.kinematics import fk_and_jacobian_space, straight_arm_distance
-from xsarm_twist.core.lie import ANG, LIN, adjoint
+from xsarm_twist.core.lie import ANG, LIN, adjoint, inverse_se3
 from xsarm_twist.core.model import RobotModel
 
 QDOT_SOURCES = ("positions", "measured", "auto")
@@ -56,6 +56,8 @@ class Comparison:
         qdot: Joint velocities used [rad/s], (n,).
         straight_arm_distance: Distance of the elbow from the straight-arm singularity [rad].
         qdot_source: ``measured`` or ``positions``.
+        yoshikawa: sqrt(det(J_eeᵀ J_ee)) at q, as :func:`~xsarm_twist.core.kinematics.manipulability`.
+        condition_number: σ_max/σ_min of J_ee at q (inf when singular).
     """
 
     stamp_ns: int
@@ -69,6 +71,8 @@ class Comparison:
     qdot: np.ndarray
     straight_arm_distance: float
     qdot_source: str
+    yoshikawa: float = float("nan")
+    condition_number: float = float("nan")
 
     @property
     def near_singular(self) -> bool:
@@ -271,6 +275,8 @@ class TwistComparator:
         p_world = (self.T_world_base @ T_base_ee)[:3, 3]
         p_dot = V_jac[LIN] + np.cross(V_jac[ANG], p_world)
         V_measured = np.asarray(V_measured, dtype=float)
+        # singular values of the body Jacobian: the measures do not depend on the base origin
+        sv = np.linalg.svd(adjoint(inverse_se3(T_base_ee)) @ J_base, compute_uv=False)
         self.last_reason = None
         return Comparison(
             stamp_ns=int(t_ns),
@@ -284,6 +290,8 @@ class TwistComparator:
             qdot=qdot,
             straight_arm_distance=float(straight_arm_distance(q, self.model)),
             qdot_source=qdot_source,
+            yoshikawa=float(np.prod(sv)),
+            condition_number=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
         )
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped, Vector3
+from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped
 
 from xsarm_twist.core.lie import ANG, LIN, quaternion_xyzw_from_rotation
 from xsarm_twist.ros.tf_graph import TransformItem
@@ -129,16 +129,19 @@ def transform_stamped(parent: str, child: str, stamp_ns: int, T_parent_child: np
 
 
 # ---------------------------------------------------------------------------------------- twists
-def _vec3(v) -> Vector3:
-    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+def _fill_twist(t: Twist, V) -> None:
+    V = np.asarray(V, dtype=float)
+    if V.shape != (6,):
+        raise MessageError(f"V must have shape (6,) as (omega, v), got {V.shape}")
+    t.angular.x, t.angular.y, t.angular.z = V[ANG].tolist()
+    t.linear.x, t.linear.y, t.linear.z = V[LIN].tolist()
 
 
 def twist_msg(V: np.ndarray) -> Twist:
     """Twist (ω, v), shape (6,) → ``geometry_msgs/Twist`` (angular = ω, linear = v)."""
-    V = np.asarray(V, dtype=float)
-    if V.shape != (6,):
-        raise MessageError(f"V must have shape (6,) as (omega, v), got {V.shape}")
-    return Twist(angular=_vec3(V[ANG]), linear=_vec3(V[LIN]))
+    out = Twist()
+    _fill_twist(out, V)
+    return out
 
 
 def twist_stamped(V: np.ndarray, frame_id: str, stamp_ns: int) -> TwistStamped:
@@ -146,7 +149,7 @@ def twist_stamped(V: np.ndarray, frame_id: str, stamp_ns: int) -> TwistStamped:
     out = TwistStamped()
     out.header.frame_id = frame_id
     out.header.stamp = ns_to_stamp(stamp_ns)
-    out.twist = twist_msg(V)
+    _fill_twist(out.twist, V)
     return out
 
 

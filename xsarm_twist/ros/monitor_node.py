@@ -23,6 +23,8 @@ Publishes (twists are (ω, v) in ``world_frame`` coordinates):
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from rclpy.node import Node
@@ -32,12 +34,12 @@ from tf2_msgs.msg import TFMessage
 
 from xsarm_twist.core.comparison import ClassroomComparator, Comparison, TwistComparator
 from xsarm_twist.core.estimators import ESTIMATORS
-from xsarm_twist.core.kinematics import manipulability
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.ros.conversions import (
     MessageError,
     joint_sample,
     ns_to_stamp,
+    stamp_to_ns,
     tf_message_items,
     twist_msg,
     twist_stamped,
@@ -71,6 +73,10 @@ class TwistMonitorNode(Node):
         self.qdot_source = declare(self, "qdot_source", "positions")
         self.classroom_period = float(declare(self, "classroom_period", 0.1))
         self.singular_warn = float(declare(self, "singular_warn_rad", 0.05))
+        #: With parameter measure_latency: per TF message that completed a comparison, the times
+        #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
+        self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None
+        self._t_vel_err_ns = 0
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         self.model = model or px100_model()
@@ -126,7 +132,18 @@ class TwistMonitorNode(Node):
             self._throttle.warn("js_stamp", f"joint_states: {self.comparator.last_reason}")
 
     def _on_tf(self, msg: TFMessage) -> None:
-        self._guard(lambda: self.tf.set_transforms(tf_message_items(msg)))
+        if self.latency_log is None:
+            self._guard(lambda: self.tf.set_transforms(tf_message_items(msg)))
+        else:
+            t_arrival = time.time_ns()
+            n = self.comparisons
+            t0 = time.perf_counter_ns()
+            self._guard(lambda: self.tf.set_transforms(tf_message_items(msg)))
+            if self.comparisons > n and msg.transforms:
+                # (TF arrival → /vel_err published, → every output published, TF stamp → arrival) [ns];
+                # the last is only meaningful when the publisher stamps with this machine's wall clock
+                self.latency_log.append((self._t_vel_err_ns - t0, time.perf_counter_ns() - t0,
+                                         t_arrival - stamp_to_ns(msg.transforms[0].header.stamp)))
         self._report_rejected()
 
     def _on_tf_static(self, msg: TFMessage) -> None:
@@ -196,6 +213,8 @@ class TwistMonitorNode(Node):
         frame = self.world_frame
         self.pub_end_eff_vel.publish(twist_msg(c.V_measured_world))
         self.pub_vel_err.publish(twist_msg(c.error_world))
+        if self.latency_log is not None:
+            self._t_vel_err_ns = time.perf_counter_ns()
         self.pub_measured.publish(twist_stamped(c.V_measured_world, frame, c.stamp_ns))
         self.pub_jacobian.publish(twist_stamped(c.V_jacobian_world, frame, c.stamp_ns))
         self.pub_error.publish(twist_stamped(c.error_world, frame, c.stamp_ns))
@@ -204,10 +223,9 @@ class TwistMonitorNode(Node):
         v.header.stamp = ns_to_stamp(c.stamp_ns)
         v.vector.x, v.vector.y, v.vector.z = (float(x) for x in c.p_dot_world)
         self.pub_pdot.publish(v)
-        m = manipulability(self.model, c.q)
         arr = Float64MultiArray()
         arr.layout.dim = [MultiArrayDimension(label="yoshikawa,condition,straight_arm_distance", size=3, stride=3)]
-        arr.data = [float(m.yoshikawa), float(m.condition_number), float(c.straight_arm_distance)]
+        arr.data = [c.yoshikawa, c.condition_number, c.straight_arm_distance]
         self.pub_manip.publish(arr)
         for j, row in zip(self.joint_names, c.contributions_world):
             self.pub_contrib[j].publish(twist_stamped(row, frame, c.stamp_ns))
