@@ -73,7 +73,7 @@ def test_points_lie_on_the_joint_axes_of_the_urdf(model, urdf):
 
 def test_meaning_sentences(model):
     cols = jacobian_columns(model, [0.0, 0.0, 0.0, 0.0])
-    assert cols[0].meaning.startswith("waist: rotates the tool about the vertical axis through (0.0000, 0.0000, 0.0000) m")
+    assert cols[0].meaning.startswith("waist: rotates the tool about the vertical axis through the base origin;")
     assert "0.2486 m/s" in cols[0].meaning  # home: the tool point is 0.248575 m from the waist axis
     assert "(0.0000, 0.0000, 0.0931) m" in cols[1].meaning
 

@@ -40,7 +40,7 @@ def test_map_spans_the_limits_and_vanishes_on_the_singular_row(model):
     assert m.shoulder[0] == model.lower[1] and m.shoulder[-1] == model.upper[1]
     assert m.elbow[0] == model.lower[2] and m.elbow[-1] == model.upper[2]
     row = int(np.argmin(np.abs(m.elbow - Q3_SINGULAR)))
-    assert np.all(m.yoshikawa.min(axis=1).argmin() == row)  # the smallest values sit on the grid row nearest it
+    assert int(m.yoshikawa.min(axis=1).argmin()) == row  # the smallest values sit on the grid row nearest it
     fine = manipulability_map(model, wrist=0.3, n=3)
     assert np.all(fine.yoshikawa > 0)
     with pytest.raises(ValueError, match="n must be >= 2"):

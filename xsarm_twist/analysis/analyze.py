@@ -26,7 +26,7 @@ from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.model import RobotModel, px100_model
 
 __all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze_recording", "estimator_overview",
-           "default_estimator", "default_qdot_source"]
+           "qdot_source_overview", "known_qdot_overalls", "default_estimator", "default_qdot_source"]
 
 DEFAULT_QDOT_SOURCE = "positions"
 ESTIMATOR_DESCRIPTIONS = {
@@ -104,18 +104,33 @@ def estimator_overview(rec, qdot_source: str, model: RobotModel | None = None, e
 
 
 def qdot_source_overview(rec, estimator: str, model: RobotModel | None = None, events=None,
-                         known: dict[str, TwistSeries] | None = None) -> dict:
-    """Overall metrics of ``estimator`` with q̇ from positions and (if present) measured velocities."""
+                         known: dict[str, dict] | None = None) -> dict:
+    """Overall metrics of ``estimator`` with q̇ from positions and (if present) measured velocities.
+
+    Args:
+        known: Overall metrics already computed, by q̇ source (not recomputed).
+    """
     model = model or px100_model()
-    events = events if events is not None else events_from_recording(rec, model)
     sources = ["positions"] + (["measured"] if rec.joint_states.velocity is not None else [])
     out = {}
     for src in sources:
-        s = (known or {}).get(src)
-        if s is None:
-            s = replay(events, model, estimator, src)
-        out[src] = summarize(s, list(rec.phases), rec.origin_ns)["overall"]
+        if known and src in known:
+            out[src] = known[src]
+            continue
+        if events is None:
+            events = events_from_recording(rec, model)
+        out[src] = summarize(replay(events, model, estimator, src), list(rec.phases), rec.origin_ns)["overall"]
     return out
+
+
+def known_qdot_overalls(summary: dict) -> dict[str, dict]:
+    """The overall metrics per q̇ source that a build_summary dict already holds."""
+    known = {}
+    if summary.get("qdot_source") in ("positions", "measured"):
+        known[summary["qdot_source"]] = summary["overall"]
+    if "with_reported_velocities" in summary:
+        known["measured"] = summary["with_reported_velocities"]
+    return known
 
 
 def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None = None,
@@ -140,6 +155,9 @@ def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None
         raise ValueError(f"unknown estimator {estimator!r}; choose from {list(ESTIMATORS)}")
     if qdot_source not in QDOT_SOURCES:
         raise ValueError(f"unknown qdot source {qdot_source!r}; choose from {list(QDOT_SOURCES)}")
+    if qdot_source == "measured" and rec.joint_states.velocity is None:
+        raise ValueError(f"{rec.path}: the joint states carry no velocities (the Interbotix simulator sends none); "
+                         "use qdot source 'positions' or 'auto'")
     summary, series = build_summary(rec, estimator=estimator, qdot_source=qdot_source, profile=profile, model=model)
     main = series[estimator]
     if not len(main):
@@ -150,9 +168,8 @@ def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None
     block, by_estimator = estimator_overview(rec, qdot_source, model, events, known={estimator: main},
                                              baseline=summary["baseline_classroom"])
     summary["estimators"] = block
-    known_src = {qdot_source: main} if qdot_source != "auto" else {}
     summary["qdot_sources"] = {"estimator": estimator,
-                               **qdot_source_overview(rec, estimator, model, events, known_src)}
+                               **qdot_source_overview(rec, estimator, model, events, known_qdot_overalls(summary))}
     summary["timing"] = stream_timing(rec, model)
     summary["warnings"] = list(rec.warnings)
     summary["truncated"] = bool(rec.truncated)

@@ -94,7 +94,7 @@ def _direction_words(u: np.ndarray) -> str:
     k = int(np.argmax(ax))
     if ax[k] > 1.0 - 1e-9:
         sign = "+" if u[k] > 0 else "−"
-        return "the vertical axis" if k == 2 else f"the horizontal {sign}{names[k]} axis direction"
+        return "the vertical axis" if k == 2 else f"a horizontal axis along {sign}{names[k]}"
     if abs(u[2]) < 1e-9:
         return f"a horizontal axis along ({u[0]:.3f}, {u[1]:.3f}, 0)"
     return f"the axis along ({u[0]:.3f}, {u[1]:.3f}, {u[2]:.3f})"
@@ -103,7 +103,8 @@ def _direction_words(u: np.ndarray) -> str:
 def _meaning(name: str, revolute: bool, axis: np.ndarray, point: np.ndarray | None, tool: np.ndarray) -> str:
     speed = float(np.linalg.norm(tool))
     if revolute:
-        where = f"through ({point[0]:.4f}, {point[1]:.4f}, {point[2]:.4f}) m"
+        where = ("through the base origin" if float(np.linalg.norm(point)) < 1e-9 else
+                 f"through ({point[0]:.4f}, {point[1]:.4f}, {point[2]:.4f}) m")
         what = f"{name}: rotates the tool about {_direction_words(axis)} {where}"
         if speed < 1e-9:
             return what + "; the tool point lies on that axis, so it only turns and does not move"
@@ -140,7 +141,7 @@ def jacobian_columns(model: RobotModel, q) -> list[ScrewColumn]:
         if nw > AXIS_TOL:
             axis = w / nw
             # q = ω̂ × v / |ω| is the foot of the perpendicular from the base origin (MR §3.3.2.2)
-            point = np.cross(axis, v) / nw
+            point = np.cross(axis, v) / nw + 0.0  # + 0.0: no "-0.0000" in the sentences
             pitch = float(axis @ v) / nw
             if abs(pitch) < 1e-12:
                 pitch = 0.0

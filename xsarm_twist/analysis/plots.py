@@ -71,7 +71,7 @@ def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_fir
     if not phases:
         return
     spans = phase_spans(phases, t_first_ns, t_last_ns)
-    for k, (name, a, b) in enumerate(spans):
+    for k, (_name, a, b) in enumerate(spans):
         for ax in axes:
             ax.axvspan((a - origin_ns) * 1e-9, (b - origin_ns) * 1e-9, color=_PHASE_COLORS[k % 2], zorder=0, lw=0)
     if not label_axes:
@@ -155,7 +155,8 @@ def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Seq
                 color="#666666", va="bottom")
     if first is not None:
         _shade_phases(axes, phases, origin_ns, first, last, label_axes=(axes[0],))
-    axes[0].legend(loc="lower right", fontsize=9)
+    if first is not None:
+        axes[0].legend(loc="lower right", fontsize=9)
     axes[1].set_xlabel("t [s]")
     fig.suptitle("Twist error |measured − J_s(q) q̇| over time")
     return _save(fig, path)

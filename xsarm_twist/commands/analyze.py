@@ -22,6 +22,10 @@ import sys
 PROG = "xsarm-twist analyze"
 
 
+def _capitalized(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``analyze`` subcommand."""
     from xsarm_twist.core.comparison import QDOT_SOURCES
@@ -30,7 +34,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "analyze",
         help="re-evaluate a recording (MCAP) with every estimator; summary.json and report.html",
-        description=" ".join(" ".join(__doc__.split("\n\n")[:2]).split(": ", 1)[1].split()),
+        description=_capitalized(" ".join(" ".join(__doc__.split("\n\n")[:2]).split(": ", 1)[1].split())),
     )
     p.add_argument("recording", metavar="RUN.mcap", help="the MCAP file")
     p.add_argument("--out", metavar="DIR", default=None,
@@ -41,6 +45,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="joint velocities for J_s q̇ (default: the recording's, else positions)")
     p.add_argument("--profile", default=None, help="label for summary.json's profile (default: the recording's)")
     p.add_argument("--animation", action="store_true", help="also render the arm as an animated GIF (a few s)")
+    p.add_argument("--animation-frames", type=int, default=120, metavar="N",
+                   help="frames of the animation, 2..120 (default 120)")
     p.add_argument("--no-report", action="store_true", help="only summary.json, no report or plots")
     p.add_argument("--json", action="store_true", help="print summary.json instead of the table")
     p.set_defaults(run=run)
@@ -80,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
     from xsarm_twist.analysis.recording import RecordingError, read_recording
     from xsarm_twist.commands.demo import format_table
 
+    if not 2 <= args.animation_frames <= 120:
+        print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)
+        return 2
     path = Path(args.recording)
     out = Path(args.out) if args.out else path.parent / "analysis"
     if not args.json:
@@ -112,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             _say(args, "rendering the animation")
         animation = animate_series(analysis.series[summary["estimator"]], out / "animation.gif",
-                                   phases=rec.phases, origin_ns=rec.origin_ns)
+                                   phases=rec.phases, origin_ns=rec.origin_ns, max_frames=args.animation_frames)
         summary["animation"] = str(animation)
     if not args.no_report:
         from xsarm_twist.analysis.report import write_report

@@ -18,12 +18,17 @@ from __future__ import annotations
 import argparse
 
 
+def _capitalized(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``derive`` subcommand."""
     p = subparsers.add_parser(
         "derive",
         help="the PX100's space Jacobian J_s(q) in closed form (sympy)",
-        description=__doc__.split("\n\n")[0].split(": ", 1)[1] + " " + " ".join(__doc__.split("\n\n")[1].split()),
+        description=_capitalized(__doc__.split("\n\n")[0].split(": ", 1)[1] + " "
+                                 + " ".join(__doc__.split("\n\n")[1].split())),
     )
     fmt = p.add_mutually_exclusive_group()
     fmt.add_argument("--latex", action="store_true", help="print LaTeX (a bmatrix)")

@@ -1,0 +1,124 @@
+"""The HTML report: every section, every image a PNG of its stated size, maths as MathML, nothing
+fetched from a network, and the engineering choices quoting this run's own numbers."""
+
+from __future__ import annotations
+
+import base64
+import copy
+import json
+import re
+import subprocess
+import sys
+import xml.dom.minidom
+
+import pytest
+
+from tests.analysis.helpers import png_size
+from xsarm_twist.analysis.evaluate import build_summary
+from xsarm_twist.analysis.recording import read_recording
+from xsarm_twist.analysis.report import SECTIONS, interpret, write_report
+from xsarm_twist.analysis.timing import stream_timing
+from xsarm_twist.core.model import px100_model
+
+pytestmark = pytest.mark.timeout(120)
+
+
+@pytest.fixture(scope="module")
+def report(demo_run, tmp_path_factory):
+    """The report exactly as the demo makes it: the demo's summary dict and build_summary's series."""
+    rec = read_recording(demo_run / "run.mcap")
+    demo = json.loads((demo_run / "summary.json").read_text())
+    summary, series = build_summary(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                                    profile=demo["profile"])
+    before = copy.deepcopy(summary)
+    out = tmp_path_factory.mktemp("report")
+    path = write_report(rec, summary, series, out)
+    assert summary == before  # the caller's dict is left alone
+    return path, path.read_text(encoding="utf-8"), rec, summary
+
+
+def test_written_where_asked(report):
+    path, html, _, _ = report
+    assert path.name == "report.html" and html.startswith("<!DOCTYPE html>")
+
+
+def test_has_every_section(report):
+    _, html, _, _ = report
+    headings = re.findall(r"<h2[^>]*>(.*?)</h2>", html)
+    assert headings == list(SECTIONS)
+    for h3 in ("Quaternion (x, y, z, w) to rotation matrix", "Twist from the transform and its derivative",
+               "Space Jacobian", "Twist and velocity equations", "Topic names and message types", "Entry points",
+               "Operating mode", "Sampling period", "Numeric differencing window"):
+        assert f"<h3>{h3}</h3>" in html
+
+
+def test_every_image_is_an_embedded_png_of_its_stated_size(report):
+    _, html, _, _ = report
+    imgs = re.findall(r"<img ([^>]*)>", html)
+    assert len(imgs) == 5
+    for attrs in imgs:
+        m = re.search(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', attrs)
+        assert m, attrs[:80]
+        w = int(re.search(r'width="(\d+)"', attrs).group(1))
+        h = int(re.search(r'height="(\d+)"', attrs).group(1))
+        assert png_size(base64.b64decode(m.group(1), validate=True)) == (w, h) == (1200, 800)
+
+
+def test_self_contained(report):
+    _, html, _, _ = report
+    assert "<script" not in html.lower()
+    assert not re.search(r'(src|href)="(?!data:|#)', html)  # only data URIs and in-page anchors
+    assert "http://" not in html and "https://" not in html and "@import" not in html and "url(" not in html
+
+
+def test_equations_are_mathml_with_the_models_numbers(report):
+    _, html, _, _ = report
+    blocks = re.findall(r'<math display="block">.*?</math>', html, re.S)
+    assert len(blocks) >= 10
+    for b in blocks:  # well-formed XML (entities of sympy's printer replaced by their characters)
+        xml.dom.minidom.parseString(b.replace("&InvisibleTimes;", "\u2062").replace("&#xB7;", "\u00b7"))
+    model = px100_model()
+    # the screw axes table and M come from the model
+    assert "<td>-0.0931</td>" in html and "<td>-0.1931</td>" in html and "<td>0.135</td>" in html
+    assert f"<mn>{model.M_base_ee[0, 3]:.6g}</mn>" in html and "<mn>0.1931</mn>" in html
+    # the closed-form J_s from sympy: sin(q2 + q3) appears in it
+    assert "<mi>cos</mi>" in html and "<mn>0.0931</mn>" in html
+
+
+def test_engineering_choices_quote_this_runs_numbers(report):
+    _, html, rec, summary = report
+    t = stream_timing(rec, px100_model())
+    assert f"Joint states arrived at {t['joint_states']['rate_hz']:.1f} Hz" in html
+    assert f"TF pose samples at {t['tf']['rate_hz']:.1f} Hz" in html
+    cw = t["classroom_window"]
+    assert f"×{cw['min']:.2f} to ×{cw['max']:.2f}" in html  # pitfall 6 measured on the actual TF intervals
+    assert "profile_acceleration <b>300 ms</b>" in html and "after a 300 ms ramp" in html
+    for topic in ("/px100/joint_states", "/tf", "/end_eff_vel", "/vel_err"):
+        assert f"<code>{topic}</code>" in html
+    assert "sensor_msgs/msg/JointState" in html and "geometry_msgs/msg/TwistStamped" in html
+    assert "xsarm_twist.ros.monitor_node:main" in html  # entry points from the package metadata
+    for name in ("log_midpoint", "midpoint_inverse", "central", "classroom", "classroom_timer"):
+        assert f"<td class=name>{name}</td>" in html
+    ratio = summary["improvement_over_classroom"]["angular"]
+    assert f"{ratio:.3g}×" in html
+
+
+def test_interpretation_follows_the_numbers(report):
+    _, _, rec, summary = report
+    text = " ".join(interpret(summary))
+    assert "agreement at the level of the numerical differencing" in text
+    bad = copy.deepcopy(summary)
+    bad["overall"]["relative_error_angular"] = 0.2
+    assert "too large for numerical error alone" in " ".join(interpret(bad))
+    assert "within 0.100 rad of the straight-arm" in " ".join(interpret(summary, min_straight_arm=0.1))
+
+
+def test_analysis_modules_import_without_rclpy():
+    mods = ["analyze", "animation", "columns", "derive", "mathml", "plots", "report", "singularities", "sweep",
+            "timing"]
+    code = ("import sys; sys.modules['rclpy'] = None\n"
+            + "".join(f"import xsarm_twist.analysis.{m}\n" for m in mods)
+            + "import xsarm_twist.commands.analyze, xsarm_twist.commands.sweep, xsarm_twist.commands.derive\n"
+            + "assert not [m for m in sys.modules if m.startswith('rclpy') and sys.modules[m] is not None]\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
