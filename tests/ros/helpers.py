@@ -96,5 +96,37 @@ def process(cmd: list[str], env_extra: dict | None = None):
                 proc.wait(timeout=5)
 
 
+@contextlib.contextmanager
+def spinning(ctx, name: str):
+    """A node of the test's own, spun in a background thread (real time) until the block ends."""
+    import threading
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    node = rclpy.create_node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.01)
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    try:
+        yield node
+    finally:
+        stop.set()
+        th.join(timeout=5)
+        ex.remove_node(node)
+        node.destroy_node()
+
+
+def local_dds_env() -> dict:
+    """Environment for a process of a test: loopback discovery, the test run's domain."""
+    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]}
+
+
 def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "xsarm_twist.cli", *args]

@@ -194,38 +194,21 @@ def test_commander_switches_the_arm_to_velocity_mode_and_back(tmp_path):
 
 def test_sim_process_serves_clients_in_other_processes():
     """`xsarm-twist sim` as its own process: joint states, TF and a service answered across processes."""
-    import os
-    import threading
     import time
 
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from tests.ros.helpers import cli, local_dds_env, process, spinning
 
-    from tests.ros.helpers import cli, process
-
-    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]}
-    with process(cli("sim", "--profile", "interbotix-sim"), env), ros_context() as ctx:
-        node = rclpy.create_node("client", context=ctx)
-        states, tfs = [], []
+    states, tfs = [], []
+    with process(cli("sim", "--profile", "interbotix-sim"), local_dds_env()), ros_context() as ctx, \
+            spinning(ctx, "client") as node:
         node.create_subscription(JointState, "/px100/joint_states", states.append, 10)
         node.create_subscription(TFMessage, "/tf_static", tfs.append, TF_STATIC_QOS)
         client = node.create_client(RobotInfo, "/px100/get_robot_info")
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        stop = threading.Event()
-        th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)],
-                              daemon=True)
-        th.start()
-        try:
-            assert client.wait_for_service(timeout_sec=20.0)
-            future = client.call_async(RobotInfo.Request(cmd_type="group", name="arm"))
-            deadline = time.monotonic() + 10
-            while not (future.done() and states and tfs) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert future.done() and list(future.result().joint_names) == ARM
-            assert states and len(states[-1].velocity) == 0  # the Interbotix simulator's empty field
-            assert any(t.child_frame_id == "px100/base_link" for m in tfs for t in m.transforms)
-        finally:
-            stop.set()
-            th.join(timeout=5)
-            node.destroy_node()
+        assert client.wait_for_service(timeout_sec=20.0)
+        future = client.call_async(RobotInfo.Request(cmd_type="group", name="arm"))
+        deadline = time.monotonic() + 10
+        while not (future.done() and states and tfs) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert future.done() and list(future.result().joint_names) == ARM
+        assert states and len(states[-1].velocity) == 0  # the Interbotix simulator's empty field
+        assert any(t.child_frame_id == "px100/base_link" for m in tfs for t in m.transforms)

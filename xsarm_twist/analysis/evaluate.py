@@ -58,6 +58,15 @@ def events_from_recording(rec, model: RobotModel) -> list[Event]:
     return [e for _, _, e in events]
 
 
+def _add_static(tf: TfGraph, items, comp, world_frame: str, base_frame: str) -> None:
+    """Store static transforms and give the comparator the world → base pose once it is known."""
+    tf.set_transforms(items, static=True)
+    try:
+        comp.set_world_base(tf.lookup(world_frame, base_frame))
+    except TfError:
+        pass
+
+
 def replay(
     events: Iterable[Event],
     model: RobotModel | None = None,
@@ -84,11 +93,7 @@ def replay(
             stamp, q, qdot = ev.payload
             out.extend(comp.add_joint_state(stamp, q, qdot))
         elif ev.kind == "tf_static":
-            tf.set_transforms(ev.payload, static=True)
-            try:
-                comp.set_world_base(tf.lookup(world_frame, base_frame))
-            except TfError:
-                pass
+            _add_static(tf, ev.payload, comp, world_frame, base_frame)
         else:
             tf.set_transforms(ev.payload)
     out.sort(key=lambda c: c.stamp_ns)
@@ -139,11 +144,7 @@ def replay_classroom(
             if latest is None or ev.payload[0] > latest[0]:
                 previous, latest = latest, ev.payload
         elif ev.kind == "tf_static":
-            tf.set_transforms(ev.payload, static=True)
-            try:
-                comp.set_world_base(tf.lookup(world_frame, base_frame))
-            except TfError:
-                pass
+            _add_static(tf, ev.payload, comp, world_frame, base_frame)
         elif ev.kind == "tf":
             tf.set_transforms(ev.payload)
     return TwistSeries.from_comparisons(out, estimator="classroom", qdot_source="measured")

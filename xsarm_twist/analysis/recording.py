@@ -24,7 +24,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
-from xsarm_twist.ros.tf_graph import TransformItem
+from xsarm_twist.ros.tf_graph import TransformItem, stamp_to_ns, tf_message_items
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: The recorder's metadata record (see :mod:`xsarm_twist.ros.recorder`).
@@ -211,26 +211,6 @@ def _normal_type(name: str) -> str:
     return f"{parts[0]}/msg/{parts[-1]}" if len(parts) in (2, 3) else name
 
 
-def _stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def _transform_items(msg) -> list[TransformItem]:
-    items = []
-    for ts in msg.transforms:
-        t, r = ts.transform.translation, ts.transform.rotation
-        items.append(
-            TransformItem(
-                parent=ts.header.frame_id,
-                child=ts.child_frame_id,
-                stamp_ns=_stamp_ns(ts.header.stamp),
-                translation=(float(t.x), float(t.y), float(t.z)),
-                quaternion_xyzw=(float(r.x), float(r.y), float(r.z), float(r.w)),
-            )
-        )
-    return items
-
-
 def _twist_row(twist) -> list[float]:
     a, v = twist.angular, twist.linear
     return [a.x, a.y, a.z, v.x, v.y, v.z]
@@ -338,18 +318,18 @@ class _Collector:
                 )
             if len(set(names)) != len(names):
                 raise ValueError(f"joint names repeat: {names}")
-            self.js.append((_stamp_ns(msg.header.stamp), log_time, names, pos, vel, eff))
+            self.js.append((stamp_to_ns(msg.header.stamp), log_time, names, pos, vel, eff))
         elif role == "tf":
-            self.tf.append((log_time, _transform_items(msg)))
+            self.tf.append((log_time, tf_message_items(msg)))
         elif role == "tf_static":
-            self.tf_static.append((log_time, _transform_items(msg)))
+            self.tf_static.append((log_time, tf_message_items(msg)))
         elif role == "phases":
             self.phases.append((log_time, str(msg.data)))
         elif role in ("end_eff_vel", "vel_err"):
             self.twists[role].append((log_time, log_time, _twist_row(msg), ""))
         else:
             self.twists[role].append(
-                (_stamp_ns(msg.header.stamp), log_time, _twist_row(msg.twist), str(msg.header.frame_id))
+                (stamp_to_ns(msg.header.stamp), log_time, _twist_row(msg.twist), str(msg.header.frame_id))
             )
 
 

@@ -246,7 +246,8 @@ def _log_pairs_chunked(Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
 
 
 def _log_pairs_components(A: list, B: list):
-    """log(T_b T_a⁻¹) from component lists; the operation order matches :func:`_log_pair_scalar`."""
+    """Components of T_b T_a⁻¹ from the 12 varying entries of each (R row-major with p per row:
+    a00, a01, a02, ap0, a10, ...): arrays for the batch, plain floats for one pair."""
     a00, a01, a02, ap0, a10, a11, a12, ap1, a20, a21, a22, ap2 = A
     b00, b01, b02, bp0, b10, b11, b12, bp1, b20, b21, b22, bp2 = B
     # R = R_b R_aᵀ
@@ -289,22 +290,10 @@ def log_pairs(T_prev, T_next) -> np.ndarray:
 
 
 def _log_pair_scalar(A: list, B: list):
-    """Plain-float log(T_b T_a⁻¹) for nested-list poses A, B (same operation order as the batch)."""
-    (a00, a01, a02, ap0), (a10, a11, a12, ap1), (a20, a21, a22, ap2) = A[0], A[1], A[2]
-    (b00, b01, b02, bp0), (b10, b11, b12, bp1), (b20, b21, b22, bp2) = B[0], B[1], B[2]
-    r00 = b00 * a00 + b01 * a01 + b02 * a02
-    r01 = b00 * a10 + b01 * a11 + b02 * a12
-    r02 = b00 * a20 + b01 * a21 + b02 * a22
-    r10 = b10 * a00 + b11 * a01 + b12 * a02
-    r11 = b10 * a10 + b11 * a11 + b12 * a12
-    r12 = b10 * a20 + b11 * a21 + b12 * a22
-    r20 = b20 * a00 + b21 * a01 + b22 * a02
-    r21 = b20 * a10 + b21 * a11 + b22 * a12
-    r22 = b20 * a20 + b21 * a21 + b22 * a22
-    p0 = bp0 - (r00 * ap0 + r01 * ap1 + r02 * ap2)
-    p1 = bp1 - (r10 * ap0 + r11 * ap1 + r12 * ap2)
-    p2 = bp2 - (r20 * ap0 + r21 * ap1 + r22 * ap2)
-    return _log_se3_scalar(r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2)
+    """Plain-float log(T_b T_a⁻¹) for nested-list poses A, B (the batch's arithmetic, on floats)."""
+    flat_a = A[0][:4] + A[1][:4] + A[2][:4]
+    flat_b = B[0][:4] + B[1][:4] + B[2][:4]
+    return _log_se3_scalar(*_log_pairs_components(flat_a, flat_b))
 
 
 # --------------------------------------------------------------------------------------------

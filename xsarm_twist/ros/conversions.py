@@ -19,7 +19,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped
 
 from xsarm_twist.core.lie import ANG, LIN, quaternion_xyzw_from_rotation
-from xsarm_twist.ros.tf_graph import TransformItem
+from xsarm_twist.ros.tf_graph import stamp_to_ns, tf_message_items  # noqa: F401 - re-exported for the nodes
 
 
 class MessageError(ValueError):
@@ -27,11 +27,6 @@ class MessageError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------- time
-def stamp_to_ns(stamp: TimeMsg) -> int:
-    """``builtin_interfaces/Time`` → integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def ns_to_stamp(ns: int) -> TimeMsg:
     """Integer nanoseconds (≥ 0) → ``builtin_interfaces/Time``."""
     ns = int(ns)
@@ -89,23 +84,6 @@ def joint_sample(msg, joint_names: Sequence[str]) -> JointSample:
 
 
 # ------------------------------------------------------------------------------------ transforms
-def tf_message_items(msg) -> list[TransformItem]:
-    """``tf2_msgs/TFMessage`` → :class:`TransformItem` list (validated later by the TF graph)."""
-    items = []
-    for ts in msg.transforms:
-        t, r = ts.transform.translation, ts.transform.rotation
-        items.append(
-            TransformItem(
-                parent=ts.header.frame_id,
-                child=ts.child_frame_id,
-                stamp_ns=stamp_to_ns(ts.header.stamp),
-                translation=(t.x, t.y, t.z),
-                quaternion_xyzw=(r.x, r.y, r.z, r.w),
-            )
-        )
-    return items
-
-
 def transform_msg(T_parent_child: np.ndarray) -> Transform:
     """4×4 rigid transform → ``geometry_msgs/Transform`` (quaternion x, y, z, w)."""
     T = np.asarray(T_parent_child, dtype=float)

@@ -1,7 +1,8 @@
 """A TF graph: time-stamped rigid transforms between named frames, looked up and interpolated.
 
-Pure Python + numpy (no rclpy) so it can be filled and tested by hand; the nodes feed it from
-``/tf`` and ``/tf_static`` through :func:`xsarm_twist.ros.conversions.tf_message_items`.
+Pure Python + numpy (no rclpy) so it can be filled and tested by hand, and so the offline analysis
+uses it too; the nodes and the recording reader feed it from ``/tf`` and ``/tf_static`` messages
+through :func:`tf_message_items` (any object shaped like ``tf2_msgs/TFMessage``).
 
 Conventions follow tf2_ros: ``lookup(target, source, t)`` returns ``T_target_source``, the pose of
 ``source`` in ``target`` (``p_target = T_target_source @ p_source``). Each frame has one parent.
@@ -67,6 +68,31 @@ class TransformItem:
     stamp_ns: int
     translation: tuple[float, float, float]
     quaternion_xyzw: tuple[float, float, float, float]
+
+
+def stamp_to_ns(stamp) -> int:
+    """A ``builtin_interfaces/Time`` (or any object with ``sec``, ``nanosec``) → integer ns."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def tf_message_items(msg) -> list[TransformItem]:
+    """A ``tf2_msgs/TFMessage`` (or a decoded copy of one) → :class:`TransformItem` list.
+
+    Nothing is validated here: :meth:`TfGraph.set_transforms` rejects what cannot be used.
+    """
+    items = []
+    for ts in msg.transforms:
+        t, r = ts.transform.translation, ts.transform.rotation
+        items.append(
+            TransformItem(
+                parent=ts.header.frame_id,
+                child=ts.child_frame_id,
+                stamp_ns=stamp_to_ns(ts.header.stamp),
+                translation=(float(t.x), float(t.y), float(t.z)),
+                quaternion_xyzw=(float(r.x), float(r.y), float(r.z), float(r.w)),
+            )
+        )
+    return items
 
 
 @dataclass
