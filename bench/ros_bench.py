@@ -59,6 +59,50 @@ def monitor_cost(n: int = 3000) -> dict:
     return {"core_comparison_us": core_us, "tf_graph_and_comparison_us": graph_us, "samples": n}
 
 
+def monitor_wake_penalty(n: int = 300) -> dict:
+    """The monitor's callbacks, no DDS: TF arrival → /vel_err published, back to back against with
+    a 10 ms idle gap before each sample (what 100 Hz looks like to the CPU). On a VM the same work
+    takes several times longer right after an idle gap (caches, clock and vCPU wake-up); this puts
+    a number on it beside the end-to-end figures."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from tf2_msgs.msg import TFMessage
+
+    from xsarm_twist.core.kinematics import fk_space
+    from xsarm_twist.core.model import px100_model
+    from xsarm_twist.ros.conversions import ns_to_stamp, transform_stamped
+    from xsarm_twist.ros.monitor_node import TwistMonitorNode
+
+    model = px100_model()
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    node = TwistMonitorNode(context=ctx, parameter_overrides=[Parameter("measure_latency", value=True)])
+    out = {}
+    try:
+        k = 0
+        for label, gap in (("back_to_back", 0.0), ("after_10ms_idle", 0.01)):
+            node.latency_log.clear()
+            for _ in range(n):
+                q, _ = _trajectory(k * 0.01)
+                stamp = 1_000_000_000 + k * 10_000_000
+                js = JointState(name=ARM, position=q.tolist())
+                js.header.stamp = ns_to_stamp(stamp)
+                node._on_joint_state(js)
+                node._on_tf(TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", stamp,
+                                                                    fk_space(model, q))]))
+                k += 1
+                if gap:
+                    time.sleep(gap)
+            lat = np.array(node.latency_log, dtype=float)[:, 0] * 1e-3
+            out[label] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    out["idle_penalty_p50"] = out["after_10ms_idle"]["p50_us"] / out["back_to_back"]["p50_us"]
+    return out
+
+
 def latency(rate_hz: float, seconds: float) -> dict:
     """TF arrival → ``/vel_err`` published (and → every output published), inside the monitor,
     with a feeder process publishing joint states and TF in real time at ``rate_hz``; plus the DDS
@@ -160,6 +204,8 @@ def run() -> dict:
     out["simulator"] = simulator_rtf()
     print("  demo --fast wall time ...", file=sys.stderr, flush=True)
     out["demo_fast"] = demo_wall()
+    print("  monitor wake-up penalty ...", file=sys.stderr, flush=True)
+    out["monitor_wake"] = monitor_wake_penalty()
     for rate, secs in ((100.0, 5.0), (1000.0, 3.0)):
         print(f"  end-to-end latency at {rate:g} Hz ...", file=sys.stderr, flush=True)
         out[f"latency_{int(rate)}hz"] = latency(rate, secs)

@@ -43,14 +43,14 @@ def machine() -> dict:
 def table(results: dict) -> str:
     k = results["kinematics"]
     r = results["ros"]
-    lines = ["| measurement | value |", "|---|---|"]
-    for name, us in k.get("per_call_us", {}).items():
-        lines.append(f"| per call: {name} | {us:.2f} µs |")
-    for name, v in k.get("batch", {}).items():
-        if isinstance(v, (int, float)):
-            lines.append(f"| batch: {name} | {v:,.0f} |")
+    lines = ["| measurement | ours | Pinocchio | modern_robotics |", "|---|---|---|---|"]
+    for name, row in k.get("per_call_us", {}).items():
+        pin = row.get("pinocchio", row.get("pinocchio_log6"))
+        mr = row.get("modern_robotics", row.get("modern_robotics_log6"))
+        lines.append(f"| per call: {name} [µs] | {row['ours']:.2f} | {pin:.2f} | " + (f"{mr:.1f} |" if mr else "– |"))
+    lines += ["", "| measurement | value |", "|---|---|"]
     for name, v in k.get("ratios", {}).items():
-        lines.append(f"| ratio: {name} | {v:.3g} |")
+        lines.append(f"| {name} | {v:,.3g} |")
     mc = r["monitor_cost"]
     lines.append(f"| monitor: core comparison per pose sample | {mc['core_comparison_us']:.1f} µs |")
     lines.append(f"| monitor: TF graph + comparison per pose sample | {mc['tf_graph_and_comparison_us']:.1f} µs |")
@@ -61,8 +61,15 @@ def table(results: dict) -> str:
     for key in ("latency_100hz", "latency_1000hz"):
         lat = r[key]
         if lat.get("p50_ms") is not None:
-            lines.append(f"| TF → monitor → error round trip at {lat['rate_hz']:g} Hz: p50 / p99 | "
-                         f"{lat['p50_ms']:.2f} / {lat['p99_ms']:.2f} ms ({lat['received']}/{lat['sent']}) |")
+            lines.append(f"| monitor at {lat['rate_hz']:g} Hz (feeder process): TF arrival → /vel_err published, "
+                         f"p50 / p99 | {lat['p50_ms']:.2f} / {lat['p99_ms']:.2f} ms ({lat['received']}/{lat['sent']}) |")
+            lines.append(f"| monitor at {lat['rate_hz']:g} Hz: DDS transport feeder → monitor, p50 / p99 | "
+                         f"{lat['transport_p50_ms']:.2f} / {lat['transport_p99_ms']:.2f} ms |")
+    wake = r.get("monitor_wake")
+    if wake:
+        lines.append(f"| monitor, no DDS: TF → /vel_err back to back / after a 10 ms idle gap, p50 | "
+                     f"{wake['back_to_back']['p50_us']:.0f} / {wake['after_10ms_idle']['p50_us']:.0f} µs "
+                     f"({wake['idle_penalty_p50']:.1f}×) |")
     return "\n".join(lines)
 
 

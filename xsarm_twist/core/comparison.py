@@ -50,14 +50,15 @@ class Comparison:
         V_measured_world: Twist from the pose stream [rad/s, m/s], shape (6,).
         V_jacobian_world: ``Ad(T_world_base) J_base(q) q̇`` [rad/s, m/s], shape (6,).
         error_world: ``V_measured_world − V_jacobian_world``, shape (6,).
-        p_dot_world: Velocity of the end-effector point (not v_s, pitfall 12) [m/s], shape (3,).
-        contributions_world: Row i is joint i's share ``Ad·J_i q̇_i`` of the Jacobian twist, (n, 6).
         q: Joint positions at ``stamp_ns`` [rad], (n,).
         qdot: Joint velocities used [rad/s], (n,).
         straight_arm_distance: Distance of the elbow from the straight-arm singularity [rad].
         qdot_source: ``measured`` or ``positions``.
-        yoshikawa: sqrt(det(J_eeᵀ J_ee)) at q, as :func:`~xsarm_twist.core.kinematics.manipulability`.
-        condition_number: σ_max/σ_min of J_ee at q (inf when singular).
+        J_world: ``Ad(T_world_base) J_base(q)``, (6, n).
+        T_world_ee: Pose of the end effector at q from the model [m], (4, 4).
+
+    The derived quantities (:attr:`p_dot_world`, :attr:`contributions_world`, :meth:`measures`)
+    are computed on demand, so the monitor can publish the twists first.
     """
 
     stamp_ns: int
@@ -65,19 +66,39 @@ class Comparison:
     V_measured_world: np.ndarray
     V_jacobian_world: np.ndarray
     error_world: np.ndarray
-    p_dot_world: np.ndarray
-    contributions_world: np.ndarray
     q: np.ndarray
     qdot: np.ndarray
     straight_arm_distance: float
     qdot_source: str
-    yoshikawa: float = float("nan")
-    condition_number: float = float("nan")
+    J_world: np.ndarray
+    T_world_ee: np.ndarray
 
     @property
     def near_singular(self) -> bool:
         return self.straight_arm_distance < NEAR_SINGULAR_RAD
 
+    @property
+    def p_dot_world(self) -> np.ndarray:
+        """Velocity of the end-effector point, ṗ = v + ω × p (not v, pitfall 12) [m/s], (3,)."""
+        w, v, p = self.V_jacobian_world[ANG], self.V_jacobian_world[LIN], self.T_world_ee[:3, 3]
+        return np.array([v[0] + w[1] * p[2] - w[2] * p[1],
+                         v[1] + w[2] * p[0] - w[0] * p[2],
+                         v[2] + w[0] * p[1] - w[1] * p[0]])
+
+    @property
+    def contributions_world(self) -> np.ndarray:
+        """Row i: joint i's share ``J_world[:, i] q̇_i`` of the Jacobian twist, (n, 6)."""
+        return (self.J_world * self.qdot).T
+
+    def measures(self) -> tuple[float, float]:
+        """(Yoshikawa measure sqrt(det(J_eeᵀ J_ee)), condition number of J_ee) at q.
+
+        The definitions of :func:`~xsarm_twist.core.kinematics.manipulability` (body Jacobian, so
+        the values do not depend on where the base origin is), from the J already computed.
+        """
+        J_ee = adjoint(inverse_se3(self.T_world_ee)) @ self.J_world
+        sv = np.linalg.svd(J_ee, compute_uv=False)
+        return float(np.prod(sv)), (float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))
 
 class JointHistory:
     """A bounded, time-sorted buffer of joint states with interpolation at any covered instant."""
@@ -270,13 +291,8 @@ class TwistComparator:
         qdot = np.asarray(qdot, dtype=float)
         T_base_ee, J_base = fk_and_jacobian_space(self.model, q)
         J_world = self._Ad_world_base @ J_base
-        contributions = (J_world * qdot).T
         V_jac = J_world @ qdot
-        p_world = (self.T_world_base @ T_base_ee)[:3, 3]
-        p_dot = V_jac[LIN] + np.cross(V_jac[ANG], p_world)
         V_measured = np.asarray(V_measured, dtype=float)
-        # singular values of the body Jacobian: the measures do not depend on the base origin
-        sv = np.linalg.svd(adjoint(inverse_se3(T_base_ee)) @ J_base, compute_uv=False)
         self.last_reason = None
         return Comparison(
             stamp_ns=int(t_ns),
@@ -284,14 +300,12 @@ class TwistComparator:
             V_measured_world=V_measured,
             V_jacobian_world=V_jac,
             error_world=V_measured - V_jac,
-            p_dot_world=p_dot,
-            contributions_world=contributions,
             q=q,
             qdot=qdot,
             straight_arm_distance=float(straight_arm_distance(q, self.model)),
             qdot_source=qdot_source,
-            yoshikawa=float(np.prod(sv)),
-            condition_number=float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
+            J_world=J_world,
+            T_world_ee=self.T_world_base @ T_base_ee,
         )
 
 

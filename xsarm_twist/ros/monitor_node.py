@@ -225,7 +225,8 @@ class TwistMonitorNode(Node):
         self.pub_pdot.publish(v)
         arr = Float64MultiArray()
         arr.layout.dim = [MultiArrayDimension(label="yoshikawa,condition,straight_arm_distance", size=3, stride=3)]
-        arr.data = [c.yoshikawa, c.condition_number, c.straight_arm_distance]
+        yoshikawa, condition = c.measures()
+        arr.data = [yoshikawa, condition, c.straight_arm_distance]
         self.pub_manip.publish(arr)
         for j, row in zip(self.joint_names, c.contributions_world):
             self.pub_contrib[j].publish(twist_stamped(row, frame, c.stamp_ns))
