@@ -149,7 +149,7 @@ def latency(rate_hz: float, seconds: float) -> dict:
     return out
 
 
-def simulator_rtf(sim_s: float = 10.0, repeats: int = 3) -> dict:
+def simulator_rtf(sim_s: float = 10.0, repeats: int = 5) -> dict:
     """Arm node + state publisher at 100 Hz (TF every joint state) on the lock-stepped clock."""
     import rclpy
     from rclpy.parameter import Parameter

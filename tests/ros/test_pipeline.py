@@ -358,3 +358,12 @@ def test_signal_to_the_commander_mid_dance_is_followed_by_a_zero_command_within_
         v = np.array(states[-1].velocity[:4])
         assert np.all(v == 0.0), f"the arm is still moving: {v}"
     assert sim.returncode is not None
+
+
+def test_fast_runs_are_deterministic(hardware_demo, tmp_path):
+    """The lock-stepped clock: a second run gives the same numbers to the last bit."""
+    again = run_demo(tmp_path)
+    for key in ("phases", "overall", "baseline_classroom"):
+        assert again[key] == hardware_demo[key]
+    assert again["run"]["live_comparisons"] == hardware_demo["run"]["live_comparisons"]
+    assert again["run"]["counts"] == hardware_demo["run"]["counts"]

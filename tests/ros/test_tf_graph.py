@@ -132,3 +132,18 @@ def test_static_only_chain_emits_nothing_and_identity_lookup():
     g.set_transform(item("world", "base", 0, (0, 0, 1)), static=True)
     assert seen == []
     np.testing.assert_allclose(g.lookup("base", "base"), np.eye(4))
+
+
+def test_samples_before_a_late_static_edge_are_emitted_once_it_arrives():
+    """/tf_static can reach a late reader after the first /tf: no sample may be lost to that."""
+    g = TfGraph()
+    seen = []
+    g.watch("world", "ee", lambda t, T: seen.append((t, T[0, 3])))
+    for k in range(1, 3):
+        g.set_transform(item("base", "ee", k * SEC, (k, 0, 0)))
+    assert seen == []  # world is unknown: nothing to emit yet
+    g.set_transform(item("world", "base", 0, (10, 0, 0)), static=True)
+    assert [t for t, _ in seen] == [SEC, 2 * SEC]
+    np.testing.assert_allclose([x for _, x in seen], [11, 12], atol=1e-12)
+    g.set_transform(item("base", "ee", 3 * SEC, (3, 0, 0)))
+    assert [t for t, _ in seen] == [SEC, 2 * SEC, 3 * SEC]

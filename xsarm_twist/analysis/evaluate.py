@@ -34,7 +34,9 @@ def events_from_recording(rec, model: RobotModel) -> list[Event]:
     """Merge a :class:`~xsarm_twist.analysis.recording.Recording`'s joint states and TF by log time.
 
     Joint states are mapped to the model's joints by name; at equal log times joint states go first
-    (a state publisher's TF is computed from the joint state logged with it).
+    (a state publisher's TF is computed from the joint state logged with it). Static transforms go
+    before everything: ``/tf_static`` is latched and holds at all times, but a recorder may log it
+    late (transient-local history arrives only once discovery completes).
     """
     js = rec.joint_states
     names = list(js.names)
@@ -51,7 +53,7 @@ def events_from_recording(rec, model: RobotModel) -> list[Event]:
         log = int(js.log_ns[k])
         events.append((log, 0, Event(log, "js", (int(js.stamps_ns[k]), q, qdot))))
     for log, items in rec.tf_static:
-        events.append((int(log), 1, Event(int(log), "tf_static", list(items))))
+        events.append((-1, 1, Event(int(log), "tf_static", list(items))))
     for log, items in rec.tf:
         events.append((int(log), 2, Event(int(log), "tf", list(items))))
     events.sort(key=lambda e: (e[0], e[1]))

@@ -92,6 +92,8 @@ class ArmSimNode(Node):
             q0 = list(self.motors.sleep_positions)
         self.bank = ServoBank(specs, self.profile, q0)
         self.gripper = next(iter(self.motors.grippers.items()), None)  # (name, GripperConfig) or None
+        self._gripper_index = self.joint_order.index(self.gripper[0]) if self.gripper is not None else -1
+        self._js_msg: JointState | None = None
         self._apply_mode_config()
 
         self._throttle = Throttle(self)
@@ -163,24 +165,27 @@ class ArmSimNode(Node):
         self.pub.publish(self._joint_state(reading, stamp))
 
     def _joint_state(self, reading, stamp_ns: int) -> JointState:
-        msg = JointState()
+        # one reusable message (publish() serialises it); the names never change
+        msg = self._js_msg
+        if msg is None:
+            msg = self._js_msg = JointState()
+            names = list(self.joint_order)
+            if self.gripper is not None:
+                names += [self.gripper[1].left_finger, self.gripper[1].right_finger]
+            msg.name = names
         msg.header.stamp = ns_to_stamp(stamp_ns)
-        names = list(self.joint_order)
-        positions = [float(v) for v in reading.positions]
+        positions = reading.positions.tolist()
         extra = 0
         if self.gripper is not None:
-            gname, g = self.gripper
-            angle = positions[names.index(gname)]
-            left = finger_position(angle, g.horn_radius, g.arm_length)
-            names += [g.left_finger, g.right_finger]
+            g = self.gripper[1]
+            left = float(finger_position(positions[self._gripper_index], g.horn_radius, g.arm_length))
             positions += [left, -left]
             extra = 2
-        msg.name = names
         msg.position = positions
         if reading.velocities is not None:
-            msg.velocity = [float(v) for v in reading.velocities] + [0.0] * extra
+            msg.velocity = reading.velocities.tolist() + [0.0] * extra
         if reading.efforts is not None:
-            msg.effort = [float(v) for v in reading.efforts] + [0.0] * extra
+            msg.effort = reading.efforts.tolist() + [0.0] * extra
         return msg
 
     # ------------------------------------------------------------------ topics

@@ -26,6 +26,8 @@ from xsarm_twist.ros.conversions import ns_to_stamp
 
 #: Sim time starts here rather than at 0, so that "no stamp yet" (0) is never a valid sample time.
 SIM_START_NS = 1_000_000_000
+#: Wall time without any delivery after which discovery counts as settled [s].
+SETTLE_S = 0.05
 
 
 class Runner:
@@ -91,6 +93,18 @@ class Runner:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if all(p.get_subscription_count() >= wanted[p.topic_name] for p in pubs):
+                break
+            time.sleep(0.002)
+        else:
+            return False
+        # Matching is not the end of discovery: a transient-local reader (/tf_static) gets the
+        # writer's history some milliseconds later, asynchronously. Run callbacks (no sim time
+        # passes) until nothing has arrived for SETTLE_S, so every run starts from the same state.
+        quiet_since = time.monotonic()
+        while time.monotonic() < deadline:
+            if self._drain_rounds() > 0:
+                quiet_since = time.monotonic()
+            elif time.monotonic() - quiet_since > SETTLE_S:
                 return True
             time.sleep(0.002)
         return False
@@ -114,6 +128,9 @@ class Runner:
         """Run ready callbacks until none is ready; return how many ran."""
         if self._unmatched:
             self.wait_for_matching()
+        return self._drain_rounds(max_callbacks)
+
+    def _drain_rounds(self, max_callbacks: int = 100_000) -> int:
         # One wait yields what was ready when it was taken; a callback's own publications are only
         # seen by the next wait. Rounds repeat until one finds nothing, so a whole chain of hops
         # (arm -> state publisher -> monitor -> recorder) completes within the step.

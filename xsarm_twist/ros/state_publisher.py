@@ -20,7 +20,7 @@ from tf2_msgs.msg import TFMessage
 from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
-from xsarm_twist.ros.conversions import MessageError, stamp_to_ns, transform_stamped
+from xsarm_twist.ros.conversions import stamp_to_ns, transform_stamped
 from xsarm_twist.ros.node_utils import (
     STATE_QOS,
     TF_QOS,
@@ -126,6 +126,8 @@ class StatePublisherNode(Node):
         self.tree = StateTree(urdf)
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
         self._last_ns: int | None = None
+        self._reuse: dict[str, TransformStamped] = {}
+        self._tf_msg = TFMessage()
         self._throttle = Throttle(self)
         self.tf_pub = quiet_publisher(self, TFMessage, "/tf", TF_QOS)
         self.tf_static_pub = quiet_publisher(self, TFMessage, "/tf_static", TF_STATIC_QOS)
@@ -144,17 +146,13 @@ class StatePublisherNode(Node):
         self.tf_static_pub.publish(msg)
 
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            names, positions = list(msg.name), list(msg.position)
-            if len(names) != len(positions):
-                raise MessageError(f"JointState has {len(names)} names but {len(positions)} positions")
-            values = {n: float(p) for n, p in zip(names, positions) if np.isfinite(p)}
-            if len(values) != len(names):
-                raise MessageError("JointState has non-finite positions; those joints are skipped")
-        except MessageError as exc:
-            self._throttle.warn("bad_state", f"joint_states: {exc}")
-            if "non-finite" not in str(exc):
-                return
+        names, positions = msg.name, msg.position
+        if len(names) != len(positions):
+            self._throttle.warn("bad_state", f"joint_states ignored: {len(names)} names but {len(positions)} positions")
+            return
+        values = {n: p for n, p in zip(names, positions.tolist()) if math.isfinite(p)}
+        if len(values) != len(names):
+            self._throttle.warn("non_finite", "joint_states: non-finite positions; those joints are skipped")
         stamp = stamp_to_ns(msg.header.stamp)
         if self._last_ns is not None:
             if stamp < self._last_ns:
@@ -166,7 +164,20 @@ class StatePublisherNode(Node):
         if not poses:
             return
         self._last_ns = stamp
-        self.tf_pub.publish(TFMessage(transforms=[_transform_stamped(a, b, msg.header.stamp, p, q) for a, b, p, q in poses]))
+        # the messages are serialised by publish(): one reusable TransformStamped per joint
+        transforms = []
+        for parent, child, p, q in poses:
+            ts = self._reuse.get(child)
+            if ts is None:
+                ts = self._reuse[child] = _transform_stamped(parent, child, msg.header.stamp, p, q)
+            else:
+                ts.header.stamp = msg.header.stamp
+                t, r = ts.transform.translation, ts.transform.rotation
+                t.x, t.y, t.z = p
+                r.x, r.y, r.z, r.w = q
+            transforms.append(ts)
+        self._tf_msg.transforms = transforms
+        self.tf_pub.publish(self._tf_msg)
 
 
 def main(args=None) -> int:

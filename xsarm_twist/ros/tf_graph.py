@@ -188,7 +188,8 @@ class TfGraph:
                     touched.append((item.child, item.stamp_ns))
             else:
                 self._reject(reason)
-        if touched and self._watches:
+        # a static edge can complete a chain whose moving samples are already waiting
+        if self._watches and (touched or (static and stored)):
             self._notify(touched)
         return stored
 
@@ -348,7 +349,9 @@ class TfGraph:
             try:
                 t_edges, s_edges = self.chain(w.target, w.source)
             except TfError:
-                continue  # not connected yet
+                # not connected yet (e.g. /tf_static not received): keep the samples for later
+                w.pending = sorted(set(w.pending) | {stamp for _, stamp in touched})[-self._max_pending:]
+                continue
             members = set(t_edges) | set(s_edges)
             moving = [c for c in members if not self._edges[c].static]
             if not moving:
