@@ -24,11 +24,16 @@ export PYTHONDONTWRITEBYTECODE := 1
 DEMO_ARGS ?= --fast --out runs/demo
 TEST_ARGS ?=
 
-.PHONY: help env demo test bench lint clean
+# Python 3.10 (ROS 2 Humble's) for the compatibility run; empty if this machine has none.
+PY310  ?= $(firstword $(foreach p,$(wildcard $(HOME)/.pyenv/versions/3.10*/bin/python3.10) /usr/bin/python3.10 /usr/local/bin/python3.10,$(if $(wildcard $(p)),$(p))))
+VENV310 ?= .venv310
+
+.PHONY: help env demo test test-py310 bench lint clean
 
 help:
 	@echo "make demo   - run the PX100 dance on the embedded simulator and print the error table"
 	@echo "make test   - run the tests (bootstraps .venv on first use)"
+	@echo "make test-py310 - core and sim tests on Python 3.10 with Humble's numpy 1.21 (if a 3.10 exists)"
 	@echo "make bench  - benchmarks; writes bench/results.json"
 	@echo "make lint   - ruff (py310 target) and a Python 3.10 syntax check"
 	@echo "make clean  - remove .venv"
@@ -65,6 +70,19 @@ demo: env
 test: env
 	@$(PY) -m pytest $(TEST_ARGS)
 
+$(VENV310)/.stamp: requirements/py310-compat.txt
+	@echo "[py310] creating $(VENV310) with $(PY310) and Humble's numpy/scipy"
+	@$(PY310) -m venv $(VENV310)
+	@$(VENV310)/bin/python -m pip install -q -r requirements/py310-compat.txt 2>&1 | grep -v "^WARNING: Location" || true
+	@$(VENV310)/bin/python -c "import numpy, scipy, yaml, pytest" || { echo "error: py310 dependency install failed"; exit 1; }
+	@touch $@
+
+test-py310:
+	@if [ -z "$(PY310)" ]; then echo "test-py310: no Python 3.10 on this machine: skipped"; else \
+	  $(MAKE) --no-print-directory $(VENV310)/.stamp && \
+	  PYTHONPATH=$(CURDIR) $(VENV310)/bin/python -m pytest -q -p no:cacheprovider tests/core tests/sim \
+	    --deselect tests/core/test_imports_without_ros.py::test_core_sim_analysis_import_without_ros; fi
+
 bench: env
 	@$(PY) bench/run.py
 
@@ -73,4 +91,4 @@ lint: env
 	@$(PY) -m pytest -q tests/test_py310_syntax.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) $(VENV310) build *.egg-info
