@@ -53,6 +53,7 @@ class Runner:
             self._clock_pub = self._clock_node.create_publisher(Clock, "/clock", 10)
         self.stop_requested = False
         self._unmatched = False
+        self._feeds: dict = {}
 
     def node_kwargs(self) -> dict:
         """Keyword arguments to construct a node for this runner.
@@ -85,6 +86,7 @@ class Runner:
         samples of a run are never dropped. Returns False if the timeout expired first.
         """
         self._unmatched = False
+        self._update_feeds()
         wanted: dict[str, int] = {}
         for node in self.nodes:
             for sub in node.subscriptions:
@@ -132,24 +134,37 @@ class Runner:
 
     def _drain_rounds(self, max_callbacks: int = 100_000) -> int:
         # One wait yields what was ready when it was taken; a callback's own publications are only
-        # seen by the next wait. Rounds repeat until one finds nothing, so a whole chain of hops
-        # (arm -> state publisher -> monitor -> recorder) completes within the step.
+        # seen by the next wait. Rounds repeat while the last one ran a callback of a node that can
+        # hand work to another node of this runner, so a whole chain of hops (arm -> state
+        # publisher -> monitor -> recorder) completes within the step.
         ran = 0
         while ran < max_callbacks:
             round_ran = 0
+            more = False
             while True:
                 try:
-                    handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
+                    handler, _, node = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
                 except (rclpy.executors.TimeoutException, rclpy.executors.ShutdownException):
                     break
                 handler()
                 if handler.exception() is not None:
                     raise handler.exception()
                 round_ran += 1
+                more = more or self._feeds.get(node, True)
             ran += round_ran
-            if round_ran == 0:
+            if round_ran == 0 or not more:
                 break
         return ran
+
+    def _update_feeds(self) -> None:
+        """Which nodes can make work for another node of this runner within a step: those that
+        publish to a topic a runner node subscribes to, or that have service clients or servers
+        (requests and responses are delivered like messages). Others end a drain early."""
+        subscribed = {s.topic_name for n in self.nodes for s in n.subscriptions}
+        self._feeds = {
+            n: any(p.topic_name in subscribed for p in n.publishers) or bool(list(n.clients) or list(n.services))
+            for n in self.nodes
+        }
 
     def _next_deadline_ns(self) -> int:
         step = self._max_step_ns
