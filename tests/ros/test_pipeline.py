@@ -367,3 +367,22 @@ def test_fast_runs_are_deterministic(hardware_demo, tmp_path):
         assert again[key] == hardware_demo[key]
     assert again["run"]["live_comparisons"] == hardware_demo["run"]["live_comparisons"]
     assert again["run"]["counts"] == hardware_demo["run"]["counts"]
+
+
+def test_pitfall_10_measured_velocities_asked_for_but_absent_is_reported_not_a_crash():
+    model = px100_model()
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        monitor, probe, js, tf = _monitor_world(runner, qdot_source="measured")
+        t0 = runner.now_ns
+        for k in range(5):
+            q, _ = _analytic(k * 0.01)
+            _publish_state(js, tf, model, t0 + k * 10_000_000, q, None)  # empty velocity field
+            runner.drain()
+        assert probe.received["/px100/twist/error"] == []
+        assert any(key.startswith("pose_") for key in monitor._throttle.counts)
+        assert "no velocities" in monitor.comparator.last_reason
+        for k in range(5, 8):  # the next data with velocities is used at once
+            q, qd = _analytic(k * 0.01)
+            _publish_state(js, tf, model, t0 + k * 10_000_000, q, qd)
+            runner.drain()
+        assert len(probe.received["/px100/twist/error"]) >= 2

@@ -183,12 +183,15 @@ class TwistMonitorNode(Node):
             self._publish(c)
             return
         reason = self.comparator.last_reason or ""
-        if "no joint states" in reason:
-            self._throttle.warn("no_js", f"pose at {stamp_ns * 1e-9:.3f} s: {reason}")
-        elif self.comparator.joints.stamps:
+        if self.comparator.joints.stamps:
             age = (stamp_ns - self.comparator.joints.stamps[-1]) * 1e-9
             if age > STALE_S:
                 self._throttle.warn("stale", f"joint states are {age:.2f} s older than TF: stale data")
+                return
+        if reason and not reason.startswith(("first pose", "waiting")):
+            # e.g. no joint states around the instant, a repeated stamp, or no velocity field with
+            # qdot_source measured: say so, or the user sees silence on /vel_err
+            self._throttle.warn(f"pose_{reason[:20]}", f"pose at {stamp_ns * 1e-9:.3f} s gave no comparison: {reason}")
 
     def _on_classroom_tick(self) -> None:
         s = self._latest_state
