@@ -80,7 +80,7 @@ $(VENV310)/.stamp: requirements/py310-compat.txt
 test-py310:
 	@if [ -z "$(PY310)" ]; then echo "test-py310: no Python 3.10 on this machine: skipped"; else \
 	  $(MAKE) --no-print-directory $(VENV310)/.stamp && \
-	  PYTHONPATH=$(CURDIR) $(VENV310)/bin/python -m pytest -q -p no:cacheprovider tests/core tests/sim \
+	  PYTHONPATH=$(CURDIR) $(VENV310)/bin/python -m pytest -p no:cacheprovider tests/core tests/sim \
 	    --deselect tests/core/test_imports_without_ros.py::test_core_sim_analysis_import_without_ros; fi
 
 bench: env

@@ -73,6 +73,30 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+README = HERE.parent / "README.md"
+START, END = "<!-- bench:start (written by `make bench` from bench/results.json) -->", "<!-- bench:end -->"
+
+
+def update_readme(results: dict) -> bool:
+    """Rewrite the README's speed section between its markers from these results."""
+    if not README.exists():
+        return False
+    text = README.read_text()
+    if START not in text or END not in text:
+        return False
+    m = results["machine"]
+    section = (
+        f"Measured by `make bench` on {results['date']} on this project's CI machine kind ({m['cpu']}, "
+        f"{m['cores']} cores, Python {m['python']}, numpy {m['numpy']}), single-threaded BLAS, all in one run "
+        "(`bench/results.json`). The machine is a shared VM: absolute times move by ±50 % between runs, "
+        "the side-by-side ratios much less.\n\n" + table(results)
+    )
+    i = text.index(START) + len(START)
+    j = text.index(END)
+    README.write_text(text[:i] + "\n" + section + "\n" + text[j:])
+    return True
+
+
 def main() -> int:
     t0 = time.perf_counter()
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
@@ -87,6 +111,8 @@ def main() -> int:
     out = HERE / "results.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(table(results))
+    if update_readme(results):
+        print(f"updated the speed section of {README}")
     print(f"\nmachine: {results['machine']['cpu']} ({results['machine']['cores']} cores), "
           f"Python {results['machine']['python']}; wrote {out}")
     return 0
