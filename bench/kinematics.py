@@ -74,7 +74,7 @@ def run(n_batch: int = 100_000, quick: bool = False) -> dict:
     from xsarm_twist.core.model import px100_model
     from xsarm_twist.resources import data_path
 
-    number, repeat = (2_000, 3) if quick else (20_000, 15)
+    number, repeat = (2_000, 3) if quick else (10_000, 40)  # many short repeats: a noisy neighbour hits few
     batch_repeat = 2 if quick else 10  # the VM is noisy: 21–40 ms for the same 100 000-batch
     model = px100_model()
     rng = np.random.default_rng(0)
