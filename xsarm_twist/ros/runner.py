@@ -3,11 +3,12 @@
 ``fast=True``: the runner owns the clock. It advances time straight to the next timer deadline of
 any node, sets every node's ROS clock to it (the same override ``use_sim_time`` applies from
 ``/clock``, set directly so that no ``/clock`` callback runs per node and step), publishes
-``/clock`` when a process outside this one subscribes to it, and runs callbacks until none is
-ready before advancing again. Messages between nodes of one process are delivered by Fast DDS
-intra-process inside ``publish``, so each step's chain (arm → joint state → TF → monitor →
-recorder) completes within that step: a run is deterministic and limited only by CPU, not by wall
-time. ``fast=False``: plain real-time spinning.
+``/clock`` when a process outside this one subscribes to it, and runs callbacks in rounds until
+no node has work left for another before advancing again. Messages between nodes of one process
+are delivered by Fast DDS intra-process inside ``publish``, so each step's chain (arm → joint
+state → TF → monitor → recorder) completes within that step. Before the first step it waits, in
+wall time, for discovery and for transient-local history (``/tf_static``), so a run is
+deterministic and limited only by CPU, not by wall time. ``fast=False``: plain real-time spinning.
 """
 
 from __future__ import annotations
