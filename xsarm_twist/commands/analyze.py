@@ -19,6 +19,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from xsarm_twist.commands.common import add_twist_options
+
 PROG = "xsarm-twist analyze"
 
 
@@ -28,9 +30,6 @@ def _capitalized(text: str) -> str:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``analyze`` subcommand."""
-    from xsarm_twist.core.comparison import QDOT_SOURCES
-    from xsarm_twist.core.estimators import ESTIMATORS
-
     p = subparsers.add_parser(
         "analyze",
         help="re-evaluate a recording (MCAP) with every estimator; summary.json and report.html",
@@ -39,10 +38,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("recording", metavar="RUN.mcap", help="the MCAP file")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: <folder of RUN.mcap>/analysis)")
-    p.add_argument("--estimator", choices=ESTIMATORS, default=None,
-                   help="main estimator (default: the recording's, else log_midpoint)")
-    p.add_argument("--qdot-source", choices=QDOT_SOURCES, default=None,
-                   help="joint velocities for J_s q̇ (default: the recording's, else positions)")
+    add_twist_options(p, from_recording=True)
     p.add_argument("--profile", default=None, help="label for summary.json's profile (default: the recording's)")
     p.add_argument("--animation", action="store_true", help="also render the arm as an animated GIF (a few s)")
     p.add_argument("--animation-frames", type=int, default=120, metavar="N",

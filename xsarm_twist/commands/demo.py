@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from xsarm_twist.commands.common import add_twist_options
+
 PROFILES = ("hardware", "interbotix-sim", "ideal")
 
 
@@ -32,11 +34,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--dance", metavar="FILE", default=None, help="dance file (default: dances/handout.yaml)")
     p.add_argument("--fast", action="store_true", help="simulated clock, as fast as the CPU allows (deterministic)")
     p.add_argument("--out", metavar="DIR", default="runs/demo", help="output folder (default: runs/demo)")
-    p.add_argument("--estimator", default="log_midpoint", choices=("log_midpoint", "midpoint_inverse", "central", "classroom"),
-                   help="how the monitor derives the measured twist from TF (default: log_midpoint)")
-    p.add_argument("--qdot-source", default="positions", choices=("positions", "measured", "auto"),
-                   help="joint velocities for J q̇: secant of the joint positions over the pose interval (default), "
-                        "the servo's reported velocities, or auto (reported when present)")
+    add_twist_options(p)
     p.add_argument("--rate", type=float, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
     p.add_argument("--tf-rate", type=float, default=None, metavar="HZ",
                    help="state publisher cap (default: 20 Hz like robot_state_publisher; the joint-state rate "

@@ -10,17 +10,13 @@ from __future__ import annotations
 import argparse
 import os
 
+from xsarm_twist.commands.common import add_twist_options
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from xsarm_twist.core.estimators import ESTIMATORS
-
     p = subparsers.add_parser("monitor", help="run the twist monitor node (measured vs Jacobian twist)",
                               description=__doc__.splitlines()[0].split(": ", 1)[1])
-    p.add_argument("--estimator", choices=ESTIMATORS, default="log_midpoint",
-                   help="how the measured twist is derived from TF (default: log_midpoint; classroom = the handout)")
-    p.add_argument("--qdot-source", choices=("positions", "measured", "auto"), default="positions",
-                   help="joint velocities for J q̇: secant of positions over the pose interval (default), "
-                        "reported velocities, or auto")
+    add_twist_options(p)
     p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.set_defaults(run=run)
