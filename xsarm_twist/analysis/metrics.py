@@ -84,6 +84,13 @@ class TwistSeries:
         )
 
 
+def format_percent(x, digits: int = 3, sep: str = "") -> str:
+    """A relative error as a percentage for tables: ``—`` when undefined, ``<0.001%`` when below it."""
+    if x is None or not np.isfinite(x):
+        return "—"
+    return f"<0.001{sep}%" if abs(x) < 1e-5 else f"{100 * x:.{digits}g}{sep}%"
+
+
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(x * x, axis=-1)))) if x.size else float("nan")
 

@@ -24,7 +24,7 @@ from html import escape
 from pathlib import Path
 
 from xsarm_twist.analysis import plots
-from xsarm_twist.analysis.metrics import TwistSeries
+from xsarm_twist.analysis.metrics import TwistSeries, format_percent
 from xsarm_twist.core.model import RobotModel, px100_model
 
 __all__ = ["write_report", "interpret", "SECTIONS"]
@@ -63,7 +63,7 @@ def _g(x, digits: int = 3) -> str:
 
 
 def _pct(x, digits: int = 3) -> str:
-    return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{100 * x:.{digits}g} %"
+    return format_percent(x, digits, sep=" ")
 
 
 ROUNDING = 1e-10

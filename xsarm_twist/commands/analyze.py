@@ -58,8 +58,7 @@ def format_estimators(summary: dict) -> str:
     lines = ["", "every estimator on the same messages (overall):",
              f"  {'estimator':<17} {'n':>5} {'RMS err ω':>10} {'rel ω':>8} {'RMS err v':>10} {'rel v':>8}"]
 
-    def pct(x):
-        return "—" if x is None else f"{100 * x:.3g}%"
+    from xsarm_twist.analysis.metrics import format_percent as pct
 
     for name, o in summary.get("estimators", {}).items():
         lines.append(f"  {name:<17} {o['samples']:>5} {o['rms_error_angular']:>10.3g} "

@@ -143,10 +143,7 @@ def format_table(summary: dict) -> str:
             f"{'RMS err v':>10} {'max v':>9} {'rel v':>7} | {'classroom rel ω':>15} {'rel v':>7}")
     lines = [head, "-" * len(head)]
 
-    def pct(x):
-        if x is None:
-            return "—"
-        return "<0.001%" if x < 1e-5 else f"{100 * x:.3g}%"
+    from xsarm_twist.analysis.metrics import format_percent as pct
 
     rows = [*summary["phases"], summary["overall"]]
     for p in rows:
