@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from xsarm_twist.commands.kinematics import _finite_float, _joint_values
+from xsarm_twist.commands.common import finite_float, joint_values
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -28,9 +28,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="each Jacobian column as a screw (axis, point, pitch, meaning) and each joint's share",
         description=" ".join(__doc__.split("\n\n")[1].split()),
     )
-    p.add_argument("--q", required=True, nargs="+", type=_finite_float, action=_joint_values("rad"),
+    p.add_argument("--q", required=True, nargs="+", type=finite_float, action=joint_values("rad"),
                    metavar="Q", help="joint positions waist shoulder elbow wrist_angle [rad]")
-    p.add_argument("--qdot", nargs="+", type=_finite_float, action=_joint_values("rad/s"), metavar="QDOT",
+    p.add_argument("--qdot", nargs="+", type=finite_float, action=joint_values("rad/s"), metavar="QDOT",
                    default=None, help="joint velocities [rad/s]: also show each joint's share of the twist")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)

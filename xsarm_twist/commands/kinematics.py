@@ -12,29 +12,7 @@ import argparse
 import math
 import sys
 
-JOINTS = ("waist", "shoulder", "elbow", "wrist_angle")
-
-
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def _joint_values(unit: str):
-    class JointValues(argparse.Action):
-        def __call__(self, parser, namespace, values, option_string=None):
-            if len(values) != len(JOINTS):
-                parser.error(
-                    f"{option_string} needs {len(JOINTS)} values ({' '.join(JOINTS)}) [{unit}], got {len(values)}"
-                )
-            setattr(namespace, self.dest, list(values))
-
-    return JointValues
+from xsarm_twist.commands.common import JOINTS, finite_float, joint_values
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -51,11 +29,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         ),
     )
     p.add_argument(
-        "--q", required=True, nargs="+", type=_finite_float, action=_joint_values("rad"),
+        "--q", required=True, nargs="+", type=finite_float, action=joint_values("rad"),
         metavar="Q", help="joint positions waist shoulder elbow wrist_angle [rad]",
     )  # fmt: skip
     p.add_argument(
-        "--qdot", nargs="+", type=_finite_float, action=_joint_values("rad/s"), metavar="QDOT",
+        "--qdot", nargs="+", type=finite_float, action=joint_values("rad/s"), metavar="QDOT",
         default=[0.0, 0.0, 0.0, 0.0], help="joint velocities [rad/s] (default: zeros)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")

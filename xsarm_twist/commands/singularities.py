@@ -21,7 +21,7 @@ import sys
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``singularities`` subcommand."""
-    from xsarm_twist.commands.kinematics import _finite_float
+    from xsarm_twist.commands.common import finite_float
 
     p = subparsers.add_parser(
         "singularities",
@@ -30,7 +30,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", metavar="DIR", default="runs/singularities",
                    help="output folder for singularities.png (default: runs/singularities)")
-    p.add_argument("--wrist", type=_finite_float, default=0.0, metavar="Q4", help="wrist angle of the map [rad] (default 0)")
+    p.add_argument("--wrist", type=finite_float, default=0.0, metavar="Q4", help="wrist angle of the map [rad] (default 0)")
     p.add_argument("--grid", type=int, default=161, metavar="N", help="grid points per axis (default 161)")
     p.add_argument("--dance", action="append", default=None, metavar="FILE",
                    help="dance file(s) to check (repeatable; default: every dances/*.yaml)")
