@@ -152,7 +152,6 @@ def latency(rate_hz: float, seconds: float) -> dict:
 def simulator_rtf(sim_s: float = 10.0, repeats: int = 5) -> dict:
     """Arm node + state publisher at 100 Hz (TF every joint state) on the lock-stepped clock."""
     import rclpy
-    from rclpy.parameter import Parameter
 
     from xsarm_twist.ros.arm_node import ArmSimNode
     from xsarm_twist.ros.runner import Runner
@@ -164,13 +163,8 @@ def simulator_rtf(sim_s: float = 10.0, repeats: int = 5) -> dict:
         rclpy.init(args=[], context=ctx)
         runner = Runner(fast=True, context=ctx)
         try:
-            def kw(runner=runner, **p):
-                k = runner.node_kwargs()
-                k["parameter_overrides"] += [Parameter(a, value=b) for a, b in p.items()]
-                return k
-
-            runner.add(ArmSimNode(namespace="px100", **kw(profile="hardware")))
-            runner.add(StatePublisherNode(namespace="px100", **kw(publish_frequency=100.0)))
+            runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile="hardware")))
+            runner.add(StatePublisherNode(namespace="px100", **runner.node_kwargs(publish_frequency=100.0)))
             runner.run(duration_s=0.2, handle_signals=False)
             t0 = time.perf_counter()
             runner.run(duration_s=sim_s, handle_signals=False)

@@ -11,17 +11,8 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from xsarm_twist.ros.runner import Runner
-
-
-def with_params(runner: Runner, **params) -> dict:
-    kw = runner.node_kwargs()
-    kw["parameter_overrides"] = list(kw.get("parameter_overrides", [])) + [
-        Parameter(k, value=v) for k, v in params.items()
-    ]
-    return kw
 
 
 @contextlib.contextmanager

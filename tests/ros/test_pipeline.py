@@ -24,7 +24,6 @@ from tests.ros.helpers import (
     ros_context,
     run_sim_until,
     spinning,
-    with_params,
 )
 from xsarm_twist.analysis.evaluate import events_from_recording, replay, replay_classroom
 from xsarm_twist.analysis.recording import read_recording
@@ -97,7 +96,7 @@ def test_recording_reads_back_with_an_independent_reader(hardware_demo):
 
 # ---------------------------------------------------------------------------------- pitfalls
 def _monitor_world(runner, **params):
-    monitor = runner.add(TwistMonitorNode(**with_params(runner, **params)))
+    monitor = runner.add(TwistMonitorNode(**runner.node_kwargs(**params)))
     probe = runner.add(Probe("feeder", **runner.node_kwargs()))
     probe.watch(TwistStamped, "/px100/twist/error")
     probe.watch(TwistStamped, "/px100/twist/measured")
@@ -284,10 +283,10 @@ def test_a_dance_that_would_cross_a_limit_is_refused_before_any_motion(tmp_path)
     path = _write(tmp_path, "name: over\njoints: [waist, shoulder, elbow, wrist_angle]\nsegments:\n"
                             "  - {name: up, duration: 3.0, velocity: [0, 0, 1.0, 0]}\n")
     with ros_context() as ctx, fast_runner(ctx) as runner:
-        arm = runner.add(ArmSimNode(namespace="px100", **with_params(runner, profile="ideal")))
+        arm = runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile="ideal")))
         probe = runner.add(Probe(**runner.node_kwargs()))
         probe.watch(JointGroupCommand, "/px100/commands/joint_group")
-        cmd = runner.add(DanceCommanderNode(**with_params(runner, dance_file=path)))
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
         assert run_sim_until(runner, lambda: cmd.finished, 2.0)
         assert cmd.state == "refused"
         assert "elbow" in cmd.refusal and "upper" in cmd.refusal
@@ -311,7 +310,7 @@ def test_stale_joint_states_trigger_zero_commands(tmp_path):
                 js.publish(m)
 
         probe.create_timer(0.01, feed)
-        cmd = runner.add(DanceCommanderNode(**with_params(runner, dance_file=path)))
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
         assert run_sim_until(runner, lambda: cmd.state == "running", 1.0)
         run_sim_until(runner, lambda: False, 0.5)
         assert probe.received["/px100/commands/joint_group"][-1].cmd[0] == pytest.approx(0.2)

@@ -11,7 +11,7 @@ from interbotix_xs_msgs.srv import OperatingModes, RobotInfo, TorqueEnable
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
-from tests.ros.helpers import Probe, call_service, fast_runner, ros_context, run_sim_until, with_params
+from tests.ros.helpers import Probe, call_service, fast_runner, ros_context, run_sim_until
 from xsarm_twist.core.kinematics import fk_space
 from xsarm_twist.core.model import px100_model
 from xsarm_twist.ros.arm_node import ArmSimNode
@@ -26,8 +26,8 @@ SLEEP = [0.0, -1.88, 1.5, 0.8]
 
 
 def _start(runner, profile="ideal", tf_rate=0.0):
-    arm = runner.add(ArmSimNode(namespace="px100", **with_params(runner, profile=profile)))
-    rsp = runner.add(StatePublisherNode(namespace="px100", **with_params(runner, publish_frequency=tf_rate)))
+    arm = runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile=profile)))
+    rsp = runner.add(StatePublisherNode(namespace="px100", **runner.node_kwargs(publish_frequency=tf_rate)))
     probe = runner.add(Probe(**runner.node_kwargs()))
     probe.watch(JointState, "/px100/joint_states")
     probe.watch(TFMessage, "/tf")
@@ -179,10 +179,9 @@ def test_commander_switches_the_arm_to_velocity_mode_and_back(tmp_path):
     dance.write_text("name: short\njoints: [waist, shoulder, elbow, wrist_angle]\nsegments:\n"
                      "  - {name: turn, duration: 0.5, velocity: [0.2, 0, 0, 0]}\n")
     with ros_context() as ctx, fast_runner(ctx) as runner:
-        arm = runner.add(ArmSimNode(namespace="px100", **with_params(
-            runner, profile="ideal", mode_configs=str(data_path("config", "modes_position.yaml")))))
+        arm = runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile="ideal", mode_configs=str(data_path("config", "modes_position.yaml")))))
         assert arm.bank.mode("waist") == "position"
-        cmd = runner.add(DanceCommanderNode(**with_params(runner, dance_file=str(dance), switch_modes=True)))
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=str(dance), switch_modes=True)))
         modes = []
         assert run_sim_until(runner, lambda: modes.append(arm.bank.mode("waist")) or cmd.finished, 5.0)
         assert "velocity" in modes and cmd.state == "done"

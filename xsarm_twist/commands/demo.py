@@ -54,7 +54,6 @@ def _ensure_local_dds() -> None:
 def run_pipeline(args, progress=None) -> dict:
     """Run the nodes and record; return facts about the run (path, counts, commander state)."""
     import rclpy
-    from rclpy.parameter import Parameter
 
     from xsarm_twist.core.model import px100_model
     from xsarm_twist.ros.arm_node import ArmSimNode
@@ -78,26 +77,17 @@ def run_pipeline(args, progress=None) -> dict:
     rclpy.init(args=[])
     runner = Runner(fast=args.fast)
     try:
-        kw = runner.node_kwargs()
-
-        def with_params(extra: dict) -> dict:
-            k = dict(kw)
-            params = list(k.get("parameter_overrides", []))
-            for name, value in extra.items():
-                params.append(Parameter(name, value=value))
-            k["parameter_overrides"] = params
-            return k
-
-        arm = runner.add(ArmSimNode(namespace="px100", **with_params({"profile": args.profile, "rate_hz": float(rate)})))
-        runner.add(StatePublisherNode(namespace="px100", **with_params({"publish_frequency": float(tf_rate)})))
-        monitor = runner.add(TwistMonitorNode(model=model, **with_params(
-            {"estimator": args.estimator, "qdot_source": args.qdot_source})))
+        kw = runner.node_kwargs
+        arm = runner.add(ArmSimNode(namespace="px100", **kw(profile=args.profile, rate_hz=float(rate))))
+        runner.add(StatePublisherNode(namespace="px100", **kw(publish_frequency=float(tf_rate))))
+        monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=args.estimator,
+                                                                 qdot_source=args.qdot_source)))
         recorder = runner.add(RecorderNode(
             str(mcap_path), metadata={"profile": args.profile, "estimator": args.estimator, "qdot_source": args.qdot_source,
                                       "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)},
-            **kw))
+            **kw()))
         dance_params = {"dance_file": str(args.dance)} if args.dance else {}
-        commander = runner.add(DanceCommanderNode(model=model, **with_params(dance_params)))
+        commander = runner.add(DanceCommanderNode(model=model, **kw(**dance_params)))
         total = commander.dance.duration
         t_wall = time.monotonic()
 

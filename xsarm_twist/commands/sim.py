@@ -36,7 +36,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
-    from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
     from xsarm_twist.ros.arm_node import ArmSimNode
@@ -50,19 +49,10 @@ def run(args) -> int:
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     runner = Runner(fast=args.fast)
     try:
-        base = runner.node_kwargs()
-
-        def kw(extra):
-            k = dict(base)
-            k["parameter_overrides"] = list(k.get("parameter_overrides", [])) + [
-                Parameter(n, value=v) for n, v in extra.items()
-            ]
-            return k
-
-        arm = runner.add(ArmSimNode(namespace="px100", **kw({
-            "profile": args.profile, "rate_hz": float(args.rate),
-            "mode_configs": args.mode_config, "motor_configs": args.motor_config})))
-        runner.add(StatePublisherNode(namespace="px100", **kw({"publish_frequency": float(args.tf_rate)})))
+        arm = runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(
+            profile=args.profile, rate_hz=float(args.rate),
+            mode_configs=args.mode_config, motor_configs=args.motor_config)))
+        runner.add(StatePublisherNode(namespace="px100", **runner.node_kwargs(publish_frequency=float(args.tf_rate))))
         print(
             f"PX100 simulator running (profile {arm.profile.name}, {arm.profile.rate_hz:g} Hz joint states, "
             f"TF cap {args.tf_rate:g} Hz, {'sim clock on /clock' if args.fast else 'real time'}, "

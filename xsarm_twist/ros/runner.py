@@ -56,8 +56,9 @@ class Runner:
         self._unmatched = False
         self._feeds: dict = {}
 
-    def node_kwargs(self) -> dict:
-        """Keyword arguments to construct a node for this runner.
+    def node_kwargs(self, **params) -> dict:
+        """Keyword arguments to construct a node for this runner, with ``params`` as parameter
+        overrides (``runner.node_kwargs(profile="ideal")``).
 
         In fast mode the nodes get no parameter services (and, on Jazzy and newer, no type
         description service): each service is one more entity that every executor wait scans, and
@@ -68,6 +69,7 @@ class Runner:
         if self.fast:
             kw["start_parameter_services"] = False
             kw["parameter_overrides"].append(Parameter("start_type_description_service", value=False))
+        kw["parameter_overrides"] += [Parameter(name, value=value) for name, value in params.items()]
         return kw
 
     def add(self, node: Node) -> Node:
