@@ -4,6 +4,10 @@ Each name in :data:`SUBCOMMANDS` is a module ``xsarm_twist.commands.<name>`` exp
 ``add_parser(subparsers)`` and ``run(args) -> int``. Command modules import only argparse at module
 level, so ``xsarm-twist --help`` stays fast and commands built on ``core`` never import rclpy.
 
+Subcommands that start a ROS node (:data:`xsarm_twist.commands.common.ROS_COMMANDS`) take ROS
+arguments at the end, as ``ros2 run`` does: ``xsarm-twist monitor --ros-args -r __ns:=/arm1 -p
+robot_name:=arm1``; they go to ``rclpy.init`` and win over the command's own options.
+
 Errors in the arguments print one line, ``xsarm-twist <cmd>: error: <message>``, and exit with
 status 2 (argparse's convention).
 """
@@ -58,11 +62,18 @@ def main(argv: list[str] | None = None) -> int:
     Args:
         argv: Arguments without the program name; default ``sys.argv[1:]``.
     """
+    from xsarm_twist.commands.common import ROS_COMMANDS, split_ros_args
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    own, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    args = parser.parse_args(own)
     if getattr(args, "run", None) is None:
         parser.print_help(sys.stderr)
         return 2
+    if ros_args:
+        if not getattr(args, "takes_ros_args", False):
+            parser.error(f"{args.command} starts no ROS node of its own: --ros-args is for {', '.join(ROS_COMMANDS)}")
+        args.ros_args = ros_args
     return int(args.run(args) or 0)
 
 

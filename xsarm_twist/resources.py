@@ -49,3 +49,18 @@ def data_path(folder: str, name: str = "") -> Path:
             return path
         tried.append(str(path))
     raise FileNotFoundError(f"{folder}/{name} not found; looked in: " + ", ".join(tried))
+
+
+def px100_description(robot_name: str = "px100") -> str:
+    """The shipped PX100 URDF (``urdf/px100.urdf``) with its links named ``<robot_name>/...``.
+
+    What Interbotix's ``xacro`` does with ``robot_name:=...``: ``px100/base_link`` becomes
+    ``arm1/base_link`` for ``robot_name="arm1"``; joint names (``waist``, ...) and the ``world``
+    link stay. ``robot_name`` is not checked here (the nodes check it).
+    """
+    import re
+
+    text = data_path("urdf", "px100.urdf").read_text(encoding="utf-8")
+    if robot_name == "px100":
+        return text
+    return re.sub(r'(\b(?:link|name)=")px100/', lambda m: f"{m.group(1)}{robot_name}/", text)

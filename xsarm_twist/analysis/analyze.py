@@ -21,14 +21,13 @@ from xsarm_twist.analysis.evaluate import build_summary, events_from_recording, 
 from xsarm_twist.analysis.metrics import TwistSeries, summarize
 from xsarm_twist.analysis.recording import RecordingError
 from xsarm_twist.analysis.timing import stream_timing
-from xsarm_twist.core.comparison import QDOT_SOURCES
+from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, QDOT_SOURCES
 from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.model import RobotModel, px100_model
 
 __all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze_recording", "estimator_overview",
            "qdot_source_overview", "known_qdot_overalls", "default_estimator", "default_qdot_source"]
 
-DEFAULT_QDOT_SOURCE = "positions"
 ESTIMATOR_DESCRIPTIONS = {
     "log_midpoint": "log(T_k T_{k-1}^-1)/dt stamped at the interval midpoint, dt from the stamps (order 2)",
     "midpoint_inverse": "(T_k - T_{k-1})/dt ((T_k + T_{k-1})/2)^-1 at the midpoint (order 2)",

@@ -16,15 +16,15 @@ def add_twist_options(p: argparse.ArgumentParser, from_recording: bool = False) 
         p: The subcommand's parser.
         from_recording: Default to None, meaning "what the recording was made with" (``analyze``).
     """
-    from xsarm_twist.core.comparison import QDOT_SOURCES
+    from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, QDOT_SOURCES
     from xsarm_twist.core.estimators import ESTIMATORS
 
     if from_recording:
         est_default, qd_default = None, None
-        est_note, qd_note = "the recording's, else log_midpoint", "the recording's, else positions"
+        est_note, qd_note = "the recording's, else log_midpoint", f"the recording's, else {DEFAULT_QDOT_SOURCE}"
     else:
-        est_default, qd_default = "log_midpoint", "positions"
-        est_note, qd_note = "log_midpoint", "positions"
+        est_default, qd_default = "log_midpoint", DEFAULT_QDOT_SOURCE
+        est_note, qd_note = "log_midpoint", DEFAULT_QDOT_SOURCE
     p.add_argument("--estimator", choices=ESTIMATORS, default=est_default,
                    help=f"how the measured twist is derived from TF; classroom = the handout's method "
                         f"(default: {est_note})")
@@ -57,3 +57,112 @@ def joint_values(unit: str):
             setattr(namespace, self.dest, list(values))
 
     return JointValues
+
+
+# ---------------------------------------------------------------------------------------- ROS
+#: The subcommands that start a ROS node against a running system, and so take ``--ros-args``.
+ROS_COMMANDS = ("sim", "monitor", "dance", "record")
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Split a command line into the command's own arguments and ROS arguments.
+
+    Every ``--ros-args`` starts a ROS section that runs to a ``--`` (dropped) or the end, as in
+    ``ros2 run``. The ROS part keeps its ``--ros-args`` markers, ready for ``rclpy.init(args=...)``.
+
+    >>> split_ros_args(["monitor", "--ros-args", "-r", "__ns:=/arm1", "--", "--estimator", "central"])
+    (['monitor', '--estimator', 'central'], ['--ros-args', '-r', '__ns:=/arm1'])
+    """
+    own: list[str] = []
+    ros: list[str] = []
+    in_ros = False
+    for token in argv:
+        if token == "--ros-args":
+            in_ros = True
+            ros.append(token)
+        elif in_ros and token == "--":
+            in_ros = False
+        elif in_ros:
+            ros.append(token)
+        else:
+            own.append(token)
+    return own, ros
+
+
+def add_ros_options(p: argparse.ArgumentParser) -> None:
+    """Mark a subcommand as one that starts a ROS node: it then takes ``--ros-args ...`` at the end,
+    passed to ``rclpy.init`` (``-r __ns:=/arm1``, ``-p estimator:=classroom``, ``--params-file F``)."""
+    p.set_defaults(ros_args=[], takes_ros_args=True)
+    p.epilog = ((p.epilog + " ") if p.epilog else "") + (
+        "ROS arguments go last: --ros-args -r __ns:=/arm1 -p NAME:=VALUE (they win over this command's options).")
+
+
+def _flatten(prefix: str, value, out: set[str]) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out.add(prefix)
+
+
+def ros_parameter_names(ros_args: list[str]) -> dict[str, str]:
+    """Parameters the ROS arguments set: ``-p NAME:=VALUE`` (value text) and the names in every
+    ``--params-file`` (value ``""``; an unreadable file is left for rclpy to report)."""
+    found: dict[str, str] = {}
+    for flag, arg in zip(ros_args, ros_args[1:]):
+        if flag in ("-p", "--param") and ":=" in arg:
+            name, value = arg.split(":=", 1)
+            found[name.rsplit(":", 1)[-1]] = value
+        elif flag == "--params-file":
+            try:
+                import yaml
+
+                with open(arg, encoding="utf-8") as f:
+                    doc = yaml.safe_load(f)
+            except Exception:  # noqa: BLE001 - unreadable or not YAML: rclpy reports it
+                continue
+            names: set[str] = set()
+            for section in (doc or {}).values() if isinstance(doc, dict) else ():
+                if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
+                    _flatten("", section["ros__parameters"], names)
+            found.update({n: found.get(n, "") for n in names})
+    return found
+
+
+def node_parameters(args, **values) -> list:
+    """``rclpy`` Parameters for a node from the command's options, leaving out those the command
+    line's ``--ros-args`` set (ROS arguments win: rclpy would otherwise let code overrides beat them)."""
+    from rclpy.parameter import Parameter
+
+    given = ros_parameter_names(getattr(args, "ros_args", []))
+    return [Parameter(name, value=value) for name, value in values.items() if name not in given]
+
+
+def local_dds_for_demo() -> None:
+    """Keep a self-contained run's DDS on this machine, in a domain of its own unless one was chosen.
+
+    Only the embedded ``demo`` calls this; every other command leaves the discovery settings as the
+    user set them (an arm may be on another computer). Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE``
+    (Iron and newer) and, where the distribution knows only that (Humble), ``ROS_LOCALHOST_ONLY``.
+    """
+    import os
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    if not knows_discovery_range():
+        os.environ["ROS_LOCALHOST_ONLY"] = "1"
+
+
+def knows_discovery_range() -> bool:
+    """True when the installed ROS 2 reads ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (Iron and newer);
+    False for Humble, which knows only ``ROS_LOCALHOST_ONLY``."""
+    import importlib.util
+    import os
+
+    distro = os.environ.get("ROS_DISTRO", "").lower()
+    if distro:
+        return distro not in ("foxy", "galactic", "humble")
+    try:  # rclpy's event_handler module came with Iron, with the discovery range
+        return importlib.util.find_spec("rclpy.event_handler") is not None
+    except ImportError:
+        return True

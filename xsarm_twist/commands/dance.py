@@ -10,7 +10,8 @@ start ``xsarm_control`` with ``mode_configs:=`` our ``config/modes_velocity.yaml
 from __future__ import annotations
 
 import argparse
-import os
+
+from xsarm_twist.commands.common import add_ros_options, node_parameters
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -24,6 +25,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.add_argument("--check", action="store_true",
                    help="only validate the file and predict from the sleep pose; no ROS, no motion")
+    add_ros_options(p)
     p.set_defaults(run=run)
     return p
 
@@ -47,22 +49,19 @@ def run(args) -> int:
     except DanceError as exc:
         print(f"xsarm-twist dance: {exc}", file=sys.stderr)
         return 2
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    from rclpy.parameter import Parameter
-
     from xsarm_twist.ros.dance_node import DanceCommanderNode, _on_exit
     from xsarm_twist.ros.node_utils import run_node
 
-    params = [Parameter("dance_file", value=path), Parameter("switch_modes", value=bool(args.switch_modes)),
-              Parameter("limit_margin", value=float(args.margin)), Parameter("robot_name", value=args.robot),
-              Parameter("use_sim_time", value=bool(args.use_sim_time))]
+    params = node_parameters(args, dance_file=path, switch_modes=bool(args.switch_modes),
+                             limit_margin=float(args.margin), robot_name=args.robot,
+                             use_sim_time=bool(args.use_sim_time))
     holder = {}
 
     def make():
         holder["node"] = DanceCommanderNode(parameter_overrides=params)
         return holder["node"]
 
-    code = run_node(make, args=[], on_exit=_on_exit)
+    code = run_node(make, args=args.ros_args, on_exit=_on_exit)
     node = holder.get("node")
     if node is not None and node.state == "refused":
         return 1

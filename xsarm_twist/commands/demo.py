@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-from xsarm_twist.commands.common import add_twist_options
+from xsarm_twist.commands.common import add_twist_options, local_dds_for_demo
 
 PROFILES = ("hardware", "interbotix-sim", "ideal")
 
@@ -43,12 +42,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print summary.json instead of the table")
     p.set_defaults(run=run)
     return p
-
-
-def _ensure_local_dds() -> None:
-    # A self-contained demo keeps DDS on this machine, in a domain of its own unless one was chosen.
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 
 
 def run_pipeline(args, progress=None) -> dict:
@@ -160,7 +153,7 @@ def format_table(summary: dict) -> str:
 
 
 def run(args) -> int:
-    _ensure_local_dds()
+    local_dds_for_demo()
     from xsarm_twist.analysis.evaluate import build_summary
     from xsarm_twist.analysis.recording import RecordingError, read_recording
     from xsarm_twist.core.choreography import DanceError

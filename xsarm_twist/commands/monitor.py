@@ -2,15 +2,15 @@
 
 Works against ``xsarm-twist sim`` or a real Interbotix stack (``xsarm_control.launch.py``): it
 subscribes ``/px100/joint_states``, ``/tf`` and ``/tf_static`` and publishes ``/end_eff_vel``,
-``/vel_err`` and ``/px100/twist/*``.
+``/vel_err`` and ``/px100/twist/*``; with ``--ros-args -r __ns:=/arm1 -p robot_name:=arm1`` the same
+under ``/arm1`` (``/arm1/joint_states``, ``/arm1/end_eff_vel``, ...).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 
-from xsarm_twist.commands.common import add_twist_options
+from xsarm_twist.commands.common import add_ros_options, add_twist_options, node_parameters
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -19,17 +19,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     add_twist_options(p)
     p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
+    add_ros_options(p)
     p.set_defaults(run=run)
     return p
 
 
 def run(args) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    from rclpy.parameter import Parameter
-
     from xsarm_twist.ros.monitor_node import TwistMonitorNode
     from xsarm_twist.ros.node_utils import run_node
 
-    params = [Parameter("estimator", value=args.estimator), Parameter("qdot_source", value=args.qdot_source),
-              Parameter("robot_name", value=args.robot), Parameter("use_sim_time", value=bool(args.use_sim_time))]
-    return run_node(lambda: TwistMonitorNode(parameter_overrides=params), args=[])
+    params = node_parameters(args, estimator=args.estimator, qdot_source=args.qdot_source, robot_name=args.robot,
+                             use_sim_time=bool(args.use_sim_time))
+    return run_node(lambda: TwistMonitorNode(parameter_overrides=params), args=args.ros_args)

@@ -11,9 +11,10 @@ import argparse
 import datetime
 import importlib
 import json
-import os
 import sys
 import time
+
+from xsarm_twist.commands.common import add_ros_options, node_parameters
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -34,6 +35,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--meta", metavar="KEY=VALUE", action="append", default=[],
                    help="add a key/value pair to the file's metadata (repeatable), e.g. --meta profile=hardware")
     p.add_argument("--json", action="store_true", help="print the message counts as JSON")
+    add_ros_options(p)
     p.set_defaults(run=run)
     return p
 
@@ -91,10 +93,8 @@ def format_counts(counts: dict[str, int]) -> str:
 
 
 def run(args) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
     from rclpy.clock import Clock, ClockType
-    from rclpy.parameter import Parameter
 
     from xsarm_twist.ros.node_utils import run_node
     from xsarm_twist.ros.recorder import RecorderNode, default_topics
@@ -108,21 +108,23 @@ def run(args) -> int:
         print(f"xsarm-twist record: error: --duration must be > 0, got {args.duration}", file=sys.stderr)
         return 2
     out = args.out or f"runs/record-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}.mcap"
-    known = default_topics(args.robot)
     state = {"recorder": None, "error": None}
 
     def make_node():
-        topics = known
-        if args.topics:
-            probe = rclpy.create_node("xsarm_twist_record_probe")
-            try:
+        # the probe learns the namespace the ROS arguments give (-r __ns:=/arm1): the default topics
+        # are those of a monitor in that namespace
+        probe = rclpy.create_node("xsarm_twist_record_probe")
+        try:
+            known = default_topics(args.robot, probe.get_namespace())
+            topics = known
+            if args.topics:
                 topics = resolve_topics(probe, args.topics, known)
-            except ValueError as exc:
-                state["error"] = str(exc)
-                raise
-            finally:
-                probe.destroy_node()
-        params = [Parameter("use_sim_time", value=bool(args.use_sim_time))]
+        except ValueError as exc:
+            state["error"] = str(exc)
+            raise
+        finally:
+            probe.destroy_node()
+        params = node_parameters(args, use_sim_time=bool(args.use_sim_time))
         node = RecorderNode(out, topics, metadata=metadata, parameter_overrides=params)
         state["recorder"] = node
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -141,7 +143,7 @@ def run(args) -> int:
     if not args.json:
         print(f"xsarm-twist record: writing {out}"
               + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
-    code = run_node(make_node, args=[], on_exit=lambda node: node.close())
+    code = run_node(make_node, args=args.ros_args, on_exit=lambda node: node.close())
     recorder = state["recorder"]
     if recorder is None:
         if state["error"] is not None and code:

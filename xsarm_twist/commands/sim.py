@@ -1,8 +1,9 @@
 """``xsarm-twist sim``: the embedded PX100 (arm node + state publisher) until Ctrl-C.
 
 Serves the ``xs_sdk`` contract in namespace ``/px100`` and ``/tf``, ``/tf_static`` like
-``robot_state_publisher``, so any ROS 2 client on this machine (the monitor, the commander, your own
-node, ``ros2 topic echo`` in a ROS installation) can use it in place of the Interbotix stack.
+``robot_state_publisher``, so any ROS 2 client (the monitor, the commander, your own node,
+``ros2 topic echo`` in a ROS installation) can use it in place of the Interbotix stack.
+``--robot arm1`` serves ``/arm1/...`` with frames ``arm1/...``: several arms side by side.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+
+from xsarm_twist.commands.common import add_ros_options, node_parameters, ros_parameter_names
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -29,12 +32,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Interbotix mode config (default: config/modes_velocity.yaml)")
     p.add_argument("--motor-config", metavar="FILE", default="", help="Interbotix motor config (default: config/px100.yaml)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument("--robot", default="px100",
+                   help="robot name: namespace /ROBOT and frames ROBOT/... (default px100)")
+    add_ros_options(p)
     p.set_defaults(run=run)
     return p
 
 
 def run(args) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -46,20 +51,37 @@ def run(args) -> int:
         if path and not os.path.isfile(path):
             print(f"xsarm-twist sim: error: no such file: {path}", file=sys.stderr)
             return 2
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    from xsarm_twist.ros.node_utils import check_robot_name
+
+    # -p robot_name:=NAME in the ROS arguments counts as --robot NAME (both nodes, and the namespace)
+    robot = ros_parameter_names(args.ros_args).get("robot_name") or args.robot
+    try:
+        check_robot_name(robot)
+    except ValueError as exc:
+        print(f"xsarm-twist sim: error: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init(args=args.ros_args, signal_handler_options=SignalHandlerOptions.NO)
     runner = Runner(fast=args.fast)
     try:
-        arm = runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(
-            profile=args.profile, rate_hz=float(args.rate),
+        def kw(**params):
+            out = runner.node_kwargs()
+            out["parameter_overrides"] += node_parameters(args, **params)
+            return out
+
+        # in namespace /ROBOT, as Interbotix's launch file starts xs_sdk and robot_state_publisher
+        # (-r __ns:=... in the ROS arguments moves both)
+        arm = runner.add(ArmSimNode(namespace=robot, **kw(
+            robot_name=robot, profile=args.profile, rate_hz=float(args.rate),
             mode_configs=args.mode_config, motor_configs=args.motor_config)))
-        runner.add(StatePublisherNode(namespace="px100", **runner.node_kwargs(publish_frequency=float(args.tf_rate))))
+        runner.add(StatePublisherNode(namespace=robot, **kw(robot_name=robot, publish_frequency=float(args.tf_rate))))
+        ns = arm.arm_ns
         print(
             f"PX100 simulator running (profile {arm.profile.name}, {arm.profile.rate_hz:g} Hz joint states, "
             f"TF cap {args.tf_rate:g} Hz, {'sim clock on /clock' if args.fast else 'real time'}, "
-            f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}).\n"
-            "  publishes  /px100/joint_states  /tf  /tf_static" + ("  /clock" if args.fast else "") + "\n"
-            "  subscribes /px100/commands/joint_group  /px100/commands/joint_single\n"
-            "  services   /px100/set_operating_modes  /px100/get_robot_info  /px100/torque_enable\n"
+            f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, frames {robot}/...).\n"
+            f"  publishes  {ns}/joint_states  /tf  /tf_static" + ("  /clock" if args.fast else "") + "\n"
+            f"  subscribes {ns}/commands/joint_group  {ns}/commands/joint_single\n"
+            f"  services   {ns}/set_operating_modes  {ns}/get_robot_info  {ns}/torque_enable\n"
             "Ctrl-C to stop.",
             flush=True,
         )

@@ -36,6 +36,10 @@ from xsarm_twist.core.lie import ANG, LIN, adjoint, inverse_se3
 from xsarm_twist.core.model import RobotModel
 
 QDOT_SOURCES = ("positions", "measured", "auto")
+#: The default everywhere (CLI, node, launch file): the secant of the joint positions over the pose
+#: interval. It needs no velocity field (Interbotix's simulator publishes none) and is not limited by
+#: the servos' 0.229 rpm velocity resolution (docs/method.md, pitfall 10).
+DEFAULT_QDOT_SOURCE = "positions"
 #: Below this straight-arm distance [rad] a comparison is flagged as near-singular.
 NEAR_SINGULAR_RAD = 0.05
 

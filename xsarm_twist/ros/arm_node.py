@@ -1,6 +1,8 @@
 """An ``xs_sdk``-compatible PX100 arm node backed by the servo model in :mod:`xsarm_twist.sim`.
 
-Run in namespace ``px100`` (node name ``xs_sdk_sim``), it serves what Interbotix's ``xs_sdk`` serves:
+Node name ``xs_sdk_sim``; it serves what Interbotix's ``xs_sdk`` serves, under ``/<robot_name>``
+(parameter ``robot_name``, default ``px100``) when started in the root namespace, as Interbotix's
+launch file places ``xs_sdk``, or under its own namespace when given one (``-r __ns:=/arm1``):
 
 ==========================================  ===========================================
 ``joint_states`` (pub)                      ``sensor_msgs/JointState``: the 5 motors, then
@@ -35,7 +37,7 @@ from sensor_msgs.msg import JointState
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
-from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, quiet_publisher, run_node
+from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, quiet_publisher, run_node
 from xsarm_twist.sim.configs import finger_position, load_mode_config, load_motor_config
 from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
 
@@ -45,6 +47,9 @@ class ArmSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("xs_sdk_sim", **kwargs)
+        #: The namespace of the xs_sdk names: /<robot_name> when started in the root namespace (where
+        #: Interbotix's launch file puts xs_sdk), else the node's own (``-r __ns:=/arm1``).
+        self.arm_ns = arm_namespace(self, declare(self, "robot_name", "px100"))
         motor_path = declare(self, "motor_configs", "") or str(data_path("config", "px100.yaml"))
         mode_path = declare(self, "mode_configs", "") or str(data_path("config", "modes_velocity.yaml"))
         description = declare(self, "robot_description", "")
@@ -98,12 +103,13 @@ class ArmSimNode(Node):
 
         self._throttle = Throttle(self)
         self.stop_events: list = []
-        self.pub = quiet_publisher(self, JointState, "joint_states", STATE_QOS)
-        self.create_subscription(JointGroupCommand, "commands/joint_group", self._on_group, STATE_QOS)
-        self.create_subscription(JointSingleCommand, "commands/joint_single", self._on_single, STATE_QOS)
-        self.create_service(OperatingModes, "set_operating_modes", self._srv_modes)
-        self.create_service(RobotInfo, "get_robot_info", self._srv_info)
-        self.create_service(TorqueEnable, "torque_enable", self._srv_torque)
+        ns = self.arm_ns  # every name of the xs_sdk contract is under it
+        self.pub = quiet_publisher(self, JointState, f"{ns}/joint_states", STATE_QOS)
+        self.create_subscription(JointGroupCommand, f"{ns}/commands/joint_group", self._on_group, STATE_QOS)
+        self.create_subscription(JointSingleCommand, f"{ns}/commands/joint_single", self._on_single, STATE_QOS)
+        self.create_service(OperatingModes, f"{ns}/set_operating_modes", self._srv_modes)
+        self.create_service(RobotInfo, f"{ns}/get_robot_info", self._srv_info)
+        self.create_service(TorqueEnable, f"{ns}/torque_enable", self._srv_torque)
         self._last_step_ns: int | None = None
         self.create_timer(1.0 / self.profile.rate_hz, self._tick)
         self.get_logger().info(
@@ -283,7 +289,8 @@ class ArmSimNode(Node):
 
 
 def main(args=None) -> int:
-    """Entry point ``arm_sim_node`` (run it in namespace /px100)."""
+    """Entry point ``arm_sim_node``: serves ``/px100/...`` (``-p robot_name:=arm1``: ``/arm1/...``;
+    ``-r __ns:=/lab/arm1``: ``/lab/arm1/...``)."""
     return run_node(ArmSimNode, args=args)
 
 

@@ -16,7 +16,9 @@ signal handler would shut the context down before that last publish, so the entr
 its own (:func:`xsarm_twist.ros.node_utils.run_node`).
 
 Publishes ``/<robot>/commands/joint_group`` (``interbotix_xs_msgs/JointGroupCommand``, group
-``arm``) and the current segment name on ``/<robot>/dance/phase`` (``std_msgs/String``).
+``arm``) and the current segment name on ``/<robot>/dance/phase`` (``std_msgs/String``), where
+``/<robot>`` is ``/<robot_name>`` for a node in the root namespace and the node's namespace otherwise
+(:func:`xsarm_twist.ros.node_utils.arm_prefix`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.safety import SafetyConfig, SafetyFilter
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import MessageError, joint_sample
-from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, run_node
+from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, run_node
 
 PHASE_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 #: How many zero commands are sent on the way out (a lost message must not leave the arm moving).
@@ -77,7 +79,7 @@ class DanceCommanderNode(Node):
         )
         self._q3_singular = elbow_singular_angle(self.model)
         self._elbow = self.model.index_of("elbow")
-        ns = f"/{self.robot}"
+        ns = self.arm_ns = arm_namespace(self, self.robot)  # /<robot> in the root namespace, else the node's
         self.cmd_pub = self.create_publisher(JointGroupCommand, f"{ns}/commands/joint_group", STATE_QOS)
         self.phase_pub = self.create_publisher(String, f"{ns}/dance/phase", PHASE_QOS)
         self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
@@ -130,7 +132,7 @@ class DanceCommanderNode(Node):
     def _wait(self, now: int) -> None:
         if self._q is None:
             if (now - self._t_created_ns) * 1e-9 > self.wait_timeout:
-                self._refuse(f"no joint states on /{self.robot}/joint_states within {self.wait_timeout:g} s")
+                self._refuse(f"no joint states on {self.arm_ns}/joint_states within {self.wait_timeout:g} s")
             return
         if (now - self._t_created_ns) * 1e-9 < self.start_delay:
             return
@@ -144,7 +146,7 @@ class DanceCommanderNode(Node):
             return
         if self.switch_modes:
             if not self.modes_client.service_is_ready():
-                self._throttle.warn("modes", f"waiting for /{self.robot}/set_operating_modes")
+                self._throttle.warn("modes", f"waiting for {self.arm_ns}/set_operating_modes")
                 if (now - self._t_created_ns) * 1e-9 > self.wait_timeout:
                     self._refuse("set_operating_modes service not available")
                 return

@@ -19,6 +19,11 @@ Publishes (twists are (ω, v) in ``world_frame`` coordinates):
                                                                            straight-arm distance]
 ``/<robot>/twist/contribution/<j>``    ``geometry_msgs/TwistStamped``      column j × q̇_j
 =====================================  ==================================  =========================
+
+Names (:func:`xsarm_twist.ros.node_utils.arm_prefix`): in the root namespace ``/<robot>`` is
+``/<robot_name>`` and the handout's topics are ``/end_eff_vel`` and ``/vel_err``, exactly; pushed
+into a namespace (``-r __ns:=/arm1``) every name is in it (``/arm1/joint_states``,
+``/arm1/end_eff_vel``, ``/arm1/twist/measured``). TF stays on the absolute ``/tf`` and ``/tf_static``.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from tf2_msgs.msg import TFMessage
 
-from xsarm_twist.core.comparison import ClassroomComparator, Comparison, TwistComparator
+from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, ClassroomComparator, Comparison, TwistComparator
 from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.ros.conversions import (
@@ -50,6 +55,7 @@ from xsarm_twist.ros.node_utils import (
     TF_QOS,
     TF_STATIC_QOS,
     Throttle,
+    arm_namespace,
     declare,
     quiet_publisher,
     run_node,
@@ -70,7 +76,7 @@ class TwistMonitorNode(Node):
         self.ee_frame = declare(self, "ee_frame", f"{self.robot}/ee_gripper_link")
         self.base_frame = declare(self, "base_frame", f"{self.robot}/base_link")
         self.estimator = declare(self, "estimator", "log_midpoint")
-        self.qdot_source = declare(self, "qdot_source", "positions")
+        self.qdot_source = declare(self, "qdot_source", DEFAULT_QDOT_SOURCE)
         self.classroom_period = float(declare(self, "classroom_period", 0.1))
         self.singular_warn = float(declare(self, "singular_warn_rad", 0.05))
         #: With parameter measure_latency: per TF message that completed a comparison, the times
@@ -95,9 +101,10 @@ class TwistMonitorNode(Node):
             self.comparator = TwistComparator(self.model, self.estimator, self.qdot_source)
             self.tf.watch(self.world_frame, self.ee_frame, self._on_pose)
 
-        ns = f"/{self.robot}"
-        self.pub_end_eff_vel = quiet_publisher(self, Twist, "/end_eff_vel", OUTPUT_QOS)
-        self.pub_vel_err = quiet_publisher(self, Twist, "/vel_err", OUTPUT_QOS)
+        ns = arm_namespace(self, self.robot)  # /<robot> in the root namespace, else the node's own
+        # the handout's names, relative: /end_eff_vel and /vel_err in the root namespace
+        self.pub_end_eff_vel = quiet_publisher(self, Twist, "end_eff_vel", OUTPUT_QOS)
+        self.pub_vel_err = quiet_publisher(self, Twist, "vel_err", OUTPUT_QOS)
         self.pub_measured = quiet_publisher(self, TwistStamped, f"{ns}/twist/measured", OUTPUT_QOS)
         self.pub_jacobian = quiet_publisher(self, TwistStamped, f"{ns}/twist/jacobian", OUTPUT_QOS)
         self.pub_error = quiet_publisher(self, TwistStamped, f"{ns}/twist/error", OUTPUT_QOS)
@@ -112,7 +119,8 @@ class TwistMonitorNode(Node):
         self.create_subscription(TFMessage, "/tf_static", self._on_tf_static, TF_STATIC_QOS)
         self.get_logger().info(
             f"twist monitor: {self.world_frame} <- {self.ee_frame}, estimator {self.estimator}, "
-            f"qdot from {self.qdot_source}; publishing /end_eff_vel, /vel_err and {ns}/twist/*"
+            f"qdot from {self.qdot_source}; joint states from {ns}/joint_states; publishing "
+            f"{self.pub_end_eff_vel.topic_name}, {self.pub_vel_err.topic_name} and {ns}/twist/*"
         )
 
     # ------------------------------------------------------------------ inputs

@@ -1,7 +1,8 @@
-"""Small helpers shared by the nodes: parameters, QoS profiles, throttled logging, clean main()."""
+"""Small helpers shared by the nodes: parameters, QoS profiles, names, throttled logging, clean main()."""
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
 import time
@@ -58,6 +59,47 @@ def quiet_subscription(node: Node, msg_type, topic: str, callback, qos, **kwargs
 def declare(node: Node, name: str, default):
     """Declare a parameter once and return its value."""
     return node.declare_parameter(name, default).value
+
+
+#: A robot name is one ROS name token: it prefixes topics (``/<robot>/joint_states``) and frames.
+_ROBOT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_robot_name(robot_name: str) -> str:
+    """Return ``robot_name`` if it is one ROS name token (letters, digits, ``_``; not starting with a
+    digit, no ``__``), else raise ValueError naming it."""
+    if not isinstance(robot_name, str) or not _ROBOT_NAME.match(robot_name) or "__" in robot_name:
+        raise ValueError(
+            f"robot_name must be one ROS name token (letters, digits and '_', not starting with a digit), "
+            f"got {robot_name!r}"
+        )
+    return robot_name
+
+
+def arm_prefix(node_namespace: str, robot_name: str) -> str:
+    """The absolute namespace under which a node in ``node_namespace`` finds the arm (no trailing /).
+
+    The naming rule of every node here: a node in the root namespace talks to the arm under
+    ``/<robot_name>`` (where Interbotix's launch file puts ``xs_sdk``: ``/px100/joint_states``); a
+    node pushed into a namespace (``-r __ns:=/arm1``) uses that namespace (``/arm1/joint_states``).
+
+    >>> arm_prefix("/", "px100"), arm_prefix("/arm1", "arm1"), arm_prefix("/lab/arm2", "px100")
+    ('/px100', '/arm1', '/lab/arm2')
+    """
+    check_robot_name(robot_name)
+    ns = node_namespace.rstrip("/")
+    return ns if ns else f"/{robot_name}"
+
+
+def in_namespace(node_namespace: str, name: str) -> str:
+    """``name`` resolved in ``node_namespace``, absolute: ``("/", "vel_err")`` → ``/vel_err``,
+    ``("/arm1", "vel_err")`` → ``/arm1/vel_err`` (what rclpy does with a relative name)."""
+    return f"{node_namespace.rstrip('/')}/{name}"
+
+
+def arm_namespace(node: Node, robot_name: str) -> str:
+    """:func:`arm_prefix` for ``node``'s own namespace (after any ``-r __ns:=`` remapping)."""
+    return arm_prefix(node.get_namespace(), robot_name)
 
 
 class Throttle:

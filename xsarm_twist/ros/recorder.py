@@ -32,7 +32,14 @@ from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
 from xsarm_twist.ros.msgdefs import message_definition, type_name_of
-from xsarm_twist.ros.node_utils import OUTPUT_QOS, TF_STATIC_QOS, Throttle, quiet_subscription
+from xsarm_twist.ros.node_utils import (
+    OUTPUT_QOS,
+    TF_STATIC_QOS,
+    Throttle,
+    arm_prefix,
+    in_namespace,
+    quiet_subscription,
+)
 
 #: Name of the MCAP metadata record this recorder writes.
 METADATA_NAME = "xsarm_twist"
@@ -42,16 +49,23 @@ RECORD_QOS = OUTPUT_QOS
 _INFINITE_NS = 2**63 - 1
 
 
-def default_topics(robot: str = "px100") -> dict[str, type]:
-    """The topics of a twist-monitor run (topic → message class), for a robot namespace."""
-    ns = f"/{robot}"
+def default_topics(robot: str = "px100", namespace: str = "/") -> dict[str, type]:
+    """The topics of a twist-monitor run (topic → message class), as the nodes name them.
+
+    Args:
+        robot: The robot name (``robot_name`` of the nodes).
+        namespace: The namespace the monitor runs in: ``/`` gives ``/<robot>/joint_states`` and the
+            handout's ``/end_eff_vel``; ``/arm1`` gives ``/arm1/joint_states`` and ``/arm1/end_eff_vel``
+            (:func:`xsarm_twist.ros.node_utils.arm_prefix`).
+    """
+    ns = arm_prefix(namespace, robot)
     return {
         f"{ns}/joint_states": JointState,
         f"{ns}/commands/joint_group": JointGroupCommand,
         "/tf": TFMessage,
         "/tf_static": TFMessage,
-        "/end_eff_vel": Twist,
-        "/vel_err": Twist,
+        in_namespace(namespace, "end_eff_vel"): Twist,
+        in_namespace(namespace, "vel_err"): Twist,
         f"{ns}/twist/measured": TwistStamped,
         f"{ns}/twist/jacobian": TwistStamped,
         f"{ns}/twist/error": TwistStamped,

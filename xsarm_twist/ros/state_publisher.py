@@ -4,7 +4,11 @@ Contract kept from ``robot_state_publisher`` (Humble): fixed joints are publishe
 ``/tf_static`` (transient local, so late subscribers get them), moving joints on ``/tf`` stamped with
 the JointState's own stamp; mimic joints follow their master; ``publish_frequency`` [Hz] is a cap: a
 joint state is turned into TF only if its stamp is at least 1/f after the last one published
-(0 = every joint state). Subscribes ``joint_states`` relative to its namespace (``/px100``).
+(0 = every joint state). Subscribes ``/<robot>/joint_states``: ``/<robot_name>`` in the root
+namespace, else the node's own namespace (:func:`xsarm_twist.ros.node_utils.arm_prefix`), so a bare
+``state_publisher_node`` and one started in ``/px100`` both read ``/px100/joint_states``. Without a
+``robot_description`` parameter it publishes the shipped PX100 with its links named
+``<robot_name>/...`` (``arm1/base_link`` for ``robot_name:=arm1``), fixed ``world`` → ``<robot_name>/base_link``.
 """
 
 from __future__ import annotations
@@ -19,13 +23,15 @@ from tf2_msgs.msg import TFMessage
 
 from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
 from xsarm_twist.core.urdf import Urdf
-from xsarm_twist.resources import data_path
+from xsarm_twist.resources import px100_description
 from xsarm_twist.ros.conversions import stamp_to_ns, transform_stamped
 from xsarm_twist.ros.node_utils import (
     STATE_QOS,
     TF_QOS,
     TF_STATIC_QOS,
     Throttle,
+    arm_namespace,
+    check_robot_name,
     declare,
     quiet_publisher,
     run_node,
@@ -117,12 +123,13 @@ class StatePublisherNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("robot_state_publisher", **kwargs)
+        self.robot = check_robot_name(declare(self, "robot_name", "px100"))
         description = declare(self, "robot_description", "")
         self.publish_frequency = float(declare(self, "publish_frequency", 20.0))
         if description:
             urdf = Urdf.from_string(description)
         else:
-            urdf = Urdf.from_file(data_path("urdf", "px100.urdf"))
+            urdf = Urdf.from_string(px100_description(self.robot))
         self.tree = StateTree(urdf)
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
         self._last_ns: int | None = None
@@ -131,7 +138,8 @@ class StatePublisherNode(Node):
         self._throttle = Throttle(self)
         self.tf_pub = quiet_publisher(self, TFMessage, "/tf", TF_QOS)
         self.tf_static_pub = quiet_publisher(self, TFMessage, "/tf_static", TF_STATIC_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, STATE_QOS)
+        self.create_subscription(JointState, f"{arm_namespace(self, self.robot)}/joint_states", self._on_joint_state,
+                                 STATE_QOS)
         self._publish_static()
         self.get_logger().info(
             f"publishing {len(self.tree.moving)} moving joints on /tf (cap {self.publish_frequency:g} Hz) "
@@ -181,7 +189,7 @@ class StatePublisherNode(Node):
 
 
 def main(args=None) -> int:
-    """Entry point ``state_publisher_node`` (run it in namespace /px100)."""
+    """Entry point ``state_publisher_node`` (serves ``/px100`` unless given a namespace or ``robot_name``)."""
     return run_node(StatePublisherNode, args=args)
 
 
