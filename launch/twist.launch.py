@@ -10,6 +10,11 @@ then:
     ros2 launch xsarm_twist twist.launch.py                      # monitor only
     ros2 launch xsarm_twist twist.launch.py dance:=true          # monitor + handout dance
     ros2 launch xsarm_twist twist.launch.py dance:=true dance_file:=/abs/path/wave.yaml estimator:=classroom
+
+Several arms: one launch per arm, each pushed into the arm's namespace (the monitor then uses
+/arm1/joint_states and publishes /arm1/end_eff_vel, /arm1/vel_err, /arm1/twist/*):
+
+    ros2 launch xsarm_twist twist.launch.py robot_name:=arm1 namespace:=arm1
 """
 
 from launch import LaunchDescription
@@ -19,13 +24,17 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
+from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, QDOT_SOURCES
+
 
 def generate_launch_description():
     args = [
         DeclareLaunchArgument("robot_name", default_value="px100"),
         DeclareLaunchArgument("estimator", default_value="log_midpoint",
                               description="log_midpoint | midpoint_inverse | central | classroom"),
-        DeclareLaunchArgument("qdot_source", default_value="auto", description="auto | measured | positions"),
+        DeclareLaunchArgument("qdot_source", default_value=DEFAULT_QDOT_SOURCE, description=" | ".join(QDOT_SOURCES)),
+        DeclareLaunchArgument("namespace", default_value="",
+                              description="namespace of the nodes; empty: the root, with the arm under /<robot_name>"),
         DeclareLaunchArgument("dance", default_value="false", description="also start the dance commander"),
         DeclareLaunchArgument("dance_file",
                               default_value=PathJoinSubstitution([FindPackageShare("xsarm_twist"), "dances", "handout.yaml"])),
@@ -37,12 +46,14 @@ def generate_launch_description():
     sim_time = LaunchConfiguration("use_sim_time")
     monitor = Node(
         package="xsarm_twist", executable="twist_node", name="twist_monitor", output="screen",
+        namespace=LaunchConfiguration("namespace"),
         parameters=[{"robot_name": robot, "world_frame": "world",
                      "estimator": LaunchConfiguration("estimator"),
                      "qdot_source": LaunchConfiguration("qdot_source"), "use_sim_time": sim_time}],
     )
     dance = Node(
         package="xsarm_twist", executable="dance_node", name="dance_commander", output="screen",
+        namespace=LaunchConfiguration("namespace"),
         condition=IfCondition(LaunchConfiguration("dance")),
         parameters=[{"robot_name": robot, "dance_file": LaunchConfiguration("dance_file"),
                      "switch_modes": LaunchConfiguration("switch_modes"), "use_sim_time": sim_time}],
