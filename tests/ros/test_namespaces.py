@@ -288,6 +288,18 @@ def test_one_qdot_source_default_for_cli_node_and_launch():
                and "DEFAULT_QDOT_SOURCE" in [a.name for a in n.names] for n in ast.walk(tree))
 
 
+def test_record_in_a_namespace_records_that_namespace(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "r.mcap"
+    code = cli_module.main(["record", "--out", str(out), "--duration", "0.3", "--json",
+                            "--ros-args", "-r", "__ns:=/arm1", "-p", "robot_name:=arm1"])
+    assert code == 0
+    counts = json.loads(capsys.readouterr().out)["counts"]
+    assert {"/arm1/joint_states", "/arm1/end_eff_vel", "/arm1/vel_err", "/arm1/twist/measured", "/tf"} <= set(counts)
+    assert not any(t.startswith("/px100") for t in counts) and "/end_eff_vel" not in counts
+
+
 # ----------------------------------------------------------------------------- processes
 def _wait(predicate, timeout_s: float, what: str) -> None:
     deadline = time.monotonic() + timeout_s

@@ -14,7 +14,7 @@ import json
 import sys
 import time
 
-from xsarm_twist.commands.common import add_ros_options, node_parameters
+from xsarm_twist.commands.common import add_ros_options, node_parameters, ros_parameter_names
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -30,7 +30,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "needs a publisher running, to learn its type")
     p.add_argument("--duration", metavar="S", type=float, default=None,
                    help="stop after this many seconds (default: until Ctrl-C)")
-    p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
+    p.add_argument("--robot", default="px100",
+                   help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="stamp messages with /clock (xsarm-twist sim --fast)")
     p.add_argument("--meta", metavar="KEY=VALUE", action="append", default=[],
                    help="add a key/value pair to the file's metadata (repeatable), e.g. --meta profile=hardware")
@@ -99,8 +100,9 @@ def run(args) -> int:
     from xsarm_twist.ros.node_utils import run_node
     from xsarm_twist.ros.recorder import RecorderNode, default_topics
 
+    robot = ros_parameter_names(args.ros_args).get("robot_name") or args.robot  # -p robot_name:= as --robot
     try:
-        metadata = {"robot": args.robot, "source": "xsarm-twist record", **_parse_meta(args.meta)}
+        metadata = {"robot": robot, "source": "xsarm-twist record", **_parse_meta(args.meta)}
     except ValueError as exc:
         print(f"xsarm-twist record: error: {exc}", file=sys.stderr)
         return 2
@@ -115,7 +117,7 @@ def run(args) -> int:
         # are those of a monitor in that namespace
         probe = rclpy.create_node("xsarm_twist_record_probe")
         try:
-            known = default_topics(args.robot, probe.get_namespace())
+            known = default_topics(robot, probe.get_namespace())
             topics = known
             if args.topics:
                 topics = resolve_topics(probe, args.topics, known)
