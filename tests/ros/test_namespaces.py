@@ -425,3 +425,14 @@ def test_two_arms_side_by_side_a_dance_on_arm1_shows_only_under_arm1(tmp_path):
     children = {c for _, c in got["/tf"]} | {c for _, c in static}
     assert any(c.startswith("arm1/") for c in children) and any(c.startswith("arm2/") for c in children)
     assert all(c.startswith(("arm1/", "arm2/")) for c in children), children
+
+
+def test_the_naming_docstring_examples_hold():
+    import doctest
+
+    import xsarm_twist.commands.common as common
+    import xsarm_twist.ros.node_utils as node_utils
+
+    for module in (node_utils, common):
+        result = doctest.testmod(module, verbose=False)
+        assert result.attempted >= 1 and result.failed == 0, module.__name__
