@@ -436,3 +436,12 @@ def test_the_naming_docstring_examples_hold():
     for module in (node_utils, common):
         result = doctest.testmod(module, verbose=False)
         assert result.attempted >= 1 and result.failed == 0, module.__name__
+
+
+@pytest.mark.parametrize("command", ["sim", "monitor", "dance", "record"])
+def test_a_bad_robot_name_is_a_one_line_usage_error(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli_module.main([command, "--robot", "arm 1"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "robot_name must be one ROS name token" in err and "'arm 1'" in err

@@ -64,6 +64,16 @@ def joint_values(unit: str):
 ROS_COMMANDS = ("sim", "monitor", "dance", "record")
 
 
+def robot_name(text: str) -> str:
+    """argparse type for ``--robot``: one ROS name token (the nodes' own check), else a usage error."""
+    from xsarm_twist.ros.node_utils import check_robot_name
+
+    try:
+        return check_robot_name(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     """Split a command line into the command's own arguments and ROS arguments.
 

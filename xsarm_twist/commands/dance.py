@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from xsarm_twist.commands.common import add_ros_options, node_parameters
+from xsarm_twist.commands.common import add_ros_options, node_parameters, robot_name
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -21,7 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--switch-modes", action="store_true",
                    help="switch the arm group to velocity mode first, and back to position at the end")
     p.add_argument("--margin", type=float, default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
-    p.add_argument("--robot", default="px100",
+    p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.add_argument("--check", action="store_true",

@@ -14,7 +14,7 @@ import json
 import sys
 import time
 
-from xsarm_twist.commands.common import add_ros_options, node_parameters, ros_parameter_names
+from xsarm_twist.commands.common import add_ros_options, node_parameters, robot_name, ros_parameter_names
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -30,7 +30,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "needs a publisher running, to learn its type")
     p.add_argument("--duration", metavar="S", type=float, default=None,
                    help="stop after this many seconds (default: until Ctrl-C)")
-    p.add_argument("--robot", default="px100",
+    p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="stamp messages with /clock (xsarm-twist sim --fast)")
     p.add_argument("--meta", metavar="KEY=VALUE", action="append", default=[],

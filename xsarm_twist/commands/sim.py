@@ -12,7 +12,7 @@ import argparse
 import os
 import sys
 
-from xsarm_twist.commands.common import add_ros_options, node_parameters, ros_parameter_names
+from xsarm_twist.commands.common import add_ros_options, node_parameters, robot_name, ros_parameter_names
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -32,7 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Interbotix mode config (default: config/modes_velocity.yaml)")
     p.add_argument("--motor-config", metavar="FILE", default="", help="Interbotix motor config (default: config/px100.yaml)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
-    p.add_argument("--robot", default="px100",
+    p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: namespace /ROBOT and frames ROBOT/... (default px100)")
     add_ros_options(p)
     p.set_defaults(run=run)
