@@ -630,10 +630,12 @@ def test_other_profiles_hold_position_after_switching_from_velocity(specs):
         held = dxl.quantize_position(q) if profile == "hardware" else q
         assert bank.true_positions()[0] == pytest.approx(held, abs=EXACT)
         assert bank.goals["waist"] == pytest.approx(held, abs=EXACT)
-        # the Goal_Velocity register survives: back in velocity mode the joint resumes 0.7 rad/s
+        # back in velocity mode the joint starts at zero velocity, not at the old 0.7 rad/s
         bank.set_operating_mode(["waist"], "velocity", "time", 2000, 0)
-        bank.step(0.1)
-        assert bank.true_velocities()[0] == pytest.approx(bank.goals["waist"], abs=EXACT)
+        assert bank.goals["waist"] == 0.0
+        bank.step(0.5)
+        assert bank.true_velocities()[0] == 0.0
+        assert bank.true_positions()[0] == pytest.approx(held, abs=EXACT)
 
 
 # ------------------------------------------------------------------ torque

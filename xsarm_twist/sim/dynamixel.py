@@ -31,6 +31,7 @@ Example:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -303,3 +304,136 @@ def time_profile_durations(profile_velocity: int, profile_acceleration: int) -> 
     t3 = check_profile_value("profile_velocity", profile_velocity)
     t1 = check_profile_value("profile_acceleration", profile_acceleration)
     return min(t1, t3 / 2.0) / 1000.0, t3 / 1000.0
+
+
+# ---------------------------------------------------------------------------- control table
+@dataclass(frozen=True)
+class Register:
+    """One entry of the XL430-W250 control table (protocol 2.0), by the name xs_sdk passes through.
+
+    Attributes:
+        name: Control-table name as DYNAMIXEL Workbench spells it (``Profile_Velocity``).
+        address: Byte address in the control table.
+        size: Size [bytes] (1, 2 or 4); values are signed for the goal/present registers.
+        writable: False for read-only registers (Present_*, Moving, Hardware_Error_Status, ...).
+        eeprom: True for the EEPROM area, which the servo only lets you write with torque off.
+        default: Value after power-up or reboot (the e-Manual's initial value) [raw].
+        low: Smallest value accepted by a write [raw].
+        high: Largest value accepted by a write [raw].
+    """
+
+    name: str
+    address: int
+    size: int
+    writable: bool
+    eeprom: bool
+    default: int
+    low: int
+    high: int
+
+
+def _reg(name, address, size, writable, eeprom, default, low=None, high=None) -> Register:
+    if low is None:
+        low, high = (0, 2 ** (8 * size) - 1) if size < 4 else (-(2 ** 31), 2 ** 31 - 1)
+    return Register(name, address, size, writable, eeprom, default, low, high)
+
+
+CONTROL_TABLE: dict[str, Register] = {
+    r.name: r
+    for r in (
+        # EEPROM area (torque must be off to write)
+        _reg("Model_Number", 0, 2, False, True, 1060),
+        _reg("Model_Information", 2, 4, False, True, 0),
+        _reg("Firmware_Version", 6, 1, False, True, 46),
+        _reg("ID", 7, 1, True, True, 1, 0, 252),
+        _reg("Baud_Rate", 8, 1, True, True, 1, 0, 7),
+        _reg("Return_Delay_Time", 9, 1, True, True, 250, 0, 254),
+        _reg("Drive_Mode", 10, 1, True, True, 0, 0, 13),
+        _reg("Operating_Mode", 11, 1, True, True, 3, 0, 16),
+        _reg("Secondary_ID", 12, 1, True, True, 255, 0, 255),
+        _reg("Protocol_Type", 13, 1, True, True, 2, 1, 2),
+        _reg("Homing_Offset", 20, 4, True, True, 0, -1044479, 1044479),
+        _reg("Moving_Threshold", 24, 4, True, True, 10, 0, 1023),
+        _reg("Temperature_Limit", 31, 1, True, True, 72, 0, 100),
+        _reg("Max_Voltage_Limit", 32, 2, True, True, 140, 60, 140),
+        _reg("Min_Voltage_Limit", 34, 2, True, True, 60, 60, 140),
+        _reg("PWM_Limit", 36, 2, True, True, PWM_LIMIT, 0, PWM_LIMIT),
+        _reg("Velocity_Limit", 44, 4, True, True, 265, 0, 1023),
+        _reg("Max_Position_Limit", 48, 4, True, True, 4095, 0, 4095),
+        _reg("Min_Position_Limit", 52, 4, True, True, 0, 0, 4095),
+        _reg("Startup_Configuration", 60, 1, True, True, 0, 0, 3),
+        _reg("Shutdown", 63, 1, True, True, 52, 0, 255),
+        # RAM area
+        _reg("Torque_Enable", 64, 1, True, False, 0, 0, 1),
+        _reg("LED", 65, 1, True, False, 0, 0, 1),
+        _reg("Status_Return_Level", 68, 1, True, False, 2, 0, 2),
+        _reg("Registered_Instruction", 69, 1, False, False, 0),
+        _reg("Hardware_Error_Status", 70, 1, False, False, 0),
+        _reg("Velocity_I_Gain", 76, 2, True, False, 1920, 0, 16383),
+        _reg("Velocity_P_Gain", 78, 2, True, False, 100, 0, 16383),
+        _reg("Position_D_Gain", 80, 2, True, False, 0, 0, 16383),
+        _reg("Position_I_Gain", 82, 2, True, False, 0, 0, 16383),
+        _reg("Position_P_Gain", 84, 2, True, False, 640, 0, 16383),
+        _reg("Feedforward_2nd_Gain", 88, 2, True, False, 0, 0, 16383),
+        _reg("Feedforward_1st_Gain", 90, 2, True, False, 0, 0, 16383),
+        _reg("Bus_Watchdog", 98, 1, True, False, 0, 0, 127),
+        _reg("Goal_PWM", 100, 2, True, False, 0, -PWM_LIMIT, PWM_LIMIT),
+        _reg("Goal_Velocity", 104, 4, True, False, 0, -1023, 1023),
+        _reg("Profile_Acceleration", 108, 4, True, False, 0, 0, PROFILE_MAX),
+        _reg("Profile_Velocity", 112, 4, True, False, 0, 0, PROFILE_MAX),
+        _reg("Goal_Position", 116, 4, True, False, CENTER_TICK, -1048575, 1048575),
+        _reg("Realtime_Tick", 120, 2, False, False, 0),
+        _reg("Moving", 122, 1, False, False, 0),
+        _reg("Moving_Status", 123, 1, False, False, 0),
+        _reg("Present_PWM", 124, 2, False, False, 0),
+        _reg("Present_Load", 126, 2, False, False, 0),
+        _reg("Present_Velocity", 128, 4, False, False, 0),
+        _reg("Present_Position", 132, 4, False, False, CENTER_TICK),
+        _reg("Velocity_Trajectory", 136, 4, False, False, 0),
+        _reg("Position_Trajectory", 140, 4, False, False, CENTER_TICK),
+        _reg("Present_Input_Voltage", 144, 2, False, False, 111),
+        _reg("Present_Temperature", 146, 1, False, False, 30),
+    )
+}
+"""The XL430-W250 control table by name: address, size, access, area, initial value and write range.
+
+Initial values and ranges are the e-Manual's; ``Present_Input_Voltage`` (111 = 11.1 V) and
+``Present_Temperature`` (30 °C) are the model's constants, since it has no supply or thermal model.
+"""
+
+OPERATING_MODE_VALUES = {
+    "current": 0,
+    "velocity": 1,
+    "position": 3,
+    "ext_position": 4,
+    "current_based_position": 5,
+    "pwm": 16,
+    "linear_position": 3,
+}
+"""Operating_Mode register value of each Interbotix mode (``linear_position`` is position mode)."""
+
+DRIVE_MODE_TIME_PROFILE = 4
+"""Drive_Mode bit 2: time-based profile (the driver sets it for ``profile_type: time``)."""
+
+
+def check_register(name: str) -> Register:
+    """Return the control-table entry called ``name``.
+
+    Raises:
+        ValueError: unknown register; the message lists the valid names.
+    """
+    if not isinstance(name, str) or name not in CONTROL_TABLE:
+        raise ValueError(f"unknown register {name!r}; valid registers: {sorted(CONTROL_TABLE)}")
+    return CONTROL_TABLE[name]
+
+
+def velocity_raw_nearest(velocity):
+    """Return the nearest velocity count (Present_Velocity as the servo rounds it, model choice).
+
+    Args:
+        velocity: Angular velocity [rad/s], scalar.
+
+    Returns:
+        round(velocity / 0.0239808) [0.229 rpm counts], int.
+    """
+    return int(np.rint(float(velocity) / VELOCITY_UNIT))

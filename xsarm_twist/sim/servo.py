@@ -51,15 +51,22 @@ Behaviour common to the non-nominal profiles (``hardware``, ``ideal``):
   facts); the model instead drives to the stop and reports it, so the mistake is visible.
 - ``linear_position`` (the driver's gripper pseudo-mode, finger position in m) is a position mode
   here with its goal in rad: convert with :func:`xsarm_twist.sim.configs.gripper_angle_from_finger`.
-- Mode switches are done with torque off and on again, as the driver does: the joint stops
-  (velocity 0) and torque is on afterwards. Goal registers are kept: re-entering velocity mode
-  resumes the stored Goal_Velocity (ramped from rest); pwm resumes the stored Goal_PWM. The
-  exception is position modes, where the goal becomes the present position (the model does not
-  jump to a stale Goal_Position). Whether the real firmware keeps Goal_Velocity across a torque
-  cycle is not documented: send 0 before switching.
+- Mode switches (:meth:`ServoBank.set_operating_mode`) are done with torque off and on again, as
+  the driver does, and start from rest: switching a joint into a position mode makes its goal the
+  present position (no jump, and no stored velocity turned into a position target); switching into
+  velocity mode starts at Goal_Velocity 0, into pwm at Goal_PWM 0. A client that switches a group
+  back to position mode can rely on the arm staying where it is until it sends a new position. (The
+  ``interbotix-sim`` profile keeps ``xs_sdk_sim.py``'s quirk instead; see above.)
+- Registers (:meth:`ServoBank.read_register`, :meth:`ServoBank.write_register`): the XL430
+  control table by name (:data:`xsarm_twist.sim.dynamixel.CONTROL_TABLE`), in raw units. Profile
+  values, goals, torque, mode and profile type (Drive_Mode bit 2) act on the motion; gains and the
+  other registers are stored and read back; EEPROM registers need torque off, as on the servo.
+  :meth:`ServoBank.reboot` resets RAM registers (so Profile_Velocity/Acceleration become 0) and
+  keeps EEPROM.
 - Torque off: on the real arm the joints go limp and the arm falls under gravity; the model has no
   gravity and holds the joint still instead. Goals sent while torque is off are ignored.
-  Torque on resumes as after a mode switch.
+  Torque on restarts the present mode from rest at the present position; in velocity (pwm) mode
+  it resumes the stored Goal_Velocity (Goal_PWM), ramped from rest.
 
 The model has no position-loop tracking error, no load, backlash or friction, and no bus timing
 beyond the read latency; the gripper's fingers (prismatic, derived from the gripper angle) are not
@@ -451,7 +458,7 @@ class _Joint:
 
     __slots__ = (
         "spec", "mode", "profile_type", "profile_velocity", "profile_acceleration", "torque",
-        "vel_goal", "pos_goal", "pwm_goal", "plan", "contact", "q", "v", "waypoints",
+        "vel_goal", "pos_goal", "pwm_goal", "plan", "contact", "q", "v", "waypoints", "regs",
     )
 
     def __init__(self, spec: JointSpec, q0: float) -> None:
@@ -470,6 +477,24 @@ class _Joint:
         self.q = q0  # state of the nominal (interbotix-sim) integrator
         self.v = 0.0
         self.waypoints: list[float] = []
+        # registers the model stores but does not derive from its state (gains, IDs, limits, ...)
+        self.regs: dict[str, int] = {
+            name: reg.default for name, reg in dxl.CONTROL_TABLE.items() if name not in _DERIVED_REGISTERS
+        }
+
+
+_DERIVED_REGISTERS = frozenset({
+    "Torque_Enable", "Operating_Mode", "Profile_Velocity", "Profile_Acceleration", "Goal_Position",
+    "Goal_Velocity", "Goal_PWM", "Present_Position", "Present_Velocity", "Present_PWM", "Present_Load",
+    "Moving", "Moving_Status", "Realtime_Tick", "Velocity_Trajectory", "Position_Trajectory",
+    "Hardware_Error_Status",
+})
+"""Registers whose value is the model's state rather than a stored number."""
+
+_RAM_RESET = tuple(
+    name for name, reg in dxl.CONTROL_TABLE.items() if not reg.eeprom and name not in _DERIVED_REGISTERS
+)
+"""Stored RAM registers that a reboot puts back to their initial values."""
 
 
 class ServoBank:
@@ -634,6 +659,8 @@ class ServoBank:
             if self.profile.nominal_integration:
                 self._switch_nominal(j, old_mode)
             else:
+                # as on the servo: a mode switch starts from rest, with no stored goal turned into motion
+                j.vel_goal, j.pwm_goal = 0.0, 0.0
                 j.torque = True
                 self._enter_mode(j)
 
@@ -691,6 +718,214 @@ class ServoBank:
             else:
                 q, _ = _evaluate(j.plan, self._time)
                 j.plan = _hold(self._time, q)
+
+    # ---------------------------------------------------------------- registers
+    def read_register(self, joint: str, name: str) -> int:
+        """Return one control-table register of one servo, in its raw unit (what ``itemRead`` gives).
+
+        Present_Position / Goal_Position in ticks (2048 = 0 rad), Present/Goal_Velocity in 0.229 rpm
+        counts, Profile_* in ms (time profile) or their velocity-profile units, gains as stored.
+        Present_Load is 0 (no load model), Hardware_Error_Status is 0 (the model has no fault).
+
+        Args:
+            joint: Joint name.
+            name: Register name (:data:`dxl.CONTROL_TABLE`), e.g. ``Profile_Velocity``.
+
+        Raises:
+            ValueError: unknown joint or register (the message lists the valid names).
+        """
+        j = self._joint(joint)
+        reg = dxl.check_register(name)
+        if name not in _DERIVED_REGISTERS:
+            if name == "Drive_Mode":
+                base = j.regs[name] & ~dxl.DRIVE_MODE_TIME_PROFILE
+                return base | (dxl.DRIVE_MODE_TIME_PROFILE if j.profile_type == "time" else 0)
+            return int(j.regs[name])
+        q, v = self._joint_state(j)
+        if name == "Torque_Enable":
+            return int(j.torque)
+        if name == "Operating_Mode":
+            return dxl.OPERATING_MODE_VALUES[j.mode]
+        if name == "Profile_Velocity":
+            return int(j.profile_velocity)
+        if name == "Profile_Acceleration":
+            return int(j.profile_acceleration)
+        if name == "Goal_Position":
+            return int(dxl.position_to_raw(j.pos_goal))
+        if name == "Goal_Velocity":
+            return int(round(j.vel_goal / dxl.VELOCITY_UNIT))
+        if name == "Goal_PWM":
+            return int(j.pwm_goal)
+        if name in ("Present_Position", "Position_Trajectory"):
+            return int(dxl.position_to_raw(q))
+        if name in ("Present_Velocity", "Velocity_Trajectory"):
+            return dxl.velocity_raw_nearest(v)
+        if name == "Present_PWM":
+            return int(j.pwm_goal) if j.mode == "pwm" and j.torque else 0
+        if name == "Moving":
+            return int(abs(dxl.velocity_raw_nearest(v)) > j.regs["Moving_Threshold"])
+        if name == "Moving_Status":
+            return 2 if abs(dxl.velocity_raw_nearest(v)) > j.regs["Moving_Threshold"] else 1
+        if name == "Realtime_Tick":
+            return int(self._time * 1000.0) % 32768
+        return int(reg.default)  # Present_Load, Hardware_Error_Status
+
+    def write_register(self, joint_names: Sequence[str] | str, name: str, value: int) -> None:
+        """Write one register of some servos (``set_motor_registers``), with the servo's checks.
+
+        The value acts as on the servo: Profile_Velocity / Profile_Acceleration shape the next move
+        (in a time profile Profile_Velocity is its duration [ms]); Goal_Position / Goal_Velocity /
+        Goal_PWM move a joint that is in the matching mode with torque on (otherwise they are only
+        stored); Torque_Enable is :meth:`set_torque`; Operating_Mode and Drive_Mode (EEPROM) need
+        torque off and switch mode / profile type with the same semantics as
+        :meth:`set_operating_mode`; every other register is stored and read back.
+
+        Args:
+            joint_names: Joints to write (a single name is accepted too).
+            name: Register name (:data:`dxl.CONTROL_TABLE`).
+            value: Raw value, an integer in the register's range.
+
+        Raises:
+            ValueError: unknown joint or register, read-only register, value out of range, an
+                EEPROM register with torque on, or an operating mode this servo does not have;
+                nothing changes.
+        """
+        names = self._check_names(joint_names)
+        reg = dxl.check_register(name)
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        value = int(value)
+        if not reg.writable:
+            raise ValueError(f"register {name} is read-only")
+        high = reg.high
+        if name == "Goal_Velocity":
+            high = min(high, min(self._joints[n].regs["Velocity_Limit"] for n in names))
+        elif name == "Goal_PWM":
+            high = min(high, min(self._joints[n].regs["PWM_Limit"] for n in names))
+        low = -high if name in ("Goal_Velocity", "Goal_PWM") else reg.low
+        if not low <= value <= high:
+            raise ValueError(f"{name} = {value} is out of range [{low}, {high}]")
+        if reg.eeprom:
+            on = [n for n in names if self._joints[n].torque]
+            if on:
+                raise ValueError(f"{name} is an EEPROM register: torque must be off to write it (on for {on})")
+        mode = None
+        if name == "Operating_Mode":
+            valid = {
+                v: m for m, v in dxl.OPERATING_MODE_VALUES.items()
+                if m != "linear_position" and (self.profile.supports_current_modes or m not in CURRENT_MODES)
+            }
+            if value not in valid:
+                raise ValueError(f"Operating_Mode {value} is not supported; valid values: {valid}")
+            mode = valid[value]
+        for n in names:
+            j = self._joints[n]
+            if name == "Torque_Enable":
+                self.set_torque([n], bool(value))
+            elif name == "Profile_Velocity":
+                self.set_profile_registers([n], profile_velocity=value)
+            elif name == "Profile_Acceleration":
+                self.set_profile_registers([n], profile_acceleration=value)
+            elif name == "Operating_Mode":
+                if dxl.OPERATING_MODE_VALUES[j.mode] != value:
+                    self._set_mode_torque_off(j, mode, j.profile_type)
+            elif name == "Drive_Mode":
+                j.regs[name] = value & ~dxl.DRIVE_MODE_TIME_PROFILE
+                kind = "time" if value & dxl.DRIVE_MODE_TIME_PROFILE else "velocity"
+                if kind != j.profile_type:
+                    self._set_mode_torque_off(j, j.mode, kind)
+            elif name == "Goal_Position":
+                if j.mode in POSITION_MODES and j.torque:
+                    self.command_many([n], [dxl.position_from_raw(value)])
+                else:
+                    j.pos_goal = dxl.position_from_raw(value)
+            elif name == "Goal_Velocity":
+                goal = dxl.velocity_from_raw(value)
+                if j.mode == "velocity" and j.torque:
+                    if self.profile.nominal_integration:
+                        self._command_nominal(j, goal)
+                    else:
+                        self._command_exact(j, goal, quantized=True)
+                else:
+                    j.vel_goal = goal
+            elif name == "Goal_PWM":
+                if j.mode in EFFORT_MODES and j.torque:
+                    self.command_many([n], [float(value)])
+                else:
+                    j.pwm_goal = float(value)
+            else:
+                j.regs[name] = value
+
+    def set_gains(self, joint_names: Sequence[str] | str, gains: dict[str, int]) -> None:
+        """Write PID / feedforward gain registers (``set_motor_pid_gains``); all are checked first.
+
+        The model stores the gains and reads them back; its motion does not depend on them (it has
+        no position-loop tracking error).
+
+        Args:
+            joint_names: Joints to write.
+            gains: Register name → raw value, names among Position_P/I/D_Gain,
+                Feedforward_1st/2nd_Gain, Velocity_P/I_Gain.
+
+        Raises:
+            ValueError: unknown joint or gain name, or a value out of range; nothing changes.
+        """
+        names = self._check_names(joint_names)
+        valid = ("Position_P_Gain", "Position_I_Gain", "Position_D_Gain", "Feedforward_1st_Gain",
+                 "Feedforward_2nd_Gain", "Velocity_P_Gain", "Velocity_I_Gain")
+        for key, value in gains.items():
+            if key not in valid:
+                raise ValueError(f"unknown gain register {key!r}; valid: {list(valid)}")
+            reg = dxl.CONTROL_TABLE[key]
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not reg.low <= value <= reg.high:
+                raise ValueError(f"{key} must be an integer in [{reg.low}, {reg.high}], got {value!r}")
+        for n in names:
+            for key, value in gains.items():
+                self._joints[n].regs[key] = int(value)
+
+    def reboot(self, joint_names: Sequence[str] | str, torque_after: bool) -> None:
+        """Reboot some servos (``reboot_motors``): as the DYNAMIXEL Reboot instruction does.
+
+        The servo restarts torqued off, its RAM registers back at their initial values
+        (Profile_Velocity = Profile_Acceleration = 0, gains, LED, Bus_Watchdog; goals 0, Goal_Position
+        the present position) and its hardware error cleared; EEPROM (Operating_Mode, Drive_Mode
+        and so the profile type, limits, IDs) is kept. ``torque_after`` then switches torque on, as
+        xs_sdk does when the request's ``enable`` is true. The joint does not move.
+
+        Raises:
+            ValueError: unknown joint; nothing changes.
+        """
+        names = self._check_names(joint_names)
+        for n in names:
+            j = self._joints[n]
+            if self.profile.nominal_integration:  # xs_sdk_sim.py only logs a reboot
+                j.torque = bool(torque_after)
+                continue
+            self.set_torque([n], False)
+            q, _ = _evaluate(j.plan, self._time)
+            j.profile_velocity, j.profile_acceleration = 0, 0
+            j.vel_goal, j.pwm_goal = 0.0, 0.0
+            j.pos_goal = dxl.quantize_position(q) if self.profile.quantize else q
+            for key in _RAM_RESET:
+                j.regs[key] = dxl.CONTROL_TABLE[key].default
+            if torque_after:
+                self.set_torque([n], True)
+
+    def _set_mode_torque_off(self, j: _Joint, mode: str, profile_type: str) -> None:
+        """An EEPROM mode / profile-type change (torque is off): goals cleared, joint at rest."""
+        j.mode, j.profile_type = mode, profile_type
+        j.vel_goal, j.pwm_goal = 0.0, 0.0
+        if self.profile.nominal_integration:
+            j.pos_goal, j.waypoints = j.q, []
+        else:
+            q, _ = _evaluate(j.plan, self._time)
+            j.pos_goal = dxl.quantize_position(q) if self.profile.quantize else q
+            j.plan = _hold(self._time, q)
+
+    def _joint_state(self, j: _Joint) -> tuple[float, float]:
+        if self.profile.nominal_integration:
+            return j.q, j.v
+        return _evaluate(j.plan, self._time)
 
     # ---------------------------------------------------------------- commands
     def command(self, joint: str, value: float) -> None:
@@ -853,10 +1088,10 @@ class ServoBank:
             j.pos_goal = goal
             j.plan = self._plan_position(j, q, 0.0, goal)
 
-    def _command_exact(self, j: _Joint, value: float) -> None:
+    def _command_exact(self, j: _Joint, value: float, quantized: bool = False) -> None:
         t = self._time
         if j.mode == "velocity":
-            goal = self._velocity_goal(value)
+            goal = value if quantized else self._velocity_goal(value)
             if goal == j.vel_goal:
                 return
             j.vel_goal = goal
