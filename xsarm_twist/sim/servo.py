@@ -856,6 +856,39 @@ class ServoBank:
             else:
                 j.regs[name] = value
 
+    def load_eeprom(self, joint: str, values: dict[str, int]) -> list[str]:
+        """Store a motor config's ``motors:`` entry in the EEPROM registers (start-up, no motion).
+
+        xs_sdk writes these with the motors torqued off before it applies the mode config; the
+        model stores them without touching torque or motion. Drive_Mode keeps only its direction
+        bits (the profile type is the mode config's); Operating_Mode is the mode config's too.
+
+        Args:
+            joint: Joint name.
+            values: Register name → raw value (``{"ID": 1, "Velocity_Limit": 131, ...}``).
+
+        Returns:
+            One message per entry that was not stored (unknown, derived or out-of-range register);
+            the valid ones are stored regardless.
+
+        Raises:
+            ValueError: unknown joint.
+        """
+        j = self._joint(joint)
+        problems = []
+        for name, value in values.items():
+            try:
+                reg = dxl.check_register(name)
+                if not reg.eeprom or name in _DERIVED_REGISTERS or not reg.writable:
+                    raise ValueError(f"{name} is not a stored EEPROM register")
+                if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not reg.low <= value <= reg.high:
+                    raise ValueError(f"{name} must be an integer in [{reg.low}, {reg.high}], got {value!r}")
+            except ValueError as exc:
+                problems.append(str(exc))
+                continue
+            j.regs[name] = int(value) & ~dxl.DRIVE_MODE_TIME_PROFILE if name == "Drive_Mode" else int(value)
+        return problems
+
     def set_gains(self, joint_names: Sequence[str] | str, gains: dict[str, int]) -> None:
         """Write PID / feedforward gain registers (``set_motor_pid_gains``); all are checked first.
 
