@@ -37,6 +37,7 @@ setup(
             "dance_node = xsarm_twist.ros.dance_node:main",
             "arm_sim_node = xsarm_twist.ros.arm_node:main",
             "state_publisher_node = xsarm_twist.ros.state_publisher:main",
+            "supervisor_node = xsarm_twist.ros.supervisor_node:main",
         ],
     },
 )

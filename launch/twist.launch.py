@@ -32,6 +32,10 @@ def generate_launch_description():
         DeclareLaunchArgument("switch_modes", default_value="false",
                               description="switch the arm group to velocity mode via set_operating_modes"),
         DeclareLaunchArgument("use_sim_time", default_value="false"),
+        DeclareLaunchArgument("supervisor", default_value="false",
+                              description="also start arm_supervisor (zero velocity when commands stop)"),
+        DeclareLaunchArgument("supervisor_timeout_s", default_value="0.5",
+                              description="arm_supervisor timeout_s; must exceed the commander's 0.2 s keep-alive"),
     ]
     robot = LaunchConfiguration("robot_name")
     sim_time = LaunchConfiguration("use_sim_time")
@@ -49,4 +53,10 @@ def generate_launch_description():
         # the node handles SIGINT/SIGTERM itself so its last zero command goes out
         sigterm_timeout="5",
     )
-    return LaunchDescription(args + [monitor, dance])
+    supervisor = Node(
+        package="xsarm_twist", executable="supervisor_node", name="arm_supervisor", output="screen",
+        namespace=robot, condition=IfCondition(LaunchConfiguration("supervisor")),
+        parameters=[{"group": "arm", "timeout_s": LaunchConfiguration("supervisor_timeout_s"),
+                     "use_sim_time": sim_time}],
+    )
+    return LaunchDescription(args + [monitor, dance, supervisor])
