@@ -14,10 +14,12 @@ from tf2_msgs.msg import TFMessage
 from tests.ros.helpers import Probe, call_service, fast_runner, ros_context, run_sim_until
 from xsarm_twist.core.kinematics import fk_space
 from xsarm_twist.core.model import px100_model
+from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import ArmSimNode
 from xsarm_twist.ros.conversions import joint_sample, stamp_to_ns, tf_message_items
 from xsarm_twist.ros.node_utils import TF_STATIC_QOS
 from xsarm_twist.ros.state_publisher import StatePublisherNode
+from xsarm_twist.ros.runner import SIM_START_NS
 from xsarm_twist.ros.tf_graph import TfGraph
 
 pytestmark = pytest.mark.timeout(90)
@@ -211,3 +213,25 @@ def test_sim_process_serves_clients_in_other_processes():
         assert future.done() and list(future.result().joint_names) == ARM
         assert states and len(states[-1].velocity) == 0  # the Interbotix simulator's empty field
         assert any(t.child_frame_id == "px100/base_link" for m in tfs for t in m.transforms)
+
+
+def test_robot_description_is_latched_and_static_tf_is_stamped_on_the_sim_clock():
+    from std_msgs.msg import String
+
+    from xsarm_twist.ros.state_publisher import DESCRIPTION_QOS
+
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        _start(runner, "ideal")
+        run_sim_until(runner, lambda: False, 0.5)
+        late = runner.add(Probe("late_viewer", **runner.node_kwargs()))
+        late.watch(String, "/px100/robot_description", DESCRIPTION_QOS)
+        late.watch(TFMessage, "/tf_static", TF_STATIC_QOS)
+        late.watch(TFMessage, "/tf")
+        assert run_sim_until(runner, lambda: late.received["/px100/robot_description"] and late.received["/tf"],
+                             1.0, wall_s=10)
+        text = late.received["/px100/robot_description"][-1].data
+        assert text == data_path("urdf", "px100.urdf").read_text(encoding="utf-8")
+        # the last static message carries a stamp of the simulated clock, the time base of /tf
+        static_ns = stamp_to_ns(late.received["/tf_static"][-1].transforms[0].header.stamp)
+        tf_ns = stamp_to_ns(late.received["/tf"][-1].transforms[0].header.stamp)
+        assert SIM_START_NS <= static_ns <= tf_ns < SIM_START_NS + int(10e9)

@@ -4,7 +4,16 @@ Contract kept from ``robot_state_publisher`` (Humble): fixed joints are publishe
 ``/tf_static`` (transient local, so late subscribers get them), moving joints on ``/tf`` stamped with
 the JointState's own stamp; mimic joints follow their master; ``publish_frequency`` [Hz] is a cap: a
 joint state is turned into TF only if its stamp is at least 1/f after the last one published
-(0 = every joint state). Subscribes ``joint_states`` relative to its namespace (``/px100``).
+(0 = every joint state). Subscribes ``joint_states`` relative to its namespace (``/px100``) and,
+like robot_state_publisher, publishes the URDF it uses on ``robot_description`` (relative,
+``std_msgs/String``, transient local: RViz's RobotModel and Foxglove's 3D panel get it whenever
+they connect).
+
+Every stamp comes from the node clock: ``/tf`` carries the joint states' stamps (the driver's
+clock), ``/tf_static`` the node clock at the moment it is published. On a simulated clock (sim time,
+or the lock-stepped ``--fast`` runner, which takes over the clock after the node is built) the
+static transforms are published again, once, when the node's clock has become the simulated one,
+so that ``/tf_static`` and ``/tf`` share one time base.
 """
 
 from __future__ import annotations
@@ -14,7 +23,9 @@ import math
 import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
@@ -29,6 +40,14 @@ from xsarm_twist.ros.node_utils import (
     declare,
     quiet_publisher,
     run_node,
+)
+
+#: robot_description is latched, as robot_state_publisher serves it.
+DESCRIPTION_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    reliability=ReliabilityPolicy.RELIABLE,
 )
 
 
@@ -119,10 +138,9 @@ class StatePublisherNode(Node):
         super().__init__("robot_state_publisher", **kwargs)
         description = declare(self, "robot_description", "")
         self.publish_frequency = float(declare(self, "publish_frequency", 20.0))
-        if description:
-            urdf = Urdf.from_string(description)
-        else:
-            urdf = Urdf.from_file(data_path("urdf", "px100.urdf"))
+        if not description:
+            description = data_path("urdf", "px100.urdf").read_text(encoding="utf-8")
+        urdf = Urdf.from_string(description)
         self.tree = StateTree(urdf)
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
         self._last_ns: int | None = None
@@ -131,7 +149,10 @@ class StatePublisherNode(Node):
         self._throttle = Throttle(self)
         self.tf_pub = quiet_publisher(self, TFMessage, "/tf", TF_QOS)
         self.tf_static_pub = quiet_publisher(self, TFMessage, "/tf_static", TF_STATIC_QOS)
+        self.description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self.description_pub.publish(String(data=description))
         self.create_subscription(JointState, "joint_states", self._on_joint_state, STATE_QOS)
+        self._static_sim_time: bool | None = None  # the clock kind of the last /tf_static
         self._publish_static()
         self.get_logger().info(
             f"publishing {len(self.tree.moving)} moving joints on /tf (cap {self.publish_frequency:g} Hz) "
@@ -139,13 +160,20 @@ class StatePublisherNode(Node):
         )
 
     def _publish_static(self) -> None:
-        stamp = self.get_clock().now().nanoseconds
+        """Publish the fixed joints, stamped from the node clock (deferred while it reads 0)."""
+        clock = self.get_clock()
+        stamp = clock.now().nanoseconds
+        if stamp == 0:  # sim time before the first /clock: wait for a real stamp
+            return
+        self._static_sim_time = clock.ros_time_is_active
         msg = TFMessage(
             transforms=[transform_stamped(p, c, stamp, T) for p, c, T in self.tree.fixed_transforms()]
         )
         self.tf_static_pub.publish(msg)
 
     def _on_joint_state(self, msg: JointState) -> None:
+        if self._static_sim_time is not self.get_clock().ros_time_is_active:
+            self._publish_static()  # first time, or the clock became the simulated one
         names, positions = msg.name, msg.position
         if len(names) != len(positions):
             self._throttle.warn("bad_state", f"joint_states ignored: {len(names)} names but {len(positions)} positions")
