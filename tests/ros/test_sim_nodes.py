@@ -18,8 +18,8 @@ from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import ArmSimNode
 from xsarm_twist.ros.conversions import joint_sample, stamp_to_ns, tf_message_items
 from xsarm_twist.ros.node_utils import TF_STATIC_QOS
-from xsarm_twist.ros.state_publisher import StatePublisherNode
 from xsarm_twist.ros.runner import SIM_START_NS
+from xsarm_twist.ros.state_publisher import StatePublisherNode
 from xsarm_twist.ros.tf_graph import TfGraph
 
 pytestmark = pytest.mark.timeout(90)

@@ -58,9 +58,9 @@ default the shipped ``urdf/px100.urdf``), ``profile`` (``hardware``, ``interboti
 
 from __future__ import annotations
 
-import numpy as np
 import math
 
+import numpy as np
 from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand, JointTrajectoryCommand
 from interbotix_xs_msgs.srv import MotorGains, OperatingModes, Reboot, RegisterValues, RobotInfo, TorqueEnable
 from rclpy.node import Node
@@ -71,7 +71,7 @@ from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, quiet_publisher, run_node
 from xsarm_twist.sim.configs import finger_position, load_mode_config, load_motor_config
-from xsarm_twist.sim.servo import EFFORT_MODES, POSITION_MODES, JointSpec, ServoBank, get_profile
+from xsarm_twist.sim.servo import POSITION_MODES, JointSpec, ServoBank, get_profile
 
 _GAIN_FIELDS = (
     ("kp_pos", "Position_P_Gain"), ("ki_pos", "Position_I_Gain"), ("kd_pos", "Position_D_Gain"),
