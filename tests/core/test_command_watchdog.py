@@ -109,3 +109,12 @@ def test_bad_inputs():
         w.poll(math.nan)
     with pytest.raises(ValueError, match="4 joints"):
         w.on_trajectory(0.0, 1.0, [0.0])
+
+
+def test_module_example():
+    import doctest
+
+    from xsarm_twist.core import command_watchdog
+
+    result = doctest.testmod(command_watchdog)
+    assert result.attempted > 0 and result.failed == 0
