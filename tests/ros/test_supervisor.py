@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from interbotix_xs_msgs.msg import JointGroupCommand
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from tests.ros.helpers import local_dds_env, process, ros_context
 from xsarm_twist.resources import data_path
@@ -73,11 +73,11 @@ def _run(modes: str, command: list[float], with_arm: bool = True):
         arm = None
         if with_arm:
             arm = ArmSimNode(namespace="px100", context=ctx, parameter_overrides=[
-                rclpy.parameter.Parameter("profile", value="hardware"),
-                rclpy.parameter.Parameter("mode_configs", value=str(data_path("config", modes)))])
+                Parameter("profile", value="hardware"),
+                Parameter("mode_configs", value=str(data_path("config", modes)))])
             nodes.append(arm)
         sup = SupervisorNode(namespace="px100", context=ctx, parameter_overrides=[
-            rclpy.parameter.Parameter("timeout_s", value=TIMEOUT_S)])
+            Parameter("timeout_s", value=TIMEOUT_S)])
         rec = Recorder(context=ctx)
         nodes += [sup, rec]
         ex = SingleThreadedExecutor(context=ctx)

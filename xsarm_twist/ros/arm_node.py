@@ -341,7 +341,7 @@ class ArmSimNode(Node):
             times.append(t)
             values.append(vals)
         if field == "positions":
-            present = dict(zip(self.bank.joint_names, self.bank.read().positions.tolist()))
+            present = dict(zip(self.bank.joint_names, self.bank.true_positions().tolist()))
             off = {j: round(values[0][i] - present[j], 4) for i, j in enumerate(joints)
                    if abs(values[0][i] - present[j]) >= 0.01}
             if off:
