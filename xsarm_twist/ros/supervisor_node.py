@@ -65,7 +65,7 @@ class SupervisorNode(Node):
         self._pending = None  # the get_robot_info future in flight
         self._pending_since = 0.0
         self._pending_for_joints = False
-        self._early: list = []  # commands seen before the group's joints are known
+        self._early: dict = {}  # the latest commands seen before the group's joints are known
         self.create_timer(1.0 / rate, self._check)
         self.get_logger().info(
             f"supervising group '{self.group}' on {self.pub.topic_name}: zero velocity after {timeout:g} s "
@@ -80,7 +80,7 @@ class SupervisorNode(Node):
         if msg.name != self.group:
             return
         if self.watchdog is None:
-            self._early.append(("group", self._now(), list(msg.cmd)))
+            self._early = {"group": (self._now(), list(msg.cmd))}  # a group command replaces all
             return
         try:
             self.watchdog.on_group_command(self._now(), list(msg.cmd))
@@ -89,7 +89,8 @@ class SupervisorNode(Node):
 
     def _on_single(self, msg: JointSingleCommand) -> None:
         if self.watchdog is None:
-            self._early.append(("single", self._now(), (msg.name, float(msg.cmd))))
+            if msg.name in self._early or len(self._early) < 64:  # bounded, whatever names arrive
+                self._early[msg.name] = (self._now(), float(msg.cmd))
             return
         self.watchdog.on_single_command(self._now(), msg.name, float(msg.cmd))
 
@@ -165,14 +166,14 @@ class SupervisorNode(Node):
                 return
             self.watchdog = CommandWatchdog(joints, self.timeout_s, QUERY_TIMEOUT_S)
             self.get_logger().info(f"group '{self.group}': joints {joints}, mode {resp.mode}")
-            for kind, t, payload in self._early:
+            for key, (t, payload) in self._early.items():
                 try:
-                    if kind == "group":
+                    if key == "group":
                         self.watchdog.on_group_command(t, payload)
                     else:
-                        self.watchdog.on_single_command(t, *payload)
-                except ValueError:
-                    pass
+                        self.watchdog.on_single_command(t, key, payload)
+                except ValueError as exc:
+                    self._throttle.warn("early", f"command before start-up not tracked: {exc}")
             self._early.clear()
             return
         mode = resp.mode if resp is not None and resp.joint_names else None
