@@ -20,8 +20,12 @@ Profile_Velocity       0.229 rpm (velocity-based profile)
 Goal_PWM               0.113 %; PWM_Limit 885                      no-load 57 rpm @ 11.1 V
 =====================  ==========================================  =============================
 
-Sources: ROBOTIS e-Manual (XL430-W250 control table) and the Interbotix driver, as summarised in
-``research/px100-facts.md`` §4–§6.
+:data:`CONTROL_TABLE` lists the XL430's registers by the names xs_sdk's register services pass
+through (``Profile_Velocity``, ``Position_P_Gain``, ...), with address, size, access, area
+(EEPROM registers are writable only with torque off) and initial value; the servo model stores
+and acts on them.
+
+Sources: the ROBOTIS e-Manual (XL430-W250 control table) and the Interbotix driver.
 
 Example:
     >>> goal_velocity_raw(-0.05), velocity_from_raw(goal_velocity_raw(-0.05))
