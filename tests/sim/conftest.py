@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 URDF = ROOT / "urdf" / "px100.urdf"
 CONFIG = ROOT / "config"
 SERVO_JOINTS = ("waist", "shoulder", "elbow", "wrist_angle", "gripper")
-SLEEP = (0.0, -1.88, 1.5, 0.8, 0.0)  # px100.yaml sleep_positions (facts §5)
+SLEEP = (0.0, -1.88, 1.5, 0.8, 0.0)  # px100.yaml sleep_positions
 
 
 def urdf_joint_specs() -> list[JointSpec]:

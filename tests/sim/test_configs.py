@@ -60,7 +60,7 @@ def motor_yaml(**replace: str) -> str:
 
 
 # ------------------------------------------------------------------ shipped motor config
-def test_shipped_px100_motor_config_matches_the_facts():
+def test_shipped_px100_motor_config_matches_interbotix():
     m = load_motor_config(CONFIG / "px100.yaml")
     assert m.port == "/dev/ttyDXL"
     assert m.joint_order == ("waist", "shoulder", "elbow", "wrist_angle", "gripper")
@@ -219,7 +219,7 @@ R, L = 0.014, 0.024
 
 
 def test_finger_position_reference_values():
-    assert finger_position(0.0, R, L) == pytest.approx(0.019494, abs=5e-7)  # facts §4
+    assert finger_position(0.0, R, L) == pytest.approx(0.019494, abs=5e-7)  # r·0 + sqrt(L² − r²)
     assert finger_position(0.0, R, L) == pytest.approx(math.sqrt(L**2 - R**2), abs=1e-15)
     assert finger_position(-math.pi / 2, R, L) == pytest.approx(L - R, abs=1e-15)  # 0.010
     assert finger_position(math.pi / 2, R, L) == pytest.approx(L + R, abs=1e-15)  # 0.038

@@ -1,4 +1,4 @@
-"""XL430-W250 unit conversions against the e-Manual / Interbotix driver numbers (facts §4–§6)."""
+"""XL430-W250 unit conversions against the e-Manual / Interbotix driver numbers."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def test_constants_match_the_data_sheet():
     assert dxl.VELOCITY_LIMIT_RAW == 131
     assert dxl.VELOCITY_LIMIT == pytest.approx(3.1414848, abs=1e-12)
     assert dxl.VELOCITY_LIMIT < math.pi
-    # 214.577 rev/min^2 = 0.3745 rad/s^2 (facts §5)
+    # 214.577 rev/min^2 = 0.3745 rad/s^2 (e-Manual unit)
     assert dxl.PROFILE_ACCEL_UNIT == pytest.approx(0.3745, abs=1e-4)
     # 57 rpm no-load at 11.1 V = 5.97 rad/s
     assert dxl.NO_LOAD_SPEED == pytest.approx(5.97, abs=5e-3)
@@ -32,7 +32,7 @@ def test_constants_match_the_data_sheet():
 
 
 def test_profile_acceleration_follows_the_e_manual_timing():
-    # 15 counts ~ 5.6 rad/s^2 (facts §5); the 64-ms rule and the data-sheet unit agree to 0.06 %
+    # 15 counts ~ 5.6 rad/s^2; the 64-ms rule and the data-sheet unit agree to 0.06 %
     assert dxl.profile_acceleration_rad_s2(15) == pytest.approx(5.6, abs=0.05)
     assert dxl.profile_acceleration_rad_s2(1) == pytest.approx(dxl.PROFILE_ACCEL_UNIT, rel=6e-4)
     assert dxl.profile_acceleration_rad_s2(1) == pytest.approx(0.0239808 / 0.064, rel=1e-15)
@@ -45,7 +45,7 @@ def test_position_mapping_reference_points():
     assert dxl.position_from_raw(0) == pytest.approx(-math.pi, abs=1e-15)
     assert dxl.position_from_raw(4096) == pytest.approx(math.pi, abs=1e-15)
     assert dxl.position_from_raw(1024) == pytest.approx(-math.pi / 2, abs=1e-15)
-    # px100.yaml shoulder Min/Max_Position_Limit 784 / 3265 = -1.9390 / 1.8669 rad (facts §5)
+    # px100.yaml shoulder Min/Max_Position_Limit 784 / 3265 = -1.9390 / 1.8669 rad
     assert dxl.position_from_raw(784) == pytest.approx(-1.9390, abs=5e-5)
     assert dxl.position_from_raw(3265) == pytest.approx(1.8669, abs=5e-5)
     assert dxl.position_to_raw(0.0) == 2048

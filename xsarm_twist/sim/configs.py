@@ -1,6 +1,6 @@
 """Readers for the Interbotix motor-config and mode-config YAML files, and the gripper geometry.
 
-The Interbotix ``xs_sdk`` (and ``xs_sdk_sim.py``) take two files (facts §5):
+The Interbotix ``xs_sdk`` (and ``xs_sdk_sim.py``) take two files (Interbotix's config templates):
 
 - the *motor config* (``px100.yaml``): serial port, joint order, sleep pose, joint-state rate,
   groups, grippers and the EEPROM registers of each motor;
@@ -150,7 +150,7 @@ class ModeConfig:
 
         Joints that no entry mentions get the driver defaults (position, velocity profile, 0, 0,
         torque on). The real ``xs_sdk`` leaves such motors torqued off, and ``xs_sdk_sim.py``
-        fails at startup if a motor-config group is missing from the mode file (facts §4); this
+        fails at startup if a motor-config group is missing from the mode file (from its code); this
         reader does neither.
 
         Raises:
@@ -185,7 +185,7 @@ def finger_position(gripper_angle, horn_radius: float, arm_length: float):
     """Return the left finger's linear position from the gripper servo angle.
 
     d = r·sinθ + sqrt(L² − (r·cosθ)²): the horn (radius r) turns by θ and pushes the finger
-    through a link of length L (facts §4). The right finger is at −d.
+    through a link of length L (as xs_sdk computes it). The right finger is at −d.
 
     Args:
         gripper_angle: Gripper joint angle θ [rad], scalar or array.

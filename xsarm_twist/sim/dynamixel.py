@@ -115,7 +115,7 @@ def position_from_raw(raw):
 def position_to_raw(position):
     """Convert an angle to the nearest raw position.
 
-    The driver's own rounding of goal positions is not documented in the facts; the model rounds
+    The driver's own rounding of goal positions is not documented; the model rounds
     to the nearest tick (halves to even).
 
     Args:

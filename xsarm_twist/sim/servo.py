@@ -20,7 +20,7 @@ Three named :data:`PROFILES` say how faithful to which original it is:
     mode, position moves as ``round(pv/1000·30 + 1)`` linearly spaced waypoints when
     Profile_Velocity > 300 (else a jump), no velocity in the joint state, no ramp, no limits,
     no quantisation, torque requests without effect, and a stored velocity that becomes a
-    position target when the joint is switched to a position mode (facts §4).
+    position target when the joint is switched to a position mode (as its code does).
 ``ideal``
     An exact servo: goals are followed at once (no ramp) and integrated in closed form, true
     velocities are reported, stops at the URDF limits; the publish rate is configurable.
@@ -48,7 +48,7 @@ Behaviour common to the non-nominal profiles (``hardware``, ``ideal``):
   mode (Min/Max_Position_Limit only act in position mode), so the stop is the arm's structure.
   In single-turn position mode the real firmware keeps goals inside Min/Max_Position_Limit
   (equal to the URDF limits; whether it rejects or clamps a goal beyond them is not in the
-  facts); the model instead drives to the stop and reports it, so the mistake is visible.
+  documentation); the model instead drives to the stop and reports it, so the mistake is visible.
 - ``linear_position`` (the driver's gripper pseudo-mode, finger position in m) is a position mode
   here with its goal in rad: convert with :func:`xsarm_twist.sim.configs.gripper_angle_from_finger`.
 - Mode switches (:meth:`ServoBank.set_operating_mode`) are done with torque off and on again, as
@@ -1202,7 +1202,7 @@ class ServoBank:
         new_mode = j.mode
         if old_mode == "velocity" and new_mode in POSITION_MODES and j.vel_goal != 0.0:
             # xs_sdk_sim.py keeps the stored velocity command, which the position branch then
-            # reads as a position target (facts §4): mirror it.
+            # reads as a position target: mirror it.
             target, j.vel_goal = j.vel_goal, 0.0
             j.pos_goal = target
             j.waypoints = self._waypoints(j, target)
