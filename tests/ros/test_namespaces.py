@@ -99,7 +99,7 @@ def test_root_namespace_nodes_use_the_handout_names_and_slash_px100():
             assert {"/px100/joint_states", "/px100/commands/joint_group", "/px100/commands/joint_single",
                     "/px100/set_operating_modes", "/px100/get_robot_info", "/px100/torque_enable"} <= arm
             assert all(n.startswith("/px100/") for n in arm)
-            assert sp == {"/px100/joint_states", "/tf", "/tf_static"}
+            assert sp == {"/px100/joint_states", "/px100/robot_description", "/tf", "/tf_static"}
             assert {"/end_eff_vel", "/vel_err", "/px100/joint_states", "/tf", "/tf_static",
                     "/px100/twist/measured", "/px100/twist/jacobian", "/px100/twist/error"} <= mon
             assert all(n in ("/end_eff_vel", "/vel_err", "/tf", "/tf_static") or n.startswith("/px100/") for n in mon)

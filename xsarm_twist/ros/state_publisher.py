@@ -9,6 +9,15 @@ namespace, else the node's own namespace (:func:`xsarm_twist.ros.node_utils.arm_
 ``state_publisher_node`` and one started in ``/px100`` both read ``/px100/joint_states``. Without a
 ``robot_description`` parameter it publishes the shipped PX100 with its links named
 ``<robot_name>/...`` (``arm1/base_link`` for ``robot_name:=arm1``), fixed ``world`` → ``<robot_name>/base_link``.
+Like robot_state_publisher, it publishes the URDF it uses on ``/<robot>/robot_description``
+(``std_msgs/String``, transient local: RViz's RobotModel and Foxglove's 3D panel get it whenever
+they connect).
+
+Every stamp comes from the node clock: ``/tf`` carries the joint states' stamps (the driver's
+clock), ``/tf_static`` the node clock at the moment it is published. On a simulated clock (sim time,
+or the lock-stepped ``--fast`` runner, which takes over the clock after the node is built) the
+static transforms are published again, once, when the node's clock has become the simulated one,
+so that ``/tf_static`` and ``/tf`` share one time base.
 """
 
 from __future__ import annotations
@@ -18,7 +27,9 @@ import math
 import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
@@ -35,6 +46,14 @@ from xsarm_twist.ros.node_utils import (
     declare,
     quiet_publisher,
     run_node,
+)
+
+#: robot_description is latched, as robot_state_publisher serves it.
+DESCRIPTION_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    reliability=ReliabilityPolicy.RELIABLE,
 )
 
 
@@ -126,10 +145,9 @@ class StatePublisherNode(Node):
         self.robot = check_robot_name(declare(self, "robot_name", "px100"))
         description = declare(self, "robot_description", "")
         self.publish_frequency = float(declare(self, "publish_frequency", 20.0))
-        if description:
-            urdf = Urdf.from_string(description)
-        else:
-            urdf = Urdf.from_string(px100_description(self.robot))
+        if not description:
+            description = px100_description(self.robot)
+        urdf = Urdf.from_string(description)
         self.tree = StateTree(urdf)
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
         self._last_ns: int | None = None
@@ -138,8 +156,11 @@ class StatePublisherNode(Node):
         self._throttle = Throttle(self)
         self.tf_pub = quiet_publisher(self, TFMessage, "/tf", TF_QOS)
         self.tf_static_pub = quiet_publisher(self, TFMessage, "/tf_static", TF_STATIC_QOS)
-        self.create_subscription(JointState, f"{arm_namespace(self, self.robot)}/joint_states", self._on_joint_state,
-                                 STATE_QOS)
+        ns = arm_namespace(self, self.robot)
+        self.description_pub = self.create_publisher(String, f"{ns}/robot_description", DESCRIPTION_QOS)
+        self.description_pub.publish(String(data=description))
+        self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
+        self._static_sim_time: bool | None = None  # the clock kind of the last /tf_static
         self._publish_static()
         self.get_logger().info(
             f"publishing {len(self.tree.moving)} moving joints on /tf (cap {self.publish_frequency:g} Hz) "
@@ -147,13 +168,20 @@ class StatePublisherNode(Node):
         )
 
     def _publish_static(self) -> None:
-        stamp = self.get_clock().now().nanoseconds
+        """Publish the fixed joints, stamped from the node clock (deferred while it reads 0)."""
+        clock = self.get_clock()
+        stamp = clock.now().nanoseconds
+        if stamp == 0:  # sim time before the first /clock: wait for a real stamp
+            return
+        self._static_sim_time = clock.ros_time_is_active
         msg = TFMessage(
             transforms=[transform_stamped(p, c, stamp, T) for p, c, T in self.tree.fixed_transforms()]
         )
         self.tf_static_pub.publish(msg)
 
     def _on_joint_state(self, msg: JointState) -> None:
+        if self._static_sim_time is not self.get_clock().ros_time_is_active:
+            self._publish_static()  # first time, or the clock became the simulated one
         names, positions = msg.name, msg.position
         if len(names) != len(positions):
             self._throttle.warn("bad_state", f"joint_states ignored: {len(names)} names but {len(positions)} positions")
