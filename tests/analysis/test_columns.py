@@ -110,3 +110,63 @@ def test_columns_command(capsys):
     assert code == 0 and "+100.0%" in out
     code, _, err = run_cli(capsys, "columns", "--q", 0, 0, 0)
     assert code == 2 and "needs 4 values" in err and err.count("\n") == 1
+
+
+# ------------------------------------------------------------------ resolved rate (--twist)
+
+
+def test_resolve_twist_shares_add_up_to_the_achieved_task_velocity(model):
+    from xsarm_twist.analysis.columns import resolve_twist
+    from xsarm_twist.core.resolved_rate import task_jacobian
+
+    rng = np.random.default_rng(12)
+    for q in _configs(model, 15, seed=13):
+        xdot = np.append(rng.uniform(-0.03, 0.03, 3), rng.uniform(-0.3, 0.3))
+        for frame in ("world", "ee"):
+            r = resolve_twist(model, q, xdot, frame)
+            J = task_jacobian(model, q, frame)
+            np.testing.assert_array_equal(r.J_task, J)
+            np.testing.assert_allclose(sum(s.contribution for s in r.shares), r.solution.task_velocity_achieved,
+                                       atol=1e-15)
+            assert sum(s.share_point for s in r.shares) == pytest.approx(100.0, abs=1e-9)
+            assert sum(s.share_pitch for s in r.shares) == pytest.approx(100.0, abs=1e-9)
+            if r.solution.damping == 0.0:  # the exact inverse: np.linalg.solve is the oracle
+                np.testing.assert_allclose([s.qdot for s in r.shares], np.linalg.solve(J, xdot), rtol=1e-9, atol=1e-12)
+
+
+def test_columns_twist_command(capsys, model):
+    from xsarm_twist.core.kinematics import elbow_singular_angle, fk_space
+    from xsarm_twist.core.resolved_rate import task_jacobian
+
+    q = [0.0, -0.6, 0.6, 0.6]
+    code, out, err = run_cli(capsys, "columns", "--q", *q, "--twist", 0, 0.02, 0, 0, "--json")
+    assert code == 0 and err == ""
+    r = json.loads(out)["resolve"]
+    np.testing.assert_allclose(r["qdot"], np.linalg.solve(task_jacobian(model, q), [0, 0.02, 0, 0]), atol=1e-12)
+    np.testing.assert_allclose(r["achieved"], [0, 0.02, 0, 0], atol=1e-12)
+    assert r["damping"] == 0.0 and r["frame"] == "world"
+    # the chosen q̇ is also split into the twist shares of the columns view
+    np.testing.assert_allclose(json.loads(out)["qdot"], r["qdot"], atol=0)
+    # only the waist turns: 0.02 m/s over the point's 0.1662 m from the waist axis
+    assert r["shares"][0]["share_point"] == pytest.approx(100.0)
+    assert r["qdot"][0] == pytest.approx(0.02 / fk_space(model, q)[0, 3], rel=1e-12)
+
+    # ee frame: along the gripper's x axis = along R_world_ee[:, 0] in world
+    code, out, _ = run_cli(capsys, "columns", "--q", *q, "--twist", 0.02, 0, 0, 0, "--frame", "ee", "--json")
+    r_ee = json.loads(out)["resolve"]
+    R = fk_space(model, q)[:3, :3]
+    np.testing.assert_allclose(task_jacobian(model, q) @ r_ee["qdot"], np.append(0.02 * R[:, 0], 0.0), atol=1e-12)
+
+    # near the straight arm: damped, and the residual says what was given up
+    q_s = [0.0, 0.3, elbow_singular_angle(model) + 0.03, 0.2]
+    code, out, _ = run_cli(capsys, "columns", "--q", *q_s, "--twist", 0.02, 0, 0, 0, "--frame", "ee")
+    assert code == 0 and "damping lambda = " in out and "near a singularity" in out
+    code, out, _ = run_cli(capsys, "columns", "--q", *q, "--twist", 0, 0.02, 0, 0)
+    assert code == 0 and "no damping" in out and "Resolved rate at q" in out and "+100.0%" in out
+
+    code, _, err = run_cli(capsys, "columns", "--q", *q, "--twist", 0, 0.02, 0)
+    assert code == 2 and "--twist" in err
+    code, _, err = run_cli(capsys, "columns", "--q", *q, "--twist", 0, 0.02, 0, 0, "--qdot", 0, 0, 0, 0)
+    assert code == 2 and "not allowed with argument" in err
+    code, _, err = run_cli(capsys, "columns", "--q", *q, "--twist", 0, 0.02, 0, 0, "--frame", "base")
+    assert code == 2 and "invalid choice: 'base'" in err

@@ -10,6 +10,11 @@ For joint velocities q̇ the twist is V_s = Σ_i J_i q̇_i. Each joint's share i
 signed component of its contribution along the total (ω_i·ω̂_s, ṗ_i·p̂̇ …), so the shares of one
 part add up to 100 %; a negative share means the joint works against the others.
 
+The inverse question — which joint velocities give a desired motion of the gripper point — is
+:func:`resolve_twist`: the damped least-squares solution of the task rows (point velocity and
+pitch rate, :mod:`xsarm_twist.core.resolved_rate`) and each joint's share of the achieved task
+velocity.
+
 Example:
     >>> from xsarm_twist.core.model import px100_model
     >>> cols = jacobian_columns(px100_model(), [0, 0, 0, 0])
@@ -27,8 +32,10 @@ import numpy as np
 from xsarm_twist.core.kinematics import fk_and_jacobian_space
 from xsarm_twist.core.lie import ANG, LIN
 from xsarm_twist.core.model import RobotModel
+from xsarm_twist.core.resolved_rate import DampedLeastSquares, RateSolution, task_jacobian
 
-__all__ = ["ScrewColumn", "JointShare", "jacobian_columns", "joint_shares", "AXIS_TOL"]
+__all__ = ["ScrewColumn", "JointShare", "TaskShare", "ResolvedTwist", "jacobian_columns", "joint_shares",
+           "resolve_twist", "AXIS_TOL"]
 
 AXIS_TOL = 1e-9
 """Below this |ω| a column counts as a pure translation (prismatic)."""
@@ -191,3 +198,78 @@ def joint_shares(model: RobotModel, q, qdot, still_angular: float = 1e-9, still_
                                  _share(c[ANG], V[ANG], still_angular), _share(c[LIN], V[LIN], still_linear),
                                  _share(tool, p_dot, still_linear)))
     return V, p_dot, shares
+
+
+@dataclass(frozen=True)
+class TaskShare:
+    """Joint i's part of the achieved task velocity, J_task[:, i] q̇_i.
+
+    Attributes:
+        joint: Joint name.
+        qdot: The joint rate the solver chose [rad/s].
+        column: Task column J_task[:, i] (ṗ [m/s] ×3 in the request's frame, θ̇ [rad/s]) per
+            unit rate, shape (4,).
+        contribution: column · q̇_i, shape (4,).
+        share_point: Signed share of the achieved point velocity |ṗ| in percent (component along
+            it); None when the achieved ṗ ≈ 0.
+        share_pitch: Share of the achieved pitch rate in percent; None when it is ≈ 0.
+    """
+
+    joint: str
+    qdot: float
+    column: np.ndarray
+    contribution: np.ndarray
+    share_point: float | None
+    share_pitch: float | None
+
+
+@dataclass(frozen=True)
+class ResolvedTwist:
+    """A desired task velocity at q, the joint velocities chosen for it, and the joints' shares.
+
+    Attributes:
+        solution: The solver's result (q̇, achieved, residual, singular values, damping).
+        J_task: The task Jacobian used, shape (4, n), in the request's frame.
+        shares: One :class:`TaskShare` per joint; their contributions add up to the achieved
+            task velocity.
+    """
+
+    solution: RateSolution
+    J_task: np.ndarray
+    shares: list[TaskShare]
+
+
+def resolve_twist(model: RobotModel, q, task_velocity, frame: str = "world", solver=None,
+                  still_linear: float = 1e-9, still_angular: float = 1e-9) -> ResolvedTwist:
+    """Solve for the joint velocities of a desired gripper-point motion and split the result.
+
+    Args:
+        model: The robot model.
+        q: Joint positions [rad], shape (n,).
+        task_velocity: (v_x, v_y, v_z) [m/s] of the ee origin in ``frame`` and the pitch rate
+            [rad/s], shape (4,).
+        frame: ``world`` or ``ee``.
+        solver: A :class:`~xsarm_twist.core.resolved_rate.DampedLeastSquares` (default one if None).
+        still_linear: |ṗ| [m/s] at or below which no point share is given.
+        still_angular: |θ̇| [rad/s] at or below which no pitch share is given.
+
+    Raises:
+        ValueError: bad shapes, non-finite values, unknown frame.
+
+    Example (home pose, 2 cm/s to the left: the waist does it all):
+        >>> from xsarm_twist.core.model import px100_model
+        >>> r = resolve_twist(px100_model(), [0, 0, 0, 0], [0, 0.02, 0, 0])
+        >>> [round(s.share_point, 6) + 0.0 for s in r.shares]
+        [100.0, 0.0, 0.0, 0.0]
+    """
+    solver = DampedLeastSquares() if solver is None else solver
+    J = task_jacobian(model, q, frame)
+    sol = solver.solve(J, task_velocity, None, frame)
+    achieved = sol.task_velocity_achieved
+    shares = []
+    for i, name in enumerate(model.joint_names):
+        c = J[:, i] * sol.qdot[i]
+        pitch = None if abs(achieved[3]) <= still_angular else float(100.0 * c[3] / achieved[3]) + 0.0
+        shares.append(TaskShare(name, float(sol.qdot[i]), J[:, i].copy(), c + 0.0,
+                                _share(c[:3], achieved[:3], still_linear), pitch))
+    return ResolvedTwist(sol, J, shares)

@@ -5,12 +5,18 @@ For each column: the unit axis w, a point q on it (the one closest to the base o
 q = w x v), the pitch h = w.v (0 for a revolute joint), how fast the tool point moves, and one
 sentence of meaning. With --qdot, each joint's contribution J_i qdot_i to the twist and its
 share of |w_s|, |v_s| and of the tool point velocity |p_dot| (signed component along the total,
-so the shares of one part add up to 100 %). Base frame px100/base_link; rad, rad/s, m, m/s.
+so the shares of one part add up to 100 %). With --twist VX VY VZ PITCH_RATE instead, the inverse:
+the joint velocities the damped least-squares solver chooses for that motion of the gripper point
+(linear velocity [m/s] in world, or in the gripper's own axes with --frame ee, and pitch rate
+[rad/s]), the damping, the twist they achieve, and each joint's share of it. Base frame
+px100/base_link; rad, rad/s, m, m/s.
 
 Examples::
 
     xsarm-twist columns --q 0 -0.5 0.3 0.2
     xsarm-twist columns --q 0 -0.5 0.3 0.2 --qdot 0.3 0.5 -0.4 0 --json
+    xsarm-twist columns --q 0 -0.6 0.6 0.6 --twist 0 0.02 0 0
+    xsarm-twist columns --q 0 -0.6 0.6 0.6 --twist 0.02 0 0 0 --frame ee
 """
 
 from __future__ import annotations
@@ -30,8 +36,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--q", required=True, nargs="+", type=finite_float, action=joint_values("rad"),
                    metavar="Q", help="joint positions waist shoulder elbow wrist_angle [rad]")
-    p.add_argument("--qdot", nargs="+", type=finite_float, action=joint_values("rad/s"), metavar="QDOT",
-                   default=None, help="joint velocities [rad/s]: also show each joint's share of the twist")
+    motion = p.add_mutually_exclusive_group()
+    motion.add_argument("--qdot", nargs="+", type=finite_float, action=joint_values("rad/s"), metavar="QDOT",
+                        default=None, help="joint velocities [rad/s]: also show each joint's share of the twist")
+    motion.add_argument("--twist", nargs=4, type=finite_float, metavar=("VX", "VY", "VZ", "PITCH_RATE"),
+                        default=None,
+                        help="desired motion of the gripper point: linear velocity [m/s] and pitch rate "
+                             "[rad/s]; shows the joint velocities the solver chooses and each joint's share")
+    p.add_argument("--frame", choices=("world", "ee"), default="world",
+                   help="frame of --twist's linear velocity: world, or ee = the gripper's own axes "
+                        "(default: world)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)
     return p
@@ -45,8 +59,16 @@ def _clean(a) -> list | float | None:
     return (np.asarray(a, dtype=float) + 0.0).tolist()
 
 
-def compute(q, qdot=None) -> dict:
-    """Return the columns (and shares) as JSON-ready values."""
+def compute(q, qdot=None, twist=None, frame: str = "world") -> dict:
+    """Return the columns (and shares, or the resolved twist) as JSON-ready values.
+
+    Args:
+        q: Joint positions [rad], 4 values.
+        qdot: Joint velocities [rad/s] to split into shares, or None.
+        twist: Desired (v_x, v_y, v_z [m/s], pitch rate [rad/s]) of the gripper point, or None;
+            the solver's q̇ is then split into shares too.
+        frame: Frame of ``twist``'s linear part, ``world`` or ``ee``.
+    """
     from xsarm_twist.analysis.columns import jacobian_columns, joint_shares
     from xsarm_twist.core.model import px100_model
 
@@ -73,6 +95,9 @@ def compute(q, qdot=None) -> dict:
         "units": {"column": "(rad/s, m/s) per rad/s", "point": "m", "pitch": "m/rad",
                   "tool_velocity_per_unit_rate": "m/s per rad/s", "share_*": "percent"},
     }
+    if twist is not None:
+        out["resolve"] = _resolve(model, q, twist, frame)
+        qdot = out["resolve"]["qdot"]
     if qdot is not None:
         V, p_dot, shares = joint_shares(model, q, qdot)
         out["qdot"] = list(map(float, qdot))
@@ -86,12 +111,72 @@ def compute(q, qdot=None) -> dict:
     return out
 
 
+def _resolve(model, q, twist, frame: str) -> dict:
+    from xsarm_twist.analysis.columns import resolve_twist
+    from xsarm_twist.core.resolved_rate import DampedLeastSquares, task_pose
+
+    solver = DampedLeastSquares()
+    r = resolve_twist(model, q, twist, frame, solver)
+    sol = r.solution
+    return {
+        "frame": frame,
+        "ee_frame": model.ee_frame,
+        "world_frame": model.world_frame,
+        "task_pose": _clean(task_pose(model, q)),
+        "desired": _clean(sol.task_velocity_desired),
+        "qdot": _clean(sol.qdot),
+        "achieved": _clean(sol.task_velocity_achieved),
+        "residual": _clean(sol.residual),
+        "singular_values": _clean(sol.singular_values),
+        "damping": sol.damping,
+        "epsilon": solver.epsilon,
+        "lambda_max": solver.lambda_max,
+        "pitch_length_m": solver.pitch_length_m,
+        "task_columns": _clean(r.J_task),
+        "shares": [{"joint": s.joint, "qdot": s.qdot, "contribution": _clean(s.contribution),
+                    "share_point": s.share_point, "share_pitch": s.share_pitch} for s in r.shares],
+        "units": {"desired": "(m/s, m/s, m/s, rad/s)", "task_pose": "(m, m, m, rad)",
+                  "singular_values": "m/rad (pitch row weighted by pitch_length_m)", "damping": "m/rad"},
+    }
+
+
+def _vec(v, fmt: str = "+.5f") -> str:
+    return "(" + ", ".join(format(x, fmt) for x in v) + ")"
+
+
+def _resolve_table(r: dict) -> list[str]:
+    s = r["resolve"]
+    where = s["world_frame"] if s["frame"] == "world" else f"{s['ee_frame']} (the gripper's own axes)"
+    lam = s["damping"]
+    damp = (f"no damping (smallest singular value {s['singular_values'][-1]:.4g} >= epsilon {s['epsilon']:g})"
+            if lam == 0.0 else
+            f"damping lambda = {lam:.4g} m/rad (smallest singular value {s['singular_values'][-1]:.4g} < "
+            f"epsilon {s['epsilon']:g}: near a singularity, part of the motion is given up)")
+    lines = [f"Resolved rate at q = ({', '.join(f'{v:.4g}' for v in r['q'])}) rad: gripper point "
+             f"{_vec(s['task_pose'][:3], '.4f')} m, pitch {s['task_pose'][3]:.4f} rad", "",
+             f"  desired   v = {_vec(s['desired'][:3])} m/s in {where}, pitch rate {s['desired'][3]:+.5f} rad/s",
+             f"  qdot        = {_vec(s['qdot'])} rad/s   (damped least squares on the task rows of J_s)",
+             f"  achieved  v = {_vec(s['achieved'][:3])} m/s, pitch rate {s['achieved'][3]:+.5f} rad/s",
+             f"  residual    = {_vec(s['residual'][:3])} m/s, {s['residual'][3]:+.5f} rad/s",
+             f"  singular values of the task rows: {_vec(s['singular_values'], '.4g')} m/rad; {damp}", ""]
+    head = f"  {'joint':<12} {'qdot':>9} {'J_task,i qdot_i (v | pitch rate)':>44} {'of |v|':>8} {'of pitch':>9}"
+    lines += [head, "  " + "-" * (len(head) - 2)]
+    for sh in s["shares"]:
+        c = sh["contribution"]
+        tw = " ".join(f"{v:+.5f}" for v in c[:3]) + f" | {c[3]:+.5f}"
+        lines.append(f"  {sh['joint']:<12} {sh['qdot']:>9.4g} {tw:>44} {_pct(sh['share_point']):>8} "
+                     f"{_pct(sh['share_pitch']):>9}")
+    lines += ["  shares: signed component along the achieved motion; each part's shares add up to 100 %", ""]
+    return lines
+
+
 def _pct(x) -> str:
     return "—" if x is None else f"{x:+.1f}%"
 
 
 def _table(r: dict) -> str:
-    lines = [f"Columns of J_s(q) for {r['robot']} at q = ({', '.join(f'{v:.4g}' for v in r['q'])}) rad, "
+    lines = _resolve_table(r) if "resolve" in r else []
+    lines += [f"Columns of J_s(q) for {r['robot']} at q = ({', '.join(f'{v:.4g}' for v in r['q'])}) rad, "
              f"{r['frame']} coordinates", ""]
     head = f"  {'joint':<12} {'axis w':>24} {'point q = w x v [m]':>28} {'pitch':>6} {'|p_dot|/rate':>13}"
     lines += [head, "  " + "-" * (len(head) - 2)]
@@ -122,6 +207,6 @@ def _table(r: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    r = compute(args.q, args.qdot)
+    r = compute(args.q, args.qdot, args.twist, args.frame)
     print(json.dumps(r) if args.json else _table(r))
     return 0
