@@ -451,3 +451,20 @@ def test_velocity_dither_delivers_the_asked_velocity_on_average():
     np.testing.assert_allclose(np.sum(asked - np.array(delivered), axis=0), d.owed, atol=1e-12)
     d.reset()
     assert np.all(d.owed == 0.0)
+
+
+def test_lead_term_never_asks_the_reference_before_its_start(model):
+    # a velocity function may be undefined before t = 0 (e.g. sqrt(t)); the lead's backward
+    # difference must treat the time before the first tick as rest
+    def ref(t):
+        if t < 2.0:
+            raise ValueError(f"reference asked at t = {t}")
+        return [0.0, 0.01 * math.sqrt(t - 2.0), 0.0, 0.0]
+
+    tr = TwistTracker(model, ref, period_s=DT, servo_lag_s=HARDWARE_LAG_S)
+    q = Q_CIRCLE.copy()
+    for k in range(5):
+        st = tr.step(2.0 + k * DT, q)
+        assert np.all(np.isfinite(st.qdot))
+        q = q + st.qdot * DT
+    assert st.task_velocity_feedforward[1] > 0.0

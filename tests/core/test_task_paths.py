@@ -37,7 +37,7 @@ def test_displacement_is_the_integral_of_the_velocity(name):
     for t in np.linspace(0.0, path.duration, 23):
         for i in range(4):
             pieces = [(a, min(b, t)) for a, b in zip(breaks[:-1], breaks[1:]) if a < t]
-            integral = sum(quad(lambda s: path.velocity(s)[i], a, b, epsabs=1e-14, epsrel=1e-12, limit=200)[0]
+            integral = sum(quad(lambda s, i=i: path.velocity(s)[i], a, b, epsabs=1e-14, epsrel=1e-12, limit=200)[0]
                            for a, b in pieces)
             assert path.displacement(t)[i] == pytest.approx(integral, abs=1e-11)
 

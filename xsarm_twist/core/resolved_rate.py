@@ -531,6 +531,7 @@ class TwistTracker:
         self._x0 = None if x0 is None else as_task_vector(x0, "x0")
         self._x_ref: np.ndarray | None = None  # reference pose at self._t
         self._t: float | None = None
+        self._t_start = 0.0
         self._R_hold = np.eye(3)  # rotation applied to an ee-frame reference over the present interval
 
     # ------------------------------------------------------------------ reference
@@ -569,7 +570,9 @@ class TwistTracker:
         along q̇_ff.
         """
         h = self.period_s if self.period_s is not None else self.max_substep_s
-        a = (self._advance(t, t + h, self._R_hold) - self._advance(t - h, t, self._R_hold)) / (h * h)
+        # before the first tick the reference was at rest: no displacement from before t_start
+        back = self._advance(max(t - h, self._t_start), t, self._R_hold)
+        a = (self._advance(t, t + h, self._R_hold) - back) / (h * h)
         qd = self.solver.solve(J, ff).qdot
         eps = _LEAD_DIFF_S
         J_plus = np.vstack(_pose_and_jacobian(self.model, q + eps * qd)[1:3])
@@ -585,7 +588,8 @@ class TwistTracker:
             q_measured: Measured joint positions [rad], shape (n,).
 
         Raises:
-            ValueError: bad q, non-finite t or t earlier than the previous tick.
+            ValueError: bad q, non-finite t or t earlier than the previous tick, a reference
+                function returning a wrong shape or non-finite values.
         """
         if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not math.isfinite(t):
             raise ValueError(f"t must be a finite number [s], got {t!r}")
@@ -595,6 +599,7 @@ class TwistTracker:
         x_meas = np.append(T_world_ee[:3, 3], pitch_from_rotation(T_world_ee[:3, :3]))
         if self._x_ref is None:
             self._x_ref = (x_meas if self._x0 is None else self._x0).copy()
+            self._t_start = t
         else:
             if t < self._t:
                 raise ValueError(f"t = {t!r} s is earlier than the previous tick {self._t!r} s")
