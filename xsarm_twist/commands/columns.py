@@ -45,7 +45,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                              "[rad/s]; shows the joint velocities the solver chooses and each joint's share")
     p.add_argument("--frame", choices=("world", "ee"), default="world",
                    help="frame of --twist's linear velocity: world, or ee = the gripper's own axes "
-                        "(default: world)")
+                        "(default: world; only used with --twist)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)
     return p
