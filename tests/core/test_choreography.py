@@ -168,7 +168,7 @@ ERRORS = [
     (BASE + "segments:\n  - {name: a, until: 601, velocity: [0, 0, 0, 0]}\n",
      r"segment 0 'a': until: the dance would last 601 s"),
     (BASE + "segments:\n  - name: a\n    duration: 1\n    duration: 2\n    velocity: [0, 0, 0, 0]\n",
-     r"(?s)^x\.yaml: invalid YAML: .*duplicate key 'duration'.*line 5"),
+     r"^x\.yaml: invalid YAML: line 5, column 5: .*duplicate key 'duration'"),
     (BASE + "segments: [\n", r"^x\.yaml: invalid YAML"),
     ("- 1\n- 2\n", r"^x\.yaml: a dance must be a mapping with keys name, description"),
     (BASE + "segments:\n  - [1, 2]\n", r"segment 0: must be a mapping with keys name, duration"),

@@ -57,6 +57,7 @@ import numpy as np
 import yaml
 
 from xsarm_twist.core.expressions import Expression, ExpressionError, parse_expression
+from xsarm_twist.core.safe_yaml import YamlError, describe, load_yaml
 
 __all__ = [
     "DEFAULT_MARGIN",
@@ -92,6 +93,7 @@ MAX_DURATION_S = 600.0
 """Longest accepted dance [s]."""
 MAX_SEGMENTS = 1000
 MAX_FILE_BYTES = 1_000_000
+"""Largest accepted dance file [bytes]; aliases and nesting are bounded too (:mod:`.safe_yaml`)."""
 DEFAULT_MARGIN = 0.05
 """Default distance kept from every joint limit by an accepted dance [rad]."""
 DEFAULT_SINGULARITY_THRESHOLD = 0.15
@@ -384,7 +386,7 @@ def _construct_unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode,
             continue
         if duplicate:
             raise yaml.constructor.ConstructorError(
-                "while constructing a mapping", node.start_mark, f"duplicate key {key!r}",
+                "while constructing a mapping", node.start_mark, f"duplicate key {describe(key)}",
                 key_node.start_mark)
     return yaml.SafeLoader.construct_mapping(loader, node, deep)
 
@@ -421,12 +423,16 @@ def parse_dance_text(text: str, source: str = "<string>",
                      joint_names: Sequence[str] | None = None) -> Dance:
     """Parse and validate a dance from YAML text (see :func:`parse_dance`).
 
+    The text is read within bounds before anything is built (size, nesting depth, aliases and the
+    size with aliases expanded: see :func:`xsarm_twist.core.safe_yaml.load_yaml`), and messages
+    describe a wrong value by its type and size, never by printing it whole.
+
     Raises:
-        DanceError: the text is not valid YAML or not a valid dance.
+        DanceError: the text is not valid YAML, exceeds those bounds, or is not a valid dance.
     """
     try:
-        mapping = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
+        mapping = load_yaml(text, _UniqueKeyLoader, max_bytes=MAX_FILE_BYTES)
+    except YamlError as exc:
         raise DanceError(f"{source}: invalid YAML: {exc}", source) from None
     return parse_dance(mapping, source, joint_names)
 
@@ -459,7 +465,7 @@ def parse_dance(mapping: Any, source: str = "<string>",
     _check_keys(mapping, _TOP_KEYS, source, None, None)
     name = mapping.get("name", _default_name(source))
     if not isinstance(name, str) or not name.strip():
-        raise _error(source, f"must be a non-empty string, got {name!r}", field_name="name")
+        raise _error(source, f"must be a non-empty string, got {describe(name)}", field_name="name")
     description = mapping.get("description", "")
     if not isinstance(description, str):
         raise _error(source, f"must be a string, got {type(description).__name__}",
@@ -493,13 +499,19 @@ def _check_keys(mapping: Mapping[Any, Any], allowed: tuple[str, ...], source: st
                 index: int | None, name: str | None) -> None:
     unknown = [k for k in mapping if k not in allowed]
     if unknown:
-        raise _error(source, f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
+        raise _error(source, f"unknown key(s) {_names(unknown)}; allowed: "
                      f"{', '.join(allowed)}", index, name)
+
+
+def _names(keys: Sequence[Any], limit: int = 5) -> str:
+    """Bounded list of offending keys for a message: each described, at most ``limit`` of them."""
+    shown = ", ".join(describe(k, 40) for k in keys[:limit])
+    return shown + (f" and {len(keys) - limit} more" if len(keys) > limit else "")
 
 
 def _number(value: Any, source: str, index: int | None, name: str | None, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _error(source, f"must be a number, got {value!r}", index, name, what)
+        raise _error(source, f"must be a number, got {describe(value)}", index, name, what)
     number = float(value)
     if not math.isfinite(number):
         raise _error(source, f"must be finite, got {number}", index, name, what)
@@ -513,12 +525,12 @@ def _parse_joints(raw: Any, source: str, joint_names: Sequence[str] | None) -> t
                      f"velocity lists){valid}", field_name="joints")
     for k, joint in enumerate(raw):
         if not isinstance(joint, str) or not joint:
-            raise _error(source, f"entry {k} must be a joint name, got {joint!r}{valid}",
+            raise _error(source, f"entry {k} must be a joint name, got {describe(joint)}{valid}",
                          field_name="joints")
         if raw.index(joint) != k:
-            raise _error(source, f"joint '{joint}' listed twice", field_name="joints")
+            raise _error(source, f"joint {describe(joint)} listed twice", field_name="joints")
         if joint_names is not None and joint not in joint_names:
-            raise _error(source, f"unknown joint '{joint}'{valid}", field_name="joints")
+            raise _error(source, f"unknown joint {describe(joint)}{valid}", field_name="joints")
     return tuple(raw)
 
 
@@ -526,10 +538,10 @@ def _parse_segment(raw: Any, i: int, t_start: float, joints: tuple[str, ...], ra
                    source: str) -> Segment:
     if not isinstance(raw, Mapping):
         raise _error(source, f"must be a mapping with keys {', '.join(_SEGMENT_KEYS)}, got "
-                     f"{raw!r}", i)
+                     f"{describe(raw)}", i)
     name = raw.get("name", f"segment{i}")
     if not isinstance(name, str) or not name.strip():
-        raise _error(source, f"must be a non-empty string, got {name!r}", i, None, "name")
+        raise _error(source, f"must be a non-empty string, got {describe(name)}", i, None, "name")
     name = name.strip()
     _check_keys(raw, _SEGMENT_KEYS, source, i, name)
     has_duration, has_until = "duration" in raw, "until" in raw
@@ -574,11 +586,11 @@ def _velocity_entries(raw: Any, joints: tuple[str, ...], source: str, i: int,
     if isinstance(raw, Mapping):
         unknown = [k for k in raw if k not in joints]
         if unknown:
-            raise _error(source, f"unknown joint(s) {', '.join(map(repr, unknown))}; valid: "
+            raise _error(source, f"unknown joint(s) {_names(unknown)}; valid: "
                          f"{', '.join(joints)}", i, name, "velocity")
         return [(f"velocity.{j}", raw.get(j, 0)) for j in joints]
     raise _error(source, "must be a list (one entry per joint) or a mapping joint: value, got "
-                 f"{raw!r}", i, name, "velocity")
+                 f"{describe(raw)}", i, name, "velocity")
 
 
 def _expression(value: Any, source: str, i: int, name: str, label: str) -> Expression:
@@ -586,7 +598,7 @@ def _expression(value: Any, source: str, i: int, name: str, label: str) -> Expre
         if isinstance(value, str):
             return parse_expression(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ExpressionError(f"must be a number or an expression string, got {value!r}")
+            raise ExpressionError(f"must be a number or an expression string, got {describe(value)}")
         return Expression.from_number(value)
     except ExpressionError as exc:
         raise _error(source, str(exc), i, name, label) from None

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from xsarm_twist.core.safe_yaml import MAX_YAML_BYTES, YamlError, load_yaml
 from xsarm_twist.sim import dynamixel as dxl
 from xsarm_twist.sim.servo import MODES
 
@@ -230,13 +230,18 @@ def gripper_angle_from_finger(finger, horn_radius: float, arm_length: float):
 
 # ------------------------------------------------------------------------ YAML helpers
 def _read_yaml(path) -> tuple[str, object]:
+    """Read a config file within bounds: size, nesting and aliases (see ``core.safe_yaml``)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such file")
     try:
-        with p.open("r", encoding="utf-8") as fh:
-            return str(p), yaml.safe_load(fh)
-    except yaml.YAMLError as exc:
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_YAML_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    try:
+        return str(p), load_yaml(raw)
+    except YamlError as exc:
         raise ValueError(f"{p}: not valid YAML: {exc}") from None
 
 
