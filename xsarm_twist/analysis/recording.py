@@ -10,18 +10,27 @@ that one path reads a complete file, a file whose recorder was killed (no summar
 everything up to the last complete chunk is returned and :attr:`Recording.truncated` says so), and
 a file with a damaged chunk (the chunk is skipped, the rest is read, a warning says so). The
 summary, when the file has one, is used to check that nothing was lost.
+
+Decompression is bounded, so that a damaged or hostile file costs no more than an honest one of
+its size: a chunk is decompressed piecewise up to the uncompressed size it declares and never past
+:data:`MAX_CHUNK_BYTES`, the chunks of a file together to :data:`MAX_UNCOMPRESSED_BYTES`, and a
+chunk may hold only schema, channel and message records (see :func:`decompress_chunk` and
+:func:`chunk_records`). A chunk beyond these is skipped with a warning naming the file and the chunk.
 """
 
 from __future__ import annotations
 
 import io
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from xsarm_twist.ros.tf_graph import TransformItem, stamp_to_ns, tf_message_items
@@ -31,6 +40,11 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 METADATA_NAME = "xsarm_twist"
 #: Names accepted by ``read_recording(require=...)``.
 REQUIRABLE = ("joint_states", "tf", "tf_static", "phases", "monitor")
+#: Largest uncompressed chunk read [bytes]. Writers cut chunks at about 1 MB (ros2 bag: 768 KiB,
+#: our recorder: 256 KiB); a chunk holds more only for a single larger message.
+MAX_CHUNK_BYTES = 32 * 2**20
+#: Most bytes decompressed from all the chunks of one file together [bytes].
+MAX_UNCOMPRESSED_BYTES = 2 * 2**30
 
 
 class RecordingError(ValueError):
@@ -364,8 +378,114 @@ def _twist_series(topic: str, rows, stamped: bool) -> TwistSeries:
     return TwistSeries(topic, stamps, logs, V, rows[-1][3], stamped)
 
 
-def _stream(path: Path, collector: _Collector, size: int) -> Exception | None:
-    """Feed every readable record to ``collector``; return the error that ended reading, if any."""
+class ChunkError(ValueError):
+    """A chunk that cannot be decompressed within its declared size and the limits."""
+
+
+def decompress_chunk(chunk: Chunk, max_bytes: int = MAX_CHUNK_BYTES) -> bytes:
+    """The chunk's records as bytes, never more than its declared ``uncompressed_size``.
+
+    Decompression is bounded before it starts: a chunk declaring more than ``max_bytes`` is refused
+    unread, and output is produced piecewise, stopping at one byte past the declared size (a chunk
+    that expands beyond what it declares is damaged or hostile). The CRC is checked when present.
+
+    Args:
+        chunk: An MCAP chunk record.
+        max_bytes: Largest accepted uncompressed size [bytes].
+
+    Raises:
+        ChunkError: Over the limit, a compression other than zstd/lz4/none, undecodable data, more
+            or fewer bytes than declared, or a CRC mismatch.
+    """
+    declared = int(chunk.uncompressed_size)
+    if declared > max_bytes:
+        raise ChunkError(f"it declares {declared} uncompressed bytes, more than the limit of {max_bytes}")
+    want = declared + 1  # one byte past the declared size tells "more than declared"
+    try:
+        if chunk.compression == "zstd":
+            import zstandard
+
+            window = 1 << max(10, min(31, max(declared, 1).bit_length()))
+            # the window a frame may ask for: its content size, at least 8 MiB (zstd level 19 and below)
+            dctx = zstandard.ZstdDecompressor(max_window_size=max(window, 1 << 23))
+            parts, n = [], 0
+            with dctx.stream_reader(io.BytesIO(chunk.data)) as reader:
+                while n < want:
+                    piece = reader.read(min(1 << 20, want - n))
+                    if not piece:
+                        break
+                    parts.append(piece)
+                    n += len(piece)
+            data = b"".join(parts)
+        elif chunk.compression == "lz4":
+            import lz4.frame
+
+            data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=want)
+        elif chunk.compression == "":
+            data = bytes(chunk.data[:want])
+        else:
+            raise ChunkError(f"unsupported compression {chunk.compression[:20]!r} (zstd, lz4 or none)")
+    except ChunkError:
+        raise
+    except Exception as exc:  # zstandard.ZstdError, RuntimeError from lz4, ...
+        raise ChunkError(f"cannot decompress its {chunk.compression} data ({type(exc).__name__}: {exc})") from None
+    if len(data) > declared:
+        raise ChunkError(f"it decompresses to more than the {declared} bytes it declares")
+    if len(data) < declared:
+        raise ChunkError(f"it decompresses to {len(data)} bytes, fewer than the {declared} it declares")
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ChunkError(f"CRC mismatch (expected {chunk.uncompressed_crc:#010x}, got {zlib.crc32(data):#010x})")
+    return data
+
+
+_CHUNK_RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.MESSAGE: Message}
+
+
+def chunk_records(data: bytes) -> list:
+    """Split a decompressed chunk into its Schema, Channel and Message records.
+
+    MCAP allows only these three record types inside a chunk; any other opcode, or a record
+    longer than what is left, is damage, and so is a record whose fields overrun its length (bytes
+    after a record's known fields are skipped, as the format's forward compatibility asks).
+
+    Raises:
+        ChunkError: A record that does not fit or has another opcode.
+    """
+    records = []
+    view = memoryview(data)
+    pos, end = 0, len(data)
+    while pos < end:
+        if end - pos < 9:
+            raise ChunkError(f"{end - pos} stray bytes at offset {pos}")
+        opcode = view[pos]
+        length = int.from_bytes(view[pos + 1:pos + 9], "little")
+        pos += 9
+        if length > end - pos:
+            raise ChunkError(f"a record at offset {pos - 9} is {length} bytes long, only {end - pos} are left")
+        cls = _CHUNK_RECORDS.get(opcode)
+        if cls is None:
+            raise ChunkError(f"a record with opcode {opcode:#04x} at offset {pos - 9} (a chunk holds only "
+                             "schemas, channels and messages)")
+        body = io.BytesIO(view[pos:pos + length])
+        try:
+            stream = ReadDataStream(body)
+            record = cls.read(stream, length) if cls is Message else cls.read(stream)
+        except Exception as exc:  # EndOfFile, struct.error, UnicodeDecodeError
+            raise ChunkError(f"a damaged {cls.__name__} record at offset {pos - 9} ({type(exc).__name__})") from None
+        records.append(record)
+        pos += length
+    return records
+
+
+def _stream(path: Path, collector: _Collector, size: int, max_chunk_bytes: int = MAX_CHUNK_BYTES,
+            max_total_bytes: int = MAX_UNCOMPRESSED_BYTES) -> Exception | None:
+    """Feed every readable record to ``collector``; return the error that ended reading, if any.
+
+    Raises:
+        RecordingError: The chunks together would decompress to more than ``max_total_bytes``.
+    """
+    total = 0
+    n_chunk = 0
     with open(path, "rb") as f:
         reader = StreamReader(f, emit_chunks=True, record_size_limit=max(size, 1024))
         records = reader.records
@@ -377,13 +497,18 @@ def _stream(path: Path, collector: _Collector, size: int) -> Exception | None:
             except Exception as exc:  # EndOfFile, struct.error, a bad record: stop at this point
                 return exc
             if isinstance(record, Chunk):
+                n_chunk += 1
+                where = (f"{path}: chunk {n_chunk} ({record.message_start_time}..{record.message_end_time} ns, "
+                         f"{record.compression or 'uncompressed'})")
+                declared = max(int(record.uncompressed_size), 0)
+                if total + min(declared, max_chunk_bytes) > max_total_bytes:
+                    raise RecordingError(f"{where}: the chunks would decompress to more than {max_total_bytes} "
+                                         "bytes in all; reading stopped")
+                total += min(declared, max_chunk_bytes)
                 try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except Exception as exc:
-                    collector.warnings.append(
-                        f"a chunk of {record.message_start_time}..{record.message_end_time} ns is damaged "
-                        f"and was skipped ({type(exc).__name__}: {exc})"
-                    )
+                    inner = chunk_records(decompress_chunk(record, max_chunk_bytes))
+                except ChunkError as exc:
+                    collector.warnings.append(f"{where} is damaged and was skipped: {exc}")
                     continue
                 for r in inner:
                     collector.handle(r)
@@ -399,6 +524,9 @@ def read_recording(
     path: str | Path,
     robot: str = "px100",
     require: Iterable[str] = ("joint_states", "tf"),
+    *,
+    max_chunk_bytes: int = MAX_CHUNK_BYTES,
+    max_total_bytes: int = MAX_UNCOMPRESSED_BYTES,
 ) -> Recording:
     """Read a recording of a twist-monitor run.
 
@@ -406,6 +534,9 @@ def read_recording(
         path: An ``.mcap`` file (ours, or from ``ros2 bag record -s mcap``).
         robot: Robot namespace of the topics (``/px100/joint_states``, ...).
         require: What must be present, from :data:`REQUIRABLE` (``monitor``: any of its topics).
+        max_chunk_bytes: Largest uncompressed chunk read [bytes]; a chunk that declares more, or
+            expands beyond what it declares, is skipped with a warning naming the file and chunk.
+        max_total_bytes: Most bytes decompressed from the whole file [bytes].
 
     Returns:
         The :class:`Recording`. A truncated file (no footer) is returned with what was readable,
@@ -414,6 +545,7 @@ def read_recording(
     Raises:
         RecordingError: The file does not exist, is not MCAP, is damaged before its first
             message, or lacks a required topic; the message names the file and the topics present.
+            Also when its chunks would decompress to more than ``max_total_bytes``.
     """
     path = Path(path)
     require = tuple(require)
@@ -432,7 +564,7 @@ def read_recording(
         raise RecordingError(f"{path}: not an MCAP file (it {what}; an MCAP file starts with {MCAP_MAGIC!r})")
 
     collector = _Collector(robot)
-    error = _stream(path, collector, size)
+    error = _stream(path, collector, size, max_chunk_bytes, max_total_bytes)
     warnings = collector.warnings
     truncated = False
     if error is not None or not collector.footer:
