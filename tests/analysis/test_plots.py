@@ -97,3 +97,31 @@ def test_animation_is_a_small_gif(series, tmp_path):
         assert 600 <= im.info["duration"] <= 1000  # real time: 4 s over 5 frame intervals
     with pytest.raises(ValueError, match="empty"):
         animate_series(TwistSeries.empty(), tmp_path / "x.gif")
+
+
+HOSTILE = [r"$\frac{$", "$x$", "$", r"a\$b", "<script>alert(1)</script>", "_hidden", "x" * 300]
+
+
+def test_names_are_plain_text_not_mathtext():
+    from matplotlib import cbook
+
+    for name in HOSTILE:
+        assert not cbook.is_math_text(plots.plain_text(name)), name
+
+
+def test_every_plot_draws_hostile_names(series, tmp_path):
+    # a phase, a series, a dance path and an estimator named like mathtext or HTML: each used to
+    # make matplotlib's mathtext parser raise while saving the PNG
+    model = px100_model()
+    phases = [(ORIGIN + 400_000_000 * (k + 1), name) for k, name in enumerate(HOSTILE)]
+    _check_png(plots.plot_twist_components(series, tmp_path / "twist.png", phases, ORIGIN, measured_label=HOSTILE[0]))
+    _check_png(plots.plot_errors({name: series for name in HOSTILE}, tmp_path / "err.png", phases, ORIGIN))
+    _check_png(plots.plot_contributions(series, model, tmp_path / "contrib.png", phases, ORIGIN))
+    _check_png(plots.plot_manipulability(series, model, tmp_path / "manip.png", phases, ORIGIN, {HOSTILE[0]: 0.15}))
+    sh, el = np.linspace(-1, 1, 5), np.linspace(-2, 1.5, 7)
+    y = np.outer(np.abs(el + 1.2), np.ones_like(sh))
+    paths = [{"name": name, "shoulder": sh, "elbow": el[:5], "closest": None} for name in HOSTILE[:4]]
+    _check_png(plots.plot_singularity_map(sh, el, y, tmp_path / "map.png", [-1.2341], 0.0, paths))
+    table = [{"estimator": HOSTILE[0], "dt": dt, "rms_error_angular": 1e-3 * dt, "rms_error_linear": 1e-4 * dt}
+             for dt in (0.01, 0.02)]
+    _check_png(plots.plot_sweep({"table": table, "slopes_angular": {HOSTILE[0]: 1.0}}, tmp_path / "sweep.png"))

@@ -122,3 +122,18 @@ def test_analysis_modules_import_without_rclpy():
             + "assert not [m for m in sys.modules if m.startswith('rclpy') and sys.modules[m] is not None]\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
+
+
+def test_hostile_phase_names_render_as_text_and_stay_escaped(demo_run, tmp_path):
+    import dataclasses
+    from html import escape
+
+    rec = read_recording(demo_run / "run.mcap")
+    assert rec.phases
+    names = [r"$\frac{$", "<script>alert(1)</script>", "$x$ & <b>bold</b>"]
+    rec = dataclasses.replace(rec, phases=[(t, names[k % len(names)]) for k, (t, _) in enumerate(rec.phases)])
+    summary, series = build_summary(rec, estimator="log_midpoint", qdot_source="positions", profile="hardware")
+    html = write_report(rec, summary, series, tmp_path).read_text(encoding="utf-8")
+    assert "<script" not in html.lower() and "<b>bold" not in html
+    assert escape(names[1]) in html and escape(names[0]) in html
+    assert len(re.findall(r"<img ", html)) == 5  # every figure drew

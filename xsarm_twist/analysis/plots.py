@@ -5,6 +5,10 @@ Every function writes one PNG of :data:`WIDTH_PX` × :data:`HEIGHT_PX` pixels (`
 :class:`matplotlib.figure.Figure` directly, not ``pyplot``: no global state, no GUI backend, safe
 to call from any thread. Times are seconds since the recording's origin; twists are (ω, v) in
 world coordinates; phases (``[(time_ns, name)]``, as in the recording) are shaded and labelled.
+
+Names that come from data (phases, dances, joints, estimators, series labels) are drawn as plain
+text: matplotlib would otherwise read ``$...$`` in them as mathtext, and a name such as
+``$\\frac{$`` would make the figure fail to render (:func:`plain_text`).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ __all__ = [
     "plot_manipulability",
     "plot_sweep",
     "plot_singularity_map",
+    "plain_text",
     "ERROR_FLOOR",
 ]
 
@@ -43,6 +48,16 @@ _PHASE_COLORS = ("#e8eef7", "#f7f0e4")
 _LABEL_CHAR_PX = 5.2  # width of one character of an 8 pt label [px] at DPI 100
 _JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 _COMPONENTS = ("ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]", "v_x [m/s]", "v_y [m/s]", "v_z [m/s]")
+
+
+def plain_text(name: object) -> str:
+    """``name`` as a string matplotlib draws literally: every ``$`` escaped, so no mathtext.
+
+    Example:
+        >>> plain_text("cost $5") == r"cost \\$5"
+        True
+    """
+    return str(name).replace("$", r"\$")
 
 
 def _figure(left: float = 0.075, right: float = 0.985, bottom: float = 0.07, top: float = 0.9,
@@ -89,8 +104,8 @@ def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_fir
         level = next((i for i, edge in enumerate(right_edge) if centre - half > edge), 0)
         right_edge[level] = centre + half
         for ax in label_axes:
-            ax.text(centre, 1.0 + 0.055 * level, name, transform=ax.get_xaxis_transform(), ha="center",
-                    va="bottom", fontsize=8, color="#444444", clip_on=False)
+            ax.text(centre, 1.0 + 0.055 * level, str(name), transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=8, color="#444444", clip_on=False, parse_math=False)
 
 
 def _span_ns(series: TwistSeries, origin_ns: int) -> tuple[int, int]:
@@ -105,7 +120,7 @@ def plot_twist_components(series: TwistSeries, path: str | Path, phases: Sequenc
     fig = _figure()
     axes = fig.subplots(3, 2, sharex=True)
     t = _times(series, origin_ns)
-    label = measured_label or f"from TF ({series.estimator or 'measured'})"
+    label = plain_text(measured_label or f"from TF ({series.estimator or 'measured'})")
     for c in range(6):
         ax = axes[c % 3, c // 3]
         ax.plot(t, series.V_measured[:, c], color="#1f77b4", lw=1.4, label=label)
@@ -141,6 +156,7 @@ def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Seq
             continue
         color, ls, lw = styles[k % len(styles)]
         t = _times(s, origin_ns)
+        label = plain_text(label)
         axes[0].plot(t, _floored_norm(s.error[:, ANG], ERROR_FLOOR["angular"]), ls, color=color, lw=lw, label=label)
         axes[1].plot(t, _floored_norm(s.error[:, LIN], ERROR_FLOOR["linear"]), ls, color=color, lw=lw, label=label)
         a, b = _span_ns(s, origin_ns)
@@ -192,6 +208,7 @@ def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
         safe = np.where(norm > floor, norm, np.nan)
         for i, joint in enumerate(model.joint_names):
             color = _JOINT_COLORS[i % len(_JOINT_COLORS)]
+            joint = plain_text(joint)
             axes[row, 0].plot(t, np.linalg.norm(parts[:, i], axis=1), color=color, lw=1.2, label=joint)
             axes[row, 1].plot(t, np.einsum("nk,nk->n", parts[:, i], total) / safe, color=color, lw=1.2, label=joint)
         axes[row, 1].plot(t, norm, color="black", lw=1.0, ls="--", label=f"|{name}|")
@@ -235,7 +252,7 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
     axes[2].plot(t, dist, color="#2ca02c", label="|q3 − q3_singular|")
     for k, (label, value) in enumerate((thresholds or {}).items()):
         axes[2].axhline(value, color=("#d62728", "#9467bd", "#8c564b")[k % 3], ls="--", lw=1.0,
-                        label=f"{label} ({value:g} rad)")
+                        label=plain_text(f"{label} ({value:g} rad)"))
     axes[2].set_ylim(bottom=0.0)
     axes[2].set_ylabel("straight-arm distance [rad]")
     axes[2].legend(loc="upper right", fontsize=8)
@@ -267,7 +284,7 @@ def plot_sweep(sweep: Mapping, path: str | Path) -> Path:
             err = np.array([r[f"rms_error_{part}"] for r in rows])
             slope = slopes.get(name, float("nan"))
             ax.loglog(dt_ms, err, marker=markers[k % len(markers)], color=_JOINT_COLORS[k % len(_JOINT_COLORS)],
-                      label=f"{name}: slope {slope:.2f}")
+                      label=plain_text(f"{name}: slope {slope:.2f}"))
         ax.set_xlabel("sampling period dt [ms]")
         ax.set_ylabel(f"RMS error of {'ω' if part == 'angular' else 'v'} [{unit}]")
         ax.grid(True, which="both", lw=0.3)
@@ -304,7 +321,7 @@ def plot_singularity_map(shoulder: np.ndarray, elbow: np.ndarray, yoshikawa: np.
                    label=f"straight arm, elbow = {q3:.4f} rad ({math.degrees(q3):.1f}°)" if k == 0 else None)
     for k, p in enumerate(paths):
         color = ("#ff7f0e", "#e377c2", "#d62728", "#17becf", "#bcbd22")[k % 5]
-        ax.plot(p["shoulder"], p["elbow"], color=color, lw=1.5, label=p["name"])
+        ax.plot(p["shoulder"], p["elbow"], color=color, lw=1.5, label=plain_text(p["name"]))
         if p.get("closest") is not None:
             ax.plot(*p["closest"], marker="o", ms=7, mfc="none", mec=color, mew=2)
     if limits:
