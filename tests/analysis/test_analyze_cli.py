@@ -160,7 +160,7 @@ def test_not_an_mcap_file(tmp_path, capsys, content):
 
 def test_missing_file_and_usage_errors(tmp_path, capsys):
     code, _, err = run_cli(capsys, "analyze", tmp_path / "nope.mcap")
-    assert code == 1 and f"{tmp_path / 'nope.mcap'}: no such file" in err
+    assert code == 2 and f"{tmp_path / 'nope.mcap'}: no such file" in err and err.count("\n") == 1
     code, _, err = run_cli(capsys, "analyze")
     assert code == 2 and "required" in err and err.count("\n") == 1
     code, _, err = run_cli(capsys, "analyze", tmp_path / "x.mcap", "--estimator", "bogus")

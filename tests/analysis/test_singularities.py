@@ -72,4 +72,4 @@ def test_singularities_command_json_and_png(capsys, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("joints: [waist]\nsegments: []\n")
     code, _, err = run_cli(capsys, "singularities", "--no-plot", "--dance", bad)
-    assert code == 1 and str(bad) in err and err.count("\n") == 1
+    assert code == 2 and str(bad) in err and err.count("\n") == 1

@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from xsarm_twist.commands.common import add_twist_options
+from xsarm_twist.commands.common import add_twist_options, output_dir
 
 PROG = "xsarm-twist analyze"
 
@@ -36,7 +36,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description=_capitalized(" ".join(" ".join(__doc__.split("\n\n")[:2]).split(": ", 1)[1].split())),
     )
     p.add_argument("recording", metavar="RUN.mcap", help="the MCAP file")
-    p.add_argument("--out", metavar="DIR", default=None,
+    p.add_argument("--out", metavar="DIR", type=output_dir, default=None,
                    help="output folder (default: <folder of RUN.mcap>/analysis)")
     add_twist_options(p, from_recording=True)
     p.add_argument("--profile", default=None, help="label for summary.json's profile (default: the recording's)")
@@ -85,6 +85,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)
         return 2
     path = Path(args.recording)
+    if not path.is_file():  # a wrong argument (exit 2); an unreadable recording is exit 1
+        print(f"{PROG}: error: argument RUN.mcap: {path}: {'is a directory' if path.is_dir() else 'no such file'}",
+              file=sys.stderr)
+        return 2
     out = Path(args.out) if args.out else path.parent / "analysis"
     if not args.json:
         _say(args, f"reading {path}")
@@ -107,7 +111,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
     summary = analysis.summary
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # the default, next to the recording, may not be writable
+        print(f"{PROG}: error: cannot create {out}: {exc.strerror or exc} (choose another with --out)",
+              file=sys.stderr)
+        return 2
     report = None
     animation = None
     if args.animation:

@@ -57,3 +57,135 @@ def joint_values(unit: str):
             setattr(namespace, self.dest, list(values))
 
     return JointValues
+
+
+# ----------------------------------------------------------------------------- value checks
+# Each is an argparse ``type=``: a bad value becomes one line, ``xsarm-twist <cmd>: error:
+# argument --x: <why>``, and exit status 2, before anything starts.
+
+MAX_RATE_HZ = 1000.0
+"""Highest accepted joint-state, TF or command rate [Hz] (xs_sdk's joint states: 10-100 Hz)."""
+MAX_RUN_S = 1e7
+"""Longest accepted run of a node (``sim``, ``record``) [s], about 116 days."""
+
+
+def bounded_float(lo: float, hi: float, unit: str, *, lo_open: bool = True, hi_open: bool = False):
+    """argparse type: a finite float in ``(lo, hi]`` (or ``[lo, hi]`` etc.) [unit].
+
+    Example:
+        >>> bounded_float(0.0, 10.0, "Hz")("2.5")
+        2.5
+    """
+    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
+
+    def check(text: str) -> float:
+        value = finite_float(text)
+        if (value <= lo if lo_open else value < lo) or (value >= hi if hi_open else value > hi):
+            raise argparse.ArgumentTypeError(f"must be in {left}{lo:g}, {hi:g}{right} {unit}, got {text}")
+        return value
+
+    check.__name__ = f"number in {left}{lo:g}, {hi:g}{right} {unit}"
+    return check
+
+
+def bounded_int(lo: int, hi: int, what: str = ""):
+    """argparse type: an integer in ``[lo, hi]``."""
+
+    def check(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}]{what}, got {text}")
+        return value
+
+    check.__name__ = f"integer in [{lo}, {hi}]"
+    return check
+
+
+#: A rate [Hz]: finite, > 0 and at most MAX_RATE_HZ.
+rate_hz = bounded_float(0.0, MAX_RATE_HZ, "Hz")
+#: A node's run time [s]: finite, > 0 and at most MAX_RUN_S.
+run_seconds = bounded_float(0.0, MAX_RUN_S, "s")
+
+
+def _nearest_existing(path):
+    from pathlib import Path
+
+    p = Path(path).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _probe_writable(directory) -> None:
+    """Create and remove a temporary file in ``directory`` (raises OSError when that fails)."""
+    import tempfile
+
+    with tempfile.TemporaryFile(dir=directory, prefix=".xsarm-twist-"):
+        pass
+
+
+def output_dir(text: str):
+    """argparse type: a directory the command can create (with parents) or write into.
+
+    Nothing is created here: an existing directory must take a file, and for a missing one its
+    nearest existing ancestor must be a directory that takes one. Refuses an existing
+    non-directory and places such as ``/proc/x`` or a read-only file system, naming the reason.
+    """
+    from pathlib import Path
+
+    if not text:
+        raise argparse.ArgumentTypeError("empty path")
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} exists and is not a directory")
+    base = _nearest_existing(path)
+    if not base.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot create directory {text}: {base} is not a directory")
+    try:
+        _probe_writable(base)
+    except OSError as exc:
+        what = exc.strerror or type(exc).__name__
+        verb = "write into" if base == path.absolute() else f"create directory {text} in"
+        raise argparse.ArgumentTypeError(f"cannot {verb} {base}: {what}") from None
+    return text
+
+
+def output_file(text: str):
+    """argparse type: a file to (over)write; its directory is created now if missing.
+
+    Refuses a directory, and a file that cannot be created or opened for writing (``/proc/x``).
+    An existing file is left as it is; a file created by the check is removed again.
+    """
+    from pathlib import Path
+
+    if not text:
+        raise argparse.ArgumentTypeError("empty path")
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a directory; give a file name")
+    existed = path.exists()
+    if existed and not path.is_file():
+        raise argparse.ArgumentTypeError(f"{text} exists and is not a regular file")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as exc:
+        what = exc.strerror or type(exc).__name__
+        raise argparse.ArgumentTypeError(f"cannot write {text}: {what}") from None
+    return text
+
+
+def input_file(text: str):
+    """argparse type: an existing regular file (read later by the command)."""
+    import os
+
+    if not os.path.isfile(text):
+        why = "is a directory" if os.path.isdir(text) else "no such file"
+        raise argparse.ArgumentTypeError(f"{text}: {why}")
+    return text

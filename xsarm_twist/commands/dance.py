@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import os
 
+from xsarm_twist.commands.common import bounded_float
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("dance", help="run the safe dance commander node",
@@ -19,7 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("file", nargs="?", default="", help="dance file (default: the handout's dance)")
     p.add_argument("--switch-modes", action="store_true",
                    help="switch the arm group to velocity mode first, and back to position at the end")
-    p.add_argument("--margin", type=float, default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
+    p.add_argument("--margin", type=bounded_float(0.0, 1.0, "rad", lo_open=False), default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
     p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.add_argument("--check", action="store_true",

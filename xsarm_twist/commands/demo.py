@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from xsarm_twist.commands.common import add_twist_options
+from xsarm_twist.commands.common import add_twist_options, input_file, output_dir, rate_hz
 
 PROFILES = ("hardware", "interbotix-sim", "ideal")
 
@@ -31,12 +31,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--profile", choices=PROFILES, default="hardware",
                    help="simulator profile: the real arm as far as known (default), the Interbotix simulator, "
                         "or ideal integration")
-    p.add_argument("--dance", metavar="FILE", default=None, help="dance file (default: dances/handout.yaml)")
+    p.add_argument("--dance", metavar="FILE", type=input_file, default=None, help="dance file (default: dances/handout.yaml)")
     p.add_argument("--fast", action="store_true", help="simulated clock, as fast as the CPU allows (deterministic)")
-    p.add_argument("--out", metavar="DIR", default="runs/demo", help="output folder (default: runs/demo)")
+    p.add_argument("--out", metavar="DIR", type=output_dir, default="runs/demo", help="output folder (default: runs/demo)")
     add_twist_options(p)
-    p.add_argument("--rate", type=float, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
-    p.add_argument("--tf-rate", type=float, default=None, metavar="HZ",
+    p.add_argument("--rate", type=rate_hz, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
+    p.add_argument("--tf-rate", type=rate_hz, default=None, metavar="HZ",
                    help="state publisher cap (default: 20 Hz like robot_state_publisher; the joint-state rate "
                         "for the ideal profile)")
     p.add_argument("--no-report", action="store_true", help="skip the HTML report")

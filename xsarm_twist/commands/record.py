@@ -15,6 +15,8 @@ import os
 import sys
 import time
 
+from xsarm_twist.commands.common import output_file, run_seconds
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
@@ -22,12 +24,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="record the monitor's topics from a live system to an MCAP file",
         description=__doc__.splitlines()[0].split(": ", 1)[1],
     )
-    p.add_argument("--out", metavar="FILE", default=None,
+    p.add_argument("--out", metavar="FILE", type=output_file, default=None,
                    help="output file (default: runs/record-<date>-<time>.mcap)")
     p.add_argument("--topics", metavar="TOPIC", nargs="+", default=None,
                    help="topics to record (default: the monitor's topics); a topic outside the default set "
                         "needs a publisher running, to learn its type")
-    p.add_argument("--duration", metavar="S", type=float, default=None,
+    p.add_argument("--duration", metavar="S", type=run_seconds, default=None,
                    help="stop after this many seconds (default: until Ctrl-C)")
     p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="stamp messages with /clock (xsarm-twist sim --fast)")

@@ -11,6 +11,8 @@ import argparse
 import os
 import sys
 
+from xsarm_twist.commands.common import rate_hz, run_seconds
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
@@ -22,15 +24,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="servo model profile (default: hardware)")
     p.add_argument("--fast", action="store_true",
                    help="drive /clock faster than real time (clients must use use_sim_time)")
-    p.add_argument("--rate", type=float, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
-    p.add_argument("--tf-rate", type=float, default=20.0, metavar="HZ",
+    p.add_argument("--rate", type=rate_hz, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
+    p.add_argument("--tf-rate", type=rate_hz, default=20.0, metavar="HZ",
                    help="state publisher cap, like robot_state_publisher's publish_frequency (default 20)")
     p.add_argument("--mode-config", metavar="FILE", default="",
                    help="Interbotix mode config (default: config/modes_velocity.yaml)")
     p.add_argument("--motor-config", metavar="FILE", default="", help="Interbotix motor config (default: config/px100.yaml)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument("--duration", type=run_seconds, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.set_defaults(run=run)
     return p
+
+
+def _one_line(exc: BaseException, limit: int = 400) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def run(args) -> int:
@@ -42,9 +49,20 @@ def run(args) -> int:
     from xsarm_twist.ros.runner import Runner
     from xsarm_twist.ros.state_publisher import StatePublisherNode
 
-    for path in (args.mode_config, args.motor_config):
-        if path and not os.path.isfile(path):
-            print(f"xsarm-twist sim: error: no such file: {path}", file=sys.stderr)
+    from xsarm_twist.sim.configs import load_mode_config, load_motor_config
+
+    # Read the config files before ROS starts: a wrong file is one line and exit status 2.
+    for option, path, load in (("--mode-config", args.mode_config, load_mode_config),
+                               ("--motor-config", args.motor_config, load_motor_config)):
+        if not path:
+            continue
+        if not os.path.isfile(path):
+            print(f"xsarm-twist sim: error: argument {option}: no such file: {path}", file=sys.stderr)
+            return 2
+        try:
+            load(path)
+        except (OSError, ValueError) as exc:
+            print(f"xsarm-twist sim: error: argument {option}: {_one_line(exc)}", file=sys.stderr)
             return 2
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     runner = Runner(fast=args.fast)

@@ -21,18 +21,18 @@ import sys
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``singularities`` subcommand."""
-    from xsarm_twist.commands.common import finite_float
+    from xsarm_twist.commands.common import bounded_int, finite_float, input_file, output_dir
 
     p = subparsers.add_parser(
         "singularities",
         help="manipulability map over (shoulder, elbow), the singular set, and each dance's closest pass",
         description=" ".join(__doc__.split("\n\n")[1].split()),
     )
-    p.add_argument("--out", metavar="DIR", default="runs/singularities",
+    p.add_argument("--out", metavar="DIR", type=output_dir, default="runs/singularities",
                    help="output folder for singularities.png (default: runs/singularities)")
     p.add_argument("--wrist", type=finite_float, default=0.0, metavar="Q4", help="wrist angle of the map [rad] (default 0)")
     p.add_argument("--grid", type=int, default=161, metavar="N", help="grid points per axis (default 161)")
-    p.add_argument("--dance", action="append", default=None, metavar="FILE",
+    p.add_argument("--dance", action="append", type=input_file, default=None, metavar="FILE",
                    help="dance file(s) to check (repeatable; default: every dances/*.yaml)")
     p.add_argument("--no-plot", action="store_true", help="numbers only, no PNG")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -113,9 +113,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         result, mm, passes = compute(args.wrist, args.grid, args.dance)
-    except DanceError as exc:
+    except DanceError as exc:  # a wrong --dance file is a wrong argument, as for `dance --check`
         print(f"xsarm-twist singularities: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     if not args.no_plot:
         result["plot"] = str(write_plot(args.out, mm, passes))
     if args.json:

@@ -20,6 +20,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from xsarm_twist.commands.common import bounded_float, output_dir
+
+MAX_SWEEP_S = 60.0
+"""Longest accepted sweep motion [s] (samples = duration x rate, up to 10 kHz)."""
+
 
 def _rates(text: str) -> list[float]:
     import math
@@ -54,8 +59,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="pose sampling rates [Hz] (default 10,20,50,100,200)")
     p.add_argument("--estimators", type=_estimators, default=None, metavar="E1,E2,...",
                    help="estimators (default: all of log_midpoint,midpoint_inverse,central,classroom)")
-    p.add_argument("--duration", type=float, default=4.0, metavar="S", help="length of the motion [s] (default 4)")
-    p.add_argument("--out", metavar="DIR", default=None, help="also write DIR/sweep.png and DIR/sweep.json")
+    p.add_argument("--duration", type=bounded_float(0.0, MAX_SWEEP_S, "s"), default=4.0, metavar="S",
+                   help=f"length of the motion [s], at most {MAX_SWEEP_S:g} (default 4)")
+    p.add_argument("--out", metavar="DIR", type=output_dir, default=None, help="also write DIR/sweep.png and DIR/sweep.json")
     p.add_argument("--json", action="store_true", help="print one JSON object (slopes and the table)")
     p.set_defaults(run=run)
     return p
