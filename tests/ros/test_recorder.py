@@ -255,3 +255,107 @@ def test_record_command_learns_unknown_topic_types_from_the_graph():
         resolve_topics(Graph(), ["/twin"], DEFAULT_TOPICS)
     with pytest.raises(ValueError, match=r"cannot learn the type of \['/nowhere'\]"):
         resolve_topics(Graph(), ["/nowhere"], DEFAULT_TOPICS, timeout_s=0.0)
+
+
+# ----------------------------------------------------------------------------- flush and signals
+def _messages_in(path: Path) -> int:
+    """Joint states readable in the file right now (0 while no chunk is complete)."""
+    try:
+        return len(read_recording(path, require=()).joint_states)
+    except Exception:  # not yet an MCAP file with a complete chunk
+        return 0
+
+
+@pytest.mark.timeout(60)
+def test_the_timer_flushes_when_messages_stop(ctx, tmp_path):
+    # messages written, then silence: the last partial chunk must reach the file without a new
+    # message and without close() (what a SIGKILL would leave)
+    path = tmp_path / "run.mcap"
+    recorder = RecorderNode(path, {"/px100/joint_states": JointState}, context=ctx, flush_period_s=0.2,
+                            chunk_size=10 * 2**20)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(recorder)
+    try:
+        for k in range(5):
+            recorder._on_message("/px100/joint_states", serialize_message(_joint_state(k)))
+        assert _spin_until(executor, lambda: _messages_in(path) == 5, 20.0), _messages_in(path)
+        rec = read_recording(path, require=("joint_states",))
+        assert rec.truncated  # no footer yet: read up to the last complete chunk
+        np.testing.assert_array_equal(rec.joint_states.position, [_joint_state(k).position for k in range(5)])
+    finally:
+        executor.remove_node(recorder)
+        recorder.destroy_node()
+    assert not read_recording(path, require=("joint_states",)).truncated  # destroy_node() finished it
+
+
+def test_flush_period_is_checked(ctx, tmp_path):
+    for bad in (0.0, -1.0, float("nan"), float("inf"), True):
+        with pytest.raises(ValueError, match="flush_period_s must be a finite number > 0"):
+            RecorderNode(tmp_path / "x.mcap", {"/px100/joint_states": JointState}, context=ctx, flush_period_s=bad)
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def _record_process(out: Path):
+    from tests.ros.helpers import cli, local_dds_env, process
+
+    return process(cli("record", "--out", str(out), "--topics", "/px100/joint_states"),
+                   {**local_dds_env(), "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+
+
+def _publish_joint_states(ctx, n: int, recorder_proc) -> Node:
+    pub_node = Node("recorder_signal_test_publisher", context=ctx)
+    pub = pub_node.create_publisher(JointState, "/px100/joint_states", STATE_QOS)
+    deadline = time.monotonic() + 30.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline and recorder_proc.poll() is None:
+        time.sleep(0.05)
+    assert pub.get_subscription_count() > 0, "the recorder never subscribed"
+    for k in range(n):
+        pub.publish(_joint_state(k))
+        time.sleep(0.01)
+    return pub_node
+
+
+@pytest.mark.timeout(90)
+def test_sigkill_leaves_a_file_readable_up_to_the_last_flush(ctx, tmp_path):
+    import os
+    import signal
+
+    out = tmp_path / "killed.mcap"
+    with _record_process(out) as proc:
+        node = _publish_joint_states(ctx, 20, proc)
+        try:
+            deadline = time.monotonic() + 30.0
+            while _messages_in(out) < 20 and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.1)  # publishing stopped: only the flush timer can bring them to the file
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        finally:
+            node.destroy_node()
+    rec = read_recording(out, require=("joint_states",))
+    assert rec.truncated and "truncated after 20 messages" in rec.warnings[0]
+    np.testing.assert_array_equal(rec.joint_states.position, [_joint_state(k).position for k in range(20)])
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("signame", ["SIGHUP", "SIGQUIT", "SIGTERM"])
+def test_every_catchable_signal_writes_the_footer(ctx, tmp_path, signame):
+    import os
+    import signal
+
+    out = tmp_path / f"{signame}.mcap"
+    with _record_process(out) as proc:
+        node = _publish_joint_states(ctx, 10, proc)
+        try:
+            deadline = time.monotonic() + 30.0
+            while _messages_in(out) < 10 and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.1)
+            os.kill(proc.pid, getattr(signal, signame))
+            output, _ = proc.communicate(timeout=30)
+        finally:
+            node.destroy_node()
+    assert proc.returncode == 0, output
+    assert "Traceback" not in output and "wrote" in output
+    with open(out, "rb") as f:
+        assert make_reader(f).get_summary() is not None  # summary and footer written
+    rec = read_recording(out, require=("joint_states",))
+    assert not rec.truncated and len(rec.joint_states) == 10

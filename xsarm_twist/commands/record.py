@@ -3,6 +3,10 @@
 Records the twist monitor's topics by default (joint states, joint commands, /tf, /tf_static, the
 monitor's outputs and the dance phase), from ``xsarm-twist sim`` or a real Interbotix stack. The
 file opens in Foxglove, PlotJuggler and ``ros2 bag``, and ``xsarm-twist`` analyses it.
+
+The file is flushed at least every 0.2 s, so even ``kill -9`` loses no more than that (the file
+then has no footer; ``xsarm-twist analyze`` reads it up to its last chunk), and SIGINT, SIGTERM,
+SIGHUP (terminal closed) and SIGQUIT all end the recording with the summary and footer written.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import datetime
 import importlib
 import json
 import os
+import signal
 import sys
 import time
 
@@ -92,6 +97,34 @@ def format_counts(counts: dict[str, int]) -> str:
     return "\n".join(lines)
 
 
+#: Signals that end a recording cleanly (summary and footer), besides SIGINT and SIGTERM, which
+#: run_node handles itself. Their default action would end the process without a footer.
+EXTRA_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGHUP", "SIGQUIT") if hasattr(signal, name))
+
+
+def _run_with_stop_signals(run_node, make_node, state) -> int:
+    """``run_node`` with SIGHUP and SIGQUIT also ending the spin loop (the node's ``finished``)."""
+    stop = {"requested": False}
+
+    def handler(signum, frame):
+        stop["requested"] = True
+        if state["recorder"] is not None:
+            state["recorder"].finished = True
+
+    def make():
+        node = make_node()
+        if stop["requested"]:  # a signal while the node was being made
+            node.finished = True
+        return node
+
+    old = {s: signal.signal(s, handler) for s in EXTRA_STOP_SIGNALS}
+    try:
+        return run_node(make, args=[], on_exit=lambda node: node.close())
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def run(args) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
@@ -143,7 +176,7 @@ def run(args) -> int:
     if not args.json:
         print(f"xsarm-twist record: writing {out}"
               + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
-    code = run_node(make_node, args=[], on_exit=lambda node: node.close())
+    code = _run_with_stop_signals(run_node, make_node, state)
     recorder = state["recorder"]
     if recorder is None:
         if state["error"] is not None and code:

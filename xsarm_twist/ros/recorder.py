@@ -8,9 +8,12 @@ and the serialized CDR bytes exactly as received (subscriptions with ``raw=True`
 deserialized). ``log_time`` and ``publish_time`` are the node clock at reception [ns], which is sim
 time when the node runs with ``use_sim_time``.
 
-Chunks are flushed to disk at least every ``flush_period_s`` of wall time, so a recorder killed
-without :meth:`RecorderNode.close` loses at most that much; :mod:`xsarm_twist.analysis.recording`
-reads such a truncated file up to the last complete chunk.
+Chunks are flushed to the file (and the file to the operating system) at least every
+``flush_period_s`` of wall time (:data:`FLUSH_PERIOD_S`, 0.2 s), by the message callback and by a
+wall-clock timer when messages stop, so a recorder killed without :meth:`RecorderNode.close`
+(SIGKILL, a crash) loses at most that much: :mod:`xsarm_twist.analysis.recording` reads such a
+truncated file up to the last complete chunk. ``xsarm-twist record`` writes the summary and footer
+on SIGINT, SIGTERM, SIGHUP and SIGQUIT.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from pathlib import Path
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from interbotix_xs_msgs.msg import JointGroupCommand
 from mcap.writer import CompressionType, Writer
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -40,6 +44,8 @@ COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none"
 #: Every topic other than /tf_static: reliable, volatile, deep enough not to drop a burst.
 RECORD_QOS = OUTPUT_QOS
 _INFINITE_NS = 2**63 - 1
+FLUSH_PERIOD_S = 0.2
+"""Default longest wall time between two flushes of the file [s]: what a SIGKILL can lose."""
 
 
 def default_topics(robot: str = "px100") -> dict[str, type]:
@@ -101,7 +107,8 @@ class RecorderNode(Node):
             ``{"profile": "handout", "estimator": "midpoint"}``).
         compression: ``"zstd"``, ``"lz4"`` or ``"none"`` (chunk compression).
         chunk_size: Bytes of messages per chunk before it is compressed and written.
-        flush_period_s: Wall time after which a partly filled chunk is written anyway [s].
+        flush_period_s: Wall time after which a partly filled chunk is written (and the file
+            flushed to the operating system) anyway [s], > 0.
         node_name: ROS node name.
         **node_kwargs: Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``).
 
@@ -118,12 +125,15 @@ class RecorderNode(Node):
         metadata: dict[str, str] | None = None,
         compression: str = "zstd",
         chunk_size: int = 256 * 1024,
-        flush_period_s: float = 1.0,
+        flush_period_s: float = FLUSH_PERIOD_S,
         node_name: str = "xsarm_twist_recorder",
         **node_kwargs,
     ):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {sorted(COMPRESSIONS)}, got {compression!r}")
+        if isinstance(flush_period_s, bool) or not (isinstance(flush_period_s, (int, float))
+                                                    and 0.0 < flush_period_s < float("inf")):
+            raise ValueError(f"flush_period_s must be a finite number > 0 [s], got {flush_period_s!r}")
         topics = dict(DEFAULT_TOPICS if topics is None else topics)
         # Definitions first: a type without one fails here, before the node and the file exist.
         type_names = {t: type_name_of(cls) for t, cls in topics.items()}
@@ -160,6 +170,10 @@ class RecorderNode(Node):
         self._channel_ids: dict[str, int] = {}
         self._sequences: dict[str, int] = {}
         self._last_flush = time.monotonic()
+        self._unflushed = False
+        # Wall clock, also under use_sim_time: the flush bounds what a kill loses in real seconds.
+        self._flush_timer = self.create_timer(flush_period_s, self._flush_if_due,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         for topic, cls in self.topics.items():
             qos = TF_STATIC_QOS if topic == "/tf_static" else RECORD_QOS
@@ -199,12 +213,36 @@ class RecorderNode(Node):
                                          sequence=sequence)
                 self._sequences[topic] = (sequence + 1) % 2**32
                 self.message_counts[topic] += 1
+                self._unflushed = True
                 if time.monotonic() - self._last_flush >= self._flush_period_s:
-                    self._last_flush = time.monotonic()
-                    self._writer.flush()
+                    self._flush_locked()
             except Exception as exc:  # a full disk must not take the monitor's process down
                 self.write_errors += 1
                 self._throttle.warn("write", f"recorder: cannot write a {topic} message to {self.path}: {exc}")
+
+    def _flush_locked(self) -> None:
+        self._last_flush = time.monotonic()
+        self._unflushed = False
+        self._writer.flush()  # finishes the open chunk, writes it and flushes the file object
+
+    def _flush_if_due(self) -> None:
+        """Timer: write a partly filled chunk once messages have stopped coming for a while."""
+        with self._lock:
+            if self._closed or not self._unflushed:
+                return
+            if time.monotonic() - self._last_flush < 0.5 * self._flush_period_s:
+                return
+            try:
+                self._flush_locked()
+            except Exception as exc:
+                self.write_errors += 1
+                self._throttle.warn("flush", f"recorder: cannot flush {self.path}: {exc}")
+
+    def flush(self) -> None:
+        """Write every message received so far to the file now, as a complete chunk."""
+        with self._lock:
+            if not self._closed:
+                self._flush_locked()
 
     # ------------------------------------------------------------------ finishing
     @property
