@@ -232,8 +232,10 @@ def test_record_command_writes_a_file_for_the_duration(tmp_path, capsys):
     out = tmp_path / "rec.mcap"
     args = parser.parse_args(["record", "--out", str(out), "--duration", "0.3", "--topics", "/px100/joint_states",
                               "--meta", "profile=hardware", "--json"])
-    assert args.run(args) == 0
-    assert '"/px100/joint_states": 0' in capsys.readouterr().out
+    assert args.run(args) == 1  # nothing was publishing: the file is written, and the command says so
+    output = capsys.readouterr()
+    assert '"/px100/joint_states": 0' in output.out
+    assert "error: no messages received on /px100/joint_states" in output.err
     with open(out, "rb") as f:
         reader = make_reader(f)
         (meta,) = list(reader.iter_metadata())

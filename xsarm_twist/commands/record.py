@@ -7,6 +7,7 @@ file opens in Foxglove, PlotJuggler and ``ros2 bag``, and ``xsarm-twist`` analys
 The file is flushed at least every 0.2 s, so even ``kill -9`` loses no more than that (the file
 then has no footer; ``xsarm-twist analyze`` reads it up to its last chunk), and SIGINT, SIGTERM,
 SIGHUP (terminal closed) and SIGQUIT all end the recording with the summary and footer written.
+A recording that received no message at all ends with exit status 1 and says so.
 """
 
 from __future__ import annotations
@@ -189,4 +190,8 @@ def run(args) -> int:
         print(format_counts(counts))
         print(f"wrote {out}" + (f" ({recorder.write_errors} messages could not be written)"
                                 if recorder.write_errors else ""))
+    if code == 0 and recorder.total_messages() == 0:
+        print(f"xsarm-twist record: error: no messages received on {', '.join(counts)} (is anything publishing "
+              f"in ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?); {out} holds no data", file=sys.stderr)
+        return 1
     return code
