@@ -65,6 +65,10 @@ def _bad_cases(tmp: Path) -> list[tuple[str, list]]:
         ("--tf-rate", ["demo", "--tf-rate", "-1"]),
         ("--duration", ["sweep", "--duration", "1e9"]),
         ("--duration", ["record", "--duration", "inf"]),
+        ("--robot", ["monitor", "--robot", "a-b"]),
+        ("--robot", ["record", "--robot", "9x"]),
+        ("--robot", ["dance", "--robot", "a b"]),
+        ("--grid", ["singularities", "--grid", "1"]),
         # wrong input files
         ("RUN.mcap", ["analyze", tmp / "missing.mcap"]),
         ("--dance", ["demo", "--dance", tmp / "missing.yaml"]),

@@ -5,7 +5,10 @@ Each name in :data:`SUBCOMMANDS` is a module ``xsarm_twist.commands.<name>`` exp
 level, so ``xsarm-twist --help`` stays fast and commands built on ``core`` never import rclpy.
 
 Errors in the arguments print one line, ``xsarm-twist <cmd>: error: <message>``, and exit with
-status 2 (argparse's convention).
+status 2 (argparse's convention): values are range-checked while parsing, by the small ``type=``
+functions of :mod:`xsarm_twist.commands.common` (finite positive rates and durations with upper
+bounds, writable output paths, existing input files, ROS names), so nothing starts with a bad
+value. A command's own failure (a refused dance, an unreadable recording) is status 1.
 """
 
 from __future__ import annotations
@@ -59,11 +62,15 @@ def main(argv: list[str] | None = None) -> int:
         argv: Arguments without the program name; default ``sys.argv[1:]``.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # a usage error exits here with status 2 and one line
     if getattr(args, "run", None) is None:
         parser.print_help(sys.stderr)
         return 2
-    return int(args.run(args) or 0)
+    try:
+        return int(args.run(args) or 0)
+    except KeyboardInterrupt:  # Ctrl-C in a command without a node (analyze, sweep, ...): no traceback
+        print(f"{parser.prog} {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

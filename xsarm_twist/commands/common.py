@@ -189,3 +189,19 @@ def input_file(text: str):
         why = "is a directory" if os.path.isdir(text) else "no such file"
         raise argparse.ArgumentTypeError(f"{text}: {why}")
     return text
+
+
+def robot_name(text: str) -> str:
+    """argparse type: a robot name usable as a ROS namespace (``px100``, ``arm1``, ``lab/arm1``).
+
+    Each ``/``-separated token is a ROS name token: letters, digits and ``_``, not starting with
+    a digit; this is what topic names such as ``/<robot>/joint_states`` need.
+    """
+    import re
+
+    tokens = text.strip("/").split("/")
+    if not text or not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", t) for t in tokens):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a ROS name (tokens of letters, digits and _, not starting with a digit, "
+            "separated by /)")
+    return text.strip("/")

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from xsarm_twist.commands.common import bounded_float
+from xsarm_twist.commands.common import bounded_float, robot_name
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -22,7 +22,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--switch-modes", action="store_true",
                    help="switch the arm group to velocity mode first, and back to position at the end")
     p.add_argument("--margin", type=bounded_float(0.0, 1.0, "rad", lo_open=False), default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
-    p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
+    p.add_argument("--robot", type=robot_name, default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.add_argument("--check", action="store_true",
                    help="only validate the file and predict from the sleep pose; no ROS, no motion")

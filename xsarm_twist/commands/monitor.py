@@ -10,14 +10,14 @@ from __future__ import annotations
 import argparse
 import os
 
-from xsarm_twist.commands.common import add_twist_options
+from xsarm_twist.commands.common import add_twist_options, robot_name
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("monitor", help="run the twist monitor node (measured vs Jacobian twist)",
                               description=__doc__.splitlines()[0].split(": ", 1)[1])
     add_twist_options(p)
-    p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
+    p.add_argument("--robot", type=robot_name, default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
     p.set_defaults(run=run)
     return p

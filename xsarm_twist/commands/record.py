@@ -21,7 +21,7 @@ import signal
 import sys
 import time
 
-from xsarm_twist.commands.common import output_file, run_seconds
+from xsarm_twist.commands.common import output_file, robot_name, run_seconds
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -37,7 +37,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "needs a publisher running, to learn its type")
     p.add_argument("--duration", metavar="S", type=run_seconds, default=None,
                    help="stop after this many seconds (default: until Ctrl-C)")
-    p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
+    p.add_argument("--robot", type=robot_name, default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="stamp messages with /clock (xsarm-twist sim --fast)")
     p.add_argument("--meta", metavar="KEY=VALUE", action="append", default=[],
                    help="add a key/value pair to the file's metadata (repeatable), e.g. --meta profile=hardware")

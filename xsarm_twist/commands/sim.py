@@ -48,7 +48,6 @@ def run(args) -> int:
     from xsarm_twist.ros.arm_node import ArmSimNode
     from xsarm_twist.ros.runner import Runner
     from xsarm_twist.ros.state_publisher import StatePublisherNode
-
     from xsarm_twist.sim.configs import load_mode_config, load_motor_config
 
     # Read the config files before ROS starts: a wrong file is one line and exit status 2.

@@ -31,7 +31,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", type=output_dir, default="runs/singularities",
                    help="output folder for singularities.png (default: runs/singularities)")
     p.add_argument("--wrist", type=finite_float, default=0.0, metavar="Q4", help="wrist angle of the map [rad] (default 0)")
-    p.add_argument("--grid", type=int, default=161, metavar="N", help="grid points per axis (default 161)")
+    p.add_argument("--grid", type=bounded_int(2, 2001), default=161, metavar="N",
+                   help="grid points per axis, 2..2001 (default 161)")
     p.add_argument("--dance", action="append", type=input_file, default=None, metavar="FILE",
                    help="dance file(s) to check (repeatable; default: every dances/*.yaml)")
     p.add_argument("--no-plot", action="store_true", help="numbers only, no PNG")
