@@ -304,17 +304,35 @@ def _record_process(out: Path):
                    {**local_dds_env(), "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
 
 
-def _publish_joint_states(ctx, n: int, recorder_proc) -> Node:
+def _positions_in(path: Path) -> list:
+    try:
+        return read_recording(path, require=()).joint_states.position.tolist()
+    except Exception:  # not yet an MCAP file with a complete chunk
+        return []
+
+
+def _publish_joint_states(ctx, n: int, recorder_proc, path: Path):
+    """Publish ``n`` distinct joint states (k = 1..n) once the recorder provably receives.
+
+    Warm-up messages (k = 0) go out until one is in the file: DDS may drop what is published
+    before both sides have matched. Then the file must come to end with the ``n`` messages,
+    although nothing is published any more: only the recorder's flush timer can write them.
+    Returns the publisher node (the caller destroys it) and the expected tail of positions.
+    """
     pub_node = Node("recorder_signal_test_publisher", context=ctx)
     pub = pub_node.create_publisher(JointState, "/px100/joint_states", STATE_QOS)
-    deadline = time.monotonic() + 30.0
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline and recorder_proc.poll() is None:
-        time.sleep(0.05)
-    assert pub.get_subscription_count() > 0, "the recorder never subscribed"
-    for k in range(n):
+    deadline = time.monotonic() + 40.0
+    while not _positions_in(path) and time.monotonic() < deadline and recorder_proc.poll() is None:
+        pub.publish(_joint_state(0))
+        time.sleep(0.1)
+    assert _positions_in(path), "the recorder never received"
+    for k in range(1, n + 1):
         pub.publish(_joint_state(k))
         time.sleep(0.01)
-    return pub_node
+    tail = [list(_joint_state(k).position) for k in range(1, n + 1)]
+    while _positions_in(path)[-n:] != tail and time.monotonic() < deadline and recorder_proc.poll() is None:
+        time.sleep(0.1)
+    return pub_node, tail
 
 
 @pytest.mark.timeout(90)
@@ -324,18 +342,16 @@ def test_sigkill_leaves_a_file_readable_up_to_the_last_flush(ctx, tmp_path):
 
     out = tmp_path / "killed.mcap"
     with _record_process(out) as proc:
-        node = _publish_joint_states(ctx, 20, proc)
+        node, tail = _publish_joint_states(ctx, 20, proc, out)
         try:
-            deadline = time.monotonic() + 30.0
-            while _messages_in(out) < 20 and time.monotonic() < deadline and proc.poll() is None:
-                time.sleep(0.1)  # publishing stopped: only the flush timer can bring them to the file
+            before = _positions_in(out)
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
         finally:
             node.destroy_node()
     rec = read_recording(out, require=("joint_states",))
-    assert rec.truncated and "truncated after 20 messages" in rec.warnings[0]
-    np.testing.assert_array_equal(rec.joint_states.position, [_joint_state(k).position for k in range(20)])
+    assert rec.truncated and f"truncated after {len(before)} messages" in rec.warnings[0]
+    assert rec.joint_states.position.tolist() == before and before[-20:] == tail
 
 
 @pytest.mark.timeout(120)
@@ -346,11 +362,8 @@ def test_every_catchable_signal_writes_the_footer(ctx, tmp_path, signame):
 
     out = tmp_path / f"{signame}.mcap"
     with _record_process(out) as proc:
-        node = _publish_joint_states(ctx, 10, proc)
+        node, tail = _publish_joint_states(ctx, 10, proc, out)
         try:
-            deadline = time.monotonic() + 30.0
-            while _messages_in(out) < 10 and time.monotonic() < deadline and proc.poll() is None:
-                time.sleep(0.1)
             os.kill(proc.pid, getattr(signal, signame))
             output, _ = proc.communicate(timeout=30)
         finally:
@@ -360,4 +373,4 @@ def test_every_catchable_signal_writes_the_footer(ctx, tmp_path, signame):
     with open(out, "rb") as f:
         assert make_reader(f).get_summary() is not None  # summary and footer written
     rec = read_recording(out, require=("joint_states",))
-    assert not rec.truncated and len(rec.joint_states) == 10
+    assert not rec.truncated and rec.joint_states.position.tolist()[-10:] == tail
