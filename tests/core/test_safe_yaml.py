@@ -9,6 +9,7 @@ The attacks are the issue's: a "billion laughs" of 8 and 9 levels (0.5 KB of tex
 from __future__ import annotations
 
 import doctest
+from pathlib import Path
 
 import pytest
 import yaml
@@ -53,7 +54,7 @@ def test_docstring_examples():
 def test_billion_laughs_is_refused_before_expansion(levels):
     text = laughs(levels)
     assert len(text) < 1500, len(text)  # the attack is small: the expansion is what must be refused
-    with pytest.raises(YamlError, match=f"more than {MAX_YAML_NODES} nodes") as info:
+    with pytest.raises(YamlError, match=f"more than {MAX_YAML_NODES} nodes with its aliases expanded") as info:
         load_yaml(text)
     assert len(str(info.value)) < 200
 
@@ -77,7 +78,8 @@ def test_aliases_within_the_budget_still_work():
 def test_deep_nesting_is_refused_without_recursion_error(depth):
     for text in ("[" * depth + "]" * depth, "{a: " * depth + "1" + "}" * depth,
                  "".join(f"{' ' * k}k:\n" for k in range(min(depth, 1000)))):
-        with pytest.raises(YamlError, match=f"nested deeper than {MAX_YAML_DEPTH} levels"):
+        # our limit, or libyaml's own (1000 flow levels) when its scanner reads that far ahead first
+        with pytest.raises(YamlError, match=f"nested deeper than {MAX_YAML_DEPTH} levels|exceeded maximum nesting"):
             load_yaml(text)
 
 
@@ -131,6 +133,25 @@ def test_bad_scalars_give_clear_errors():
         load_yaml("a: [1, 2\n")
     with pytest.raises(YamlError, match="single document"):
         load_yaml("a: 1\n---\nb: 2\n")
+
+
+def test_pure_python_and_libyaml_parsers_agree(monkeypatch):
+    from xsarm_twist.core import choreography
+
+    texts = [p.read_text() for p in sorted(Path(__file__).resolve().parents[2].glob("*/*.yaml"))]
+    assert len(texts) >= 6  # the shipped dances and configs
+    fast = [load_yaml(t, choreography._UniqueKeyLoader) for t in texts]
+    monkeypatch.setattr(safe_yaml, "_CParser", None)
+    assert [load_yaml(t, choreography._UniqueKeyLoader) for t in texts] == fast
+    with pytest.raises(YamlError, match="line 2, column 1: while constructing a mapping: duplicate key 'a'"):
+        load_yaml("a: 1\na: 2\n", choreography._UniqueKeyLoader)
+
+
+def test_long_numbers_are_refused_before_int():
+    for text in ("a: " + "1" * 5000, "a: " + ":".join(["1"] * 3000), "a: 0x" + "f" * 2000):
+        with pytest.raises(YamlError, match=r"line 1, column 4: a number of \d+ characters \(limit 1000\)"):
+            load_yaml(text)
+    assert load_yaml("a: '" + "1" * 5000 + "'")["a"] == "1" * 5000  # quoted: a string, fine
 
 
 def test_loader_must_be_safe():

@@ -13,8 +13,13 @@ machine: no recursion, linear in the text) and, before any node is built, checks
 - the number of nodes the document would have with every alias expanded (:data:`MAX_YAML_NODES`),
   counted through the anchors' sizes, so the count costs one pass whatever the expansion.
 
+- that no plain scalar that reads as a number is longer than :data:`MAX_NUMBER_CHARS` (Python's
+  ``int`` of a million digits, or of a sexagesimal ``1:2:3:...``, costs quadratic time).
+
 Only then is the document composed and constructed, with the caller's ``SafeLoader`` subclass
-(SafeLoader semantics: plain data, no Python objects). Every failure is a :class:`YamlError` whose
+(SafeLoader semantics: plain data, no Python objects). Both passes use libyaml's parser when
+PyYAML has it (``yaml.CParser``, about ten times faster than the pure-Python one), with the same
+constructors and resolver as the caller's loader. Every failure is a :class:`YamlError` whose
 message gives the line and column and never the document's contents beyond a short excerpt;
 :func:`describe` gives callers a bounded, one-line description of any loaded value for their own
 messages (type and size, a truncated text).
@@ -25,6 +30,11 @@ from __future__ import annotations
 from typing import Any
 
 import yaml
+
+try:  # libyaml's parser, when PyYAML was built with it
+    from yaml.cyaml import CParser as _CParser
+except ImportError:  # pragma: no cover - pure-Python PyYAML
+    _CParser = None
 
 __all__ = [
     "MAX_YAML_ALIASES",
@@ -42,10 +52,14 @@ MAX_YAML_DEPTH = 32
 """Deepest accepted nesting of mappings and sequences (a dance needs 4, a motor config 4)."""
 MAX_YAML_ALIASES = 1000
 """Most aliases (``*name``, including merge keys ``<<: *name``) accepted in one text."""
-MAX_YAML_NODES = 200_000
-"""Most nodes (scalars and collections) accepted once every alias is expanded."""
+MAX_YAML_NODES = 100_000
+"""Most nodes (scalars and collections) accepted once every alias is expanded (the largest dance,
+1000 segments, has about 20 000)."""
+MAX_NUMBER_CHARS = 1000
+"""Longest accepted plain scalar made of digits and number punctuation [characters]."""
 
 _EXCERPT_CHARS = 60
+_NUMBER_CHARS = frozenset("0123456789_:+-.eExXoObB" + "abcdefABCDEF")
 
 
 class YamlError(ValueError):
@@ -90,7 +104,8 @@ def describe(value: Any, limit: int = _EXCERPT_CHARS) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _check_events(text: str, loader: type, max_depth: int, max_aliases: int, max_nodes: int) -> None:
+def _check_events(text: str, loader: type, max_depth: int, max_aliases: int, max_nodes: int,
+                  max_number_chars: int = MAX_NUMBER_CHARS) -> None:
     """One pass over the parser's events: depth, aliases and the expanded node count."""
     sizes: dict[str, int] = {}  # anchor -> expanded node count of its (closed) node
     open_anchors: set[str] = set()
@@ -99,11 +114,12 @@ def _check_events(text: str, loader: type, max_depth: int, max_aliases: int, max
     total = 0
 
     def add(count: int, mark: Any) -> None:
+        """Count ``count`` new nodes (a scalar, a collection itself, an alias's expansion)."""
         nonlocal total
         total += count
         if total > max_nodes:
-            raise YamlError(f"{_where(mark)}the document would expand to more than {max_nodes} nodes "
-                            "(aliases of large anchors?)")
+            raise YamlError(f"{_where(mark)}the document would have more than {max_nodes} nodes "
+                            "with its aliases expanded")
         if stack:
             n, anchor = stack[-1]
             stack[-1] = (n + count, anchor)
@@ -122,24 +138,56 @@ def _check_events(text: str, loader: type, max_depth: int, max_aliases: int, max
                 add(sizes[event.anchor], event.start_mark)
             elif isinstance(event, yaml.ScalarEvent):
                 add(1, event.start_mark)
+                value = event.value
+                if (len(value) > max_number_chars and event.implicit[0]
+                        and _NUMBER_CHARS.issuperset(value)):
+                    raise YamlError(f"{_where(event.start_mark)}a number of {len(value)} characters "
+                                    f"(limit {max_number_chars})")
                 if event.anchor is not None:
                     sizes[event.anchor] = 1
             elif isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
                 if len(stack) >= max_depth:
                     raise YamlError(f"{_where(event.start_mark)}nested deeper than {max_depth} levels")
+                add(1, event.start_mark)  # the collection itself, counted in its parent's subtree
                 stack.append((1, event.anchor))
                 if event.anchor is not None:
                     open_anchors.add(event.anchor)
             elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
-                n, anchor = stack.pop()
+                n, anchor = stack.pop()  # n: nodes of the subtree, the collection included
+                if stack:
+                    parent_n, parent_anchor = stack[-1]
+                    stack[-1] = (parent_n + n - 1, parent_anchor)  # its 1 was added at the start
                 if anchor is not None:
                     open_anchors.discard(anchor)
                     sizes[anchor] = n
-                add(n, event.start_mark)
             elif isinstance(event, yaml.DocumentStartEvent):
                 sizes.clear()  # anchors do not carry over between documents
     except yaml.YAMLError as exc:
         raise YamlError(_yaml_message(exc)) from None
+
+
+def _fast(loader: type) -> type:
+    """``loader`` with libyaml's parser (``yaml.CParser``) in place of the pure-Python one.
+
+    Same constructors (the caller's, e.g. a duplicate-key check) and resolver; falls back to
+    ``loader`` itself when PyYAML was built without libyaml.
+    """
+    cparser = _CParser
+    if cparser is None:
+        return loader
+    fast = _FAST.get(loader)
+    if fast is None:
+        def __init__(self, stream):
+            cparser.__init__(self, stream)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+
+        fast = type(f"C{loader.__name__}", (cparser, loader), {"__init__": __init__})
+        _FAST[loader] = fast
+    return fast
+
+
+_FAST: dict[type, type] = {}
 
 
 def _yaml_message(exc: yaml.YAMLError) -> str:
@@ -185,9 +233,10 @@ def load_yaml(text: str | bytes, loader: type = yaml.SafeLoader, *, max_bytes: i
         raise TypeError(f"text must be str or bytes, got {type(text).__name__}")
     elif len(text) > max_bytes or len(text.encode("utf-8", "surrogatepass")) > max_bytes:
         raise YamlError(f"too large (more than {max_bytes} bytes)")
-    _check_events(text, loader, max_depth, max_aliases, max_nodes)
+    fast = _fast(loader)
+    _check_events(text, fast, max_depth, max_aliases, max_nodes)
     try:
-        return yaml.load(text, Loader=loader)  # noqa: S506 - a SafeLoader subclass, checked above
+        return yaml.load(text, Loader=fast)  # noqa: S506 - a SafeLoader subclass, checked above
     except yaml.YAMLError as exc:
         raise YamlError(_yaml_message(exc)) from None
     except (ValueError, OverflowError, TypeError) as exc:  # e.g. a date out of range, a huge integer
