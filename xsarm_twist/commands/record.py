@@ -13,6 +13,7 @@ A recording that received no message at all ends with exit status 1 and says so.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import importlib
 import json
@@ -103,24 +104,21 @@ def format_counts(counts: dict[str, int]) -> str:
 EXTRA_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGHUP", "SIGQUIT") if hasattr(signal, name))
 
 
-def _run_with_stop_signals(run_node, make_node, state) -> int:
-    """``run_node`` with SIGHUP and SIGQUIT also ending the spin loop (the node's ``finished``)."""
-    stop = {"requested": False}
+@contextlib.contextmanager
+def _stop_on_extra_signals(state: dict):
+    """While active, SIGHUP and SIGQUIT end the spin loop as SIGINT does (the node's ``finished``).
+
+    A signal before the node exists sets ``state["stop"]``, which ``make_node`` honours.
+    """
 
     def handler(signum, frame):
-        stop["requested"] = True
+        state["stop"] = True
         if state["recorder"] is not None:
             state["recorder"].finished = True
 
-    def make():
-        node = make_node()
-        if stop["requested"]:  # a signal while the node was being made
-            node.finished = True
-        return node
-
     old = {s: signal.signal(s, handler) for s in EXTRA_STOP_SIGNALS}
     try:
-        return run_node(make, args=[], on_exit=lambda node: node.close())
+        yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -145,7 +143,7 @@ def run(args) -> int:
         return 2
     out = args.out or f"runs/record-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}.mcap"
     known = default_topics(args.robot)
-    state = {"recorder": None, "error": None}
+    state = {"recorder": None, "error": None, "stop": False}
 
     def make_node():
         topics = known
@@ -172,12 +170,15 @@ def run(args) -> int:
         if args.duration is not None:
             # Wall clock: --duration means seconds of recording, also when stamps follow /clock.
             node.create_timer(args.duration, lambda: setattr(node, "finished", True), clock=wall)
+        if state["stop"]:  # SIGHUP or SIGQUIT while the node was being made
+            node.finished = True
         return node
 
     if not args.json:
         print(f"xsarm-twist record: writing {out}"
               + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
-    code = _run_with_stop_signals(run_node, make_node, state)
+    with _stop_on_extra_signals(state):
+        code = run_node(make_node, args=[], on_exit=lambda node: node.close())
     recorder = state["recorder"]
     if recorder is None:
         if state["error"] is not None and code:
