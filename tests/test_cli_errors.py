@@ -123,6 +123,15 @@ def test_wrong_config_file_names_file_and_key(capsys):
     assert code == 2 and "px100.yaml: joint_order: unknown key" in err
 
 
+def test_bad_dance_file_for_demo_is_one_line_before_any_node(capsys, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("joints: [waist]\nsegments: [{until: 1, velocity: [sqrt(t - 5)]}]\n")
+    code, out, err = _run(capsys, ["demo", "--fast", "--dance", bad, "--out", tmp_path / "out"])
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert err.startswith(f"xsarm-twist demo: error: argument --dance: {bad}: segment 0")
+    assert not (tmp_path / "out").exists()
+
+
 def test_bad_dance_file_for_singularities_is_exit_2(capsys, tmp_path):
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text("a: &a [1,1,1,1,1,1,1,1,1,1]\n" + "".join(

@@ -170,6 +170,14 @@ def run(args) -> int:
             print(f"\r  {phase:<12} {elapsed:5.1f}/{total:.1f} s  comparisons {n:5d}", end="", file=sys.stderr,
                   flush=True)
 
+    if args.dance:  # a wrong dance file is a wrong argument: one line before any node starts
+        from xsarm_twist.core.choreography import load_dance
+
+        try:
+            load_dance(args.dance)
+        except DanceError as exc:
+            print(f"xsarm-twist demo: error: argument --dance: {exc}", file=sys.stderr)
+            return 2
     if not args.json:
         print(f"xsarm-twist demo: profile {args.profile}, {'fast (sim clock)' if args.fast else 'real time'}, "
               f"output {args.out}", file=sys.stderr)
