@@ -18,6 +18,8 @@ import argparse
 import math
 import sys
 
+DEFAULT_OUT = "runs/singularities"
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``singularities`` subcommand."""
@@ -28,7 +30,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="manipulability map over (shoulder, elbow), the singular set, and each dance's closest pass",
         description=" ".join(__doc__.split("\n\n")[1].split()),
     )
-    p.add_argument("--out", metavar="DIR", type=output_dir, default="runs/singularities",
+    p.add_argument("--out", metavar="DIR", type=output_dir, default=None,
                    help="output folder for singularities.png (default: runs/singularities)")
     p.add_argument("--wrist", type=finite_float, default=0.0, metavar="Q4", help="wrist angle of the map [rad] (default 0)")
     p.add_argument("--grid", type=bounded_int(2, 2001), default=161, metavar="N",
@@ -109,6 +111,14 @@ def run(args: argparse.Namespace) -> int:
 
     from xsarm_twist.core.choreography import DanceError
 
+    if not args.no_plot and args.out is None:  # the default is checked only when it is used
+        from xsarm_twist.commands.common import output_dir
+
+        try:
+            output_dir(DEFAULT_OUT)
+        except argparse.ArgumentTypeError as exc:
+            print(f"xsarm-twist singularities: error: {exc} (choose another with --out)", file=sys.stderr)
+            return 2
     if args.grid < 2 or args.grid > 2001:
         print(f"xsarm-twist singularities: error: --grid must be in 2..2001, got {args.grid}", file=sys.stderr)
         return 2
@@ -118,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"xsarm-twist singularities: error: {exc}", file=sys.stderr)
         return 2
     if not args.no_plot:
-        result["plot"] = str(write_plot(args.out, mm, passes))
+        result["plot"] = str(write_plot(args.out or DEFAULT_OUT, mm, passes))
     if args.json:
         print(json.dumps(result))
         return 0
