@@ -125,3 +125,9 @@ def test_every_plot_draws_hostile_names(series, tmp_path):
     table = [{"estimator": HOSTILE[0], "dt": dt, "rms_error_angular": 1e-3 * dt, "rms_error_linear": 1e-4 * dt}
              for dt in (0.01, 0.02)]
     _check_png(plots.plot_sweep({"table": table, "slopes_angular": {HOSTILE[0]: 1.0}}, tmp_path / "sweep.png"))
+
+
+def test_animation_draws_hostile_phase_names(series, tmp_path):
+    phases = [(ORIGIN, HOSTILE[0]), (ORIGIN + 2_000_000_000, HOSTILE[1])]  # in the title of every frame
+    path = animate_series(series, tmp_path / "arm.gif", phases=phases, origin_ns=ORIGIN, max_frames=4)
+    assert path.read_bytes()[:6] == b"GIF89a" and gif_frame_count(path) == 4

@@ -139,7 +139,7 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
     ax.tick_params(labelsize=6)
     (arm,) = ax.plot([], [], [], "-o", color="#333333", lw=3, ms=4)
     (trail,) = ax.plot([], [], [], "-", color="#999999", lw=0.8)
-    title = fig.text(0.02, 0.95, "", fontsize=9, va="bottom")
+    title = fig.text(0.02, 0.95, "", fontsize=9, va="bottom", parse_math=False)  # phase names are data
     fig.text(0.98, 0.95, f"arrows: ω_s {w_scale:.3g} m per rad/s, ṗ {p_scale:.3g} m per m/s", fontsize=7,
              ha="right", va="bottom", color="#555555")
     from matplotlib.lines import Line2D
