@@ -9,7 +9,10 @@ arguments at the end, as ``ros2 run`` does: ``xsarm-twist monitor --ros-args -r 
 robot_name:=arm1``; they go to ``rclpy.init`` and win over the command's own options.
 
 Errors in the arguments print one line, ``xsarm-twist <cmd>: error: <message>``, and exit with
-status 2 (argparse's convention).
+status 2 (argparse's convention): values are range-checked while parsing, by the small ``type=``
+functions of :mod:`xsarm_twist.commands.common` (finite positive rates and durations with upper
+bounds, writable output paths, existing input files, ROS names), so nothing starts with a bad
+value. A command's own failure (a refused dance, an unreadable recording) is status 1.
 """
 
 from __future__ import annotations
@@ -66,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     own, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
-    args = parser.parse_args(own)
+    args = parser.parse_args(own)  # a usage error exits here with status 2 and one line
     if getattr(args, "run", None) is None:
         parser.print_help(sys.stderr)
         return 2
@@ -74,7 +77,11 @@ def main(argv: list[str] | None = None) -> int:
         if not getattr(args, "takes_ros_args", False):
             parser.error(f"{args.command} starts no ROS node of its own: --ros-args is for {', '.join(ROS_COMMANDS)}")
         args.ros_args = ros_args
-    return int(args.run(args) or 0)
+    try:
+        return int(args.run(args) or 0)
+    except KeyboardInterrupt:  # Ctrl-C in a command without a node (analyze, sweep, ...): no traceback
+        print(f"{parser.prog} {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

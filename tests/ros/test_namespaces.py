@@ -294,7 +294,7 @@ def test_record_in_a_namespace_records_that_namespace(tmp_path, capsys):
     out = tmp_path / "r.mcap"
     code = cli_module.main(["record", "--out", str(out), "--duration", "0.3", "--json",
                             "--ros-args", "-r", "__ns:=/arm1", "-p", "robot_name:=arm1"])
-    assert code == 0
+    assert code == 1  # nothing publishes here: record says so and exits 1, after naming what it subscribed to
     counts = json.loads(capsys.readouterr().out)["counts"]
     assert {"/arm1/joint_states", "/arm1/end_eff_vel", "/arm1/vel_err", "/arm1/twist/measured", "/tf"} <= set(counts)
     assert not any(t.startswith("/px100") for t in counts) and "/end_eff_vel" not in counts

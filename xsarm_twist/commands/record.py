@@ -3,18 +3,33 @@
 Records the twist monitor's topics by default (joint states, joint commands, /tf, /tf_static, the
 monitor's outputs and the dance phase), from ``xsarm-twist sim`` or a real Interbotix stack. The
 file opens in Foxglove, PlotJuggler and ``ros2 bag``, and ``xsarm-twist`` analyses it.
+
+The file is flushed at least every 0.2 s, so even ``kill -9`` loses no more than that (the file
+then has no footer; ``xsarm-twist analyze`` reads it up to its last chunk), and SIGINT, SIGTERM,
+SIGHUP (terminal closed) and SIGQUIT all end the recording with the summary and footer written.
+A recording that received no message at all ends with exit status 1 and says so.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import importlib
 import json
+import os
+import signal
 import sys
 import time
 
-from xsarm_twist.commands.common import add_ros_options, node_parameters, robot_name, ros_parameter_names
+from xsarm_twist.commands.common import (
+    add_ros_options,
+    node_parameters,
+    output_file,
+    robot_name,
+    ros_parameter_names,
+    run_seconds,
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -23,12 +38,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="record the monitor's topics from a live system to an MCAP file",
         description=__doc__.splitlines()[0].split(": ", 1)[1],
     )
-    p.add_argument("--out", metavar="FILE", default=None,
+    p.add_argument("--out", metavar="FILE", type=output_file, default=None,
                    help="output file (default: runs/record-<date>-<time>.mcap)")
     p.add_argument("--topics", metavar="TOPIC", nargs="+", default=None,
                    help="topics to record (default: the monitor's topics); a topic outside the default set "
                         "needs a publisher running, to learn its type")
-    p.add_argument("--duration", metavar="S", type=float, default=None,
+    p.add_argument("--duration", metavar="S", type=run_seconds, default=None,
                    help="stop after this many seconds (default: until Ctrl-C)")
     p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
@@ -93,6 +108,31 @@ def format_counts(counts: dict[str, int]) -> str:
     return "\n".join(lines)
 
 
+#: Signals that end a recording cleanly (summary and footer), besides SIGINT and SIGTERM, which
+#: run_node handles itself. Their default action would end the process without a footer.
+EXTRA_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGHUP", "SIGQUIT") if hasattr(signal, name))
+
+
+@contextlib.contextmanager
+def _stop_on_extra_signals(state: dict):
+    """While active, SIGHUP and SIGQUIT end the spin loop as SIGINT does (the node's ``finished``).
+
+    A signal before the node exists sets ``state["stop"]``, which ``make_node`` honours.
+    """
+
+    def handler(signum, frame):
+        state["stop"] = True
+        if state["recorder"] is not None:
+            state["recorder"].finished = True
+
+    old = {s: signal.signal(s, handler) for s in EXTRA_STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def run(args) -> int:
     import rclpy
     from rclpy.clock import Clock, ClockType
@@ -110,7 +150,7 @@ def run(args) -> int:
         print(f"xsarm-twist record: error: --duration must be > 0, got {args.duration}", file=sys.stderr)
         return 2
     out = args.out or f"runs/record-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}.mcap"
-    state = {"recorder": None, "error": None}
+    state = {"recorder": None, "error": None, "stop": False}
 
     def make_node():
         # the probe learns the namespace the ROS arguments give (-r __ns:=/arm1): the default topics
@@ -140,12 +180,15 @@ def run(args) -> int:
         if args.duration is not None:
             # Wall clock: --duration means seconds of recording, also when stamps follow /clock.
             node.create_timer(args.duration, lambda: setattr(node, "finished", True), clock=wall)
+        if state["stop"]:  # SIGHUP or SIGQUIT while the node was being made
+            node.finished = True
         return node
 
     if not args.json:
         print(f"xsarm-twist record: writing {out}"
               + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
-    code = run_node(make_node, args=args.ros_args, on_exit=lambda node: node.close())
+    with _stop_on_extra_signals(state):
+        code = run_node(make_node, args=args.ros_args, on_exit=lambda node: node.close())
     recorder = state["recorder"]
     if recorder is None:
         if state["error"] is not None and code:
@@ -158,4 +201,8 @@ def run(args) -> int:
         print(format_counts(counts))
         print(f"wrote {out}" + (f" ({recorder.write_errors} messages could not be written)"
                                 if recorder.write_errors else ""))
+    if code == 0 and recorder.total_messages() == 0:
+        print(f"xsarm-twist record: error: no messages received on {', '.join(counts)} (is anything publishing "
+              f"in ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?); {out} holds no data", file=sys.stderr)
+        return 1
     return code

@@ -12,7 +12,15 @@ import argparse
 import os
 import sys
 
-from xsarm_twist.commands.common import add_ros_options, node_parameters, robot_name, ros_parameter_names
+from xsarm_twist.commands.common import (
+    add_ros_options,
+    bounded_float,
+    node_parameters,
+    rate_hz,
+    robot_name,
+    ros_parameter_names,
+    run_seconds,
+)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -25,18 +33,26 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="servo model profile (default: hardware)")
     p.add_argument("--fast", action="store_true",
                    help="drive /clock faster than real time (clients must use use_sim_time)")
-    p.add_argument("--rate", type=float, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
-    p.add_argument("--tf-rate", type=float, default=20.0, metavar="HZ",
+    p.add_argument("--rate", type=rate_hz, default=0.0, metavar="HZ", help="joint-state rate (default: the profile's)")
+    p.add_argument("--tf-rate", type=rate_hz, default=20.0, metavar="HZ",
                    help="state publisher cap, like robot_state_publisher's publish_frequency (default 20)")
     p.add_argument("--mode-config", metavar="FILE", default="",
                    help="Interbotix mode config (default: config/modes_velocity.yaml)")
     p.add_argument("--motor-config", metavar="FILE", default="", help="Interbotix motor config (default: config/px100.yaml)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument("--duration", type=run_seconds, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: namespace /ROBOT and frames ROBOT/... (default px100)")
+    p.add_argument("--command-timeout", type=bounded_float(0.0, 60.0, "s", lo_open=False), default=0.0, metavar="S",
+                   help="zero a velocity goal that no command renewed for S seconds; 0 = never, as the real "
+                        "servo (default 0)")
     add_ros_options(p)
     p.set_defaults(run=run)
     return p
+
+
+def _one_line(exc: BaseException, limit: int = 400) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def run(args) -> int:
@@ -46,10 +62,20 @@ def run(args) -> int:
     from xsarm_twist.ros.arm_node import ArmSimNode
     from xsarm_twist.ros.runner import Runner
     from xsarm_twist.ros.state_publisher import StatePublisherNode
+    from xsarm_twist.sim.configs import load_mode_config, load_motor_config
 
-    for path in (args.mode_config, args.motor_config):
-        if path and not os.path.isfile(path):
-            print(f"xsarm-twist sim: error: no such file: {path}", file=sys.stderr)
+    # Read the config files before ROS starts: a wrong file is one line and exit status 2.
+    for option, path, load in (("--mode-config", args.mode_config, load_mode_config),
+                               ("--motor-config", args.motor_config, load_motor_config)):
+        if not path:
+            continue
+        if not os.path.isfile(path):
+            print(f"xsarm-twist sim: error: argument {option}: no such file: {path}", file=sys.stderr)
+            return 2
+        try:
+            load(path)
+        except (OSError, ValueError) as exc:
+            print(f"xsarm-twist sim: error: argument {option}: {_one_line(exc)}", file=sys.stderr)
             return 2
     from xsarm_twist.ros.node_utils import check_robot_name
 
@@ -72,7 +98,8 @@ def run(args) -> int:
         # (-r __ns:=... in the ROS arguments moves both)
         arm = runner.add(ArmSimNode(namespace=robot, **kw(
             robot_name=robot, profile=args.profile, rate_hz=float(args.rate),
-            mode_configs=args.mode_config, motor_configs=args.motor_config)))
+            mode_configs=args.mode_config, motor_configs=args.motor_config,
+            command_timeout_s=float(args.command_timeout))))
         runner.add(StatePublisherNode(namespace=robot, **kw(robot_name=robot, publish_frequency=float(args.tf_rate))))
         ns = arm.arm_ns
         print(
@@ -80,9 +107,12 @@ def run(args) -> int:
             f"TF cap {args.tf_rate:g} Hz, {'sim clock on /clock' if args.fast else 'real time'}, "
             f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, frames {robot}/...).\n"
             f"  publishes  {ns}/joint_states  /tf  /tf_static" + ("  /clock" if args.fast else "") + "\n"
-            f"  subscribes {ns}/commands/joint_group  {ns}/commands/joint_single\n"
-            f"  services   {ns}/set_operating_modes  {ns}/get_robot_info  {ns}/torque_enable\n"
-            "Ctrl-C to stop.",
+            f"  publishes  {ns}/robot_description (latched)\n"
+            f"  subscribes {ns}/commands/joint_group  {ns}/commands/joint_single  {ns}/commands/joint_trajectory\n"
+            f"  services   {ns}/set_operating_modes  {ns}/get_robot_info  {ns}/torque_enable  {ns}/reboot_motors\n"
+            f"             {ns}/set_motor_pid_gains  {ns}/set_motor_registers  {ns}/get_motor_registers\n"
+            + (f"  zeroes a velocity goal not renewed for {args.command_timeout:g} s\n" if args.command_timeout else "")
+            + "Ctrl-C to stop.",
             flush=True,
         )
         reason = runner.run(duration_s=args.duration)

@@ -18,21 +18,24 @@ import argparse
 import math
 import sys
 
+DEFAULT_OUT = "runs/singularities"
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``singularities`` subcommand."""
-    from xsarm_twist.commands.common import finite_float
+    from xsarm_twist.commands.common import bounded_int, finite_float, input_file, output_dir
 
     p = subparsers.add_parser(
         "singularities",
         help="manipulability map over (shoulder, elbow), the singular set, and each dance's closest pass",
         description=" ".join(__doc__.split("\n\n")[1].split()),
     )
-    p.add_argument("--out", metavar="DIR", default="runs/singularities",
+    p.add_argument("--out", metavar="DIR", type=output_dir, default=None,
                    help="output folder for singularities.png (default: runs/singularities)")
     p.add_argument("--wrist", type=finite_float, default=0.0, metavar="Q4", help="wrist angle of the map [rad] (default 0)")
-    p.add_argument("--grid", type=int, default=161, metavar="N", help="grid points per axis (default 161)")
-    p.add_argument("--dance", action="append", default=None, metavar="FILE",
+    p.add_argument("--grid", type=bounded_int(2, 2001), default=161, metavar="N",
+                   help="grid points per axis, 2..2001 (default 161)")
+    p.add_argument("--dance", action="append", type=input_file, default=None, metavar="FILE",
                    help="dance file(s) to check (repeatable; default: every dances/*.yaml)")
     p.add_argument("--no-plot", action="store_true", help="numbers only, no PNG")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -108,16 +111,24 @@ def run(args: argparse.Namespace) -> int:
 
     from xsarm_twist.core.choreography import DanceError
 
+    if not args.no_plot and args.out is None:  # the default is checked only when it is used
+        from xsarm_twist.commands.common import output_dir
+
+        try:
+            output_dir(DEFAULT_OUT)
+        except argparse.ArgumentTypeError as exc:
+            print(f"xsarm-twist singularities: error: {exc} (choose another with --out)", file=sys.stderr)
+            return 2
     if args.grid < 2 or args.grid > 2001:
         print(f"xsarm-twist singularities: error: --grid must be in 2..2001, got {args.grid}", file=sys.stderr)
         return 2
     try:
         result, mm, passes = compute(args.wrist, args.grid, args.dance)
-    except DanceError as exc:
+    except DanceError as exc:  # a wrong --dance file is a wrong argument, as for `dance --check`
         print(f"xsarm-twist singularities: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     if not args.no_plot:
-        result["plot"] = str(write_plot(args.out, mm, passes))
+        result["plot"] = str(write_plot(args.out or DEFAULT_OUT, mm, passes))
     if args.json:
         print(json.dumps(result))
         return 0
