@@ -14,7 +14,6 @@ MODULES = [
     "xsarm_twist.core.px100_closed_form",
     "xsarm_twist.core.kinematics",
     "xsarm_twist.core.estimators",
-    "xsarm_twist.core.interpolation",
     "xsarm_twist.core.task_paths",
     "xsarm_twist.core.resolved_rate",
 ]

@@ -55,5 +55,5 @@ def test_core_sim_analysis_import_without_ros():
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["leaked"] == []
-    for name in ("core.lie", "core.urdf", "core.model", "core.kinematics", "core.estimators", "core.interpolation"):
+    for name in ("core.lie", "core.urdf", "core.model", "core.kinematics", "core.estimators"):
         assert f"xsarm_twist.{name}" in result["imported"]

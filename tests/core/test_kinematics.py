@@ -14,12 +14,7 @@ from kin_helpers import random_q
 from xsarm_twist.core import kinematics as kin
 from xsarm_twist.core.lie import ANG, LIN, adjoint, exp_se3, hat6, inverse_se3, vee6
 from xsarm_twist.core.model import RobotModel
-from xsarm_twist.core.px100_closed_form import (
-    fk_jacobian_px100,
-    fk_px100,
-    jacobian_space_px100,
-    planar_geometry_from_screws,
-)
+from xsarm_twist.core.px100_closed_form import planar_geometry_from_screws
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 
@@ -137,9 +132,10 @@ def test_closed_form_equals_general_poe(model, rng):
     """The PX100 closed form (single and batch) equals the general PoE path."""
     Q = random_q(model, rng, 1000)
     T_poe, J_poe = kin.fk_space_poe(model, Q), kin.jacobian_space_poe(model, Q)
-    T_cf, J_cf = fk_jacobian_px100(Q)
+    assert model.planar_geometry is not None  # so the calls below take the closed form
+    T_cf, J_cf = kin.fk_and_jacobian_space(model, Q)
     assert np.abs(T_cf - T_poe).max() <= 1e-15 and np.abs(J_cf - J_poe).max() <= 1e-15
-    assert np.array_equal(fk_px100(Q), T_cf) and np.array_equal(jacobian_space_px100(Q), J_cf)
+    assert np.array_equal(kin.fk_space(model, Q), T_cf) and np.array_equal(kin.jacobian_space(model, Q), J_cf)
     for k in range(0, 1000, 97):  # single-configuration path (plain floats)
         T1, J1 = kin.fk_and_jacobian_space(model, Q[k])
         assert np.abs(T1 - T_poe[k]).max() <= 1e-15 and np.abs(J1 - J_poe[k]).max() <= 1e-15

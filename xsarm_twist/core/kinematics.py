@@ -43,7 +43,6 @@ from .px100_closed_form import (
     _fk_single,
     _jac_single,
     _q_floats,
-    fk_jacobian_px100,
 )
 
 __all__ = [
@@ -61,7 +60,6 @@ __all__ = [
     "manipulability",
     "elbow_singular_angle",
     "straight_arm_distance",
-    "fk_jacobian_px100",
 ]
 
 

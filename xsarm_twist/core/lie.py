@@ -138,10 +138,6 @@ def _sinc3(t):
     return (t - np.sin(t)) / (t * t * t)
 
 
-def _inv_sinc(t):
-    return t / np.sin(t)
-
-
 def _ginv(t):
     h = 0.5 * t
     return (1.0 - h / np.tan(h)) / (t * t)

@@ -23,11 +23,18 @@ in, and a test proves these formulas equal the general PoE path and Pinocchio.
 Frames: base = ``px100/base_link``, ee = ``px100/ee_gripper_link`` for the shipped model.
 Units: q [rad], lengths [m].
 
+This module only computes; :mod:`.kinematics` (``fk_space``, ``jacobian_space``,
+``fk_and_jacobian_space``) calls it for every model whose ``planar_geometry`` is set, so the
+public entry points are the model-based ones there. It imports nothing from the rest of the
+package (:mod:`.model` imports it).
+
 Example:
-    >>> from xsarm_twist.core.model import px100_model
-    >>> T, J = fk_jacobian_px100([0.0, 0.0, 0.0, 0.0])
+    >>> g = PlanarArmGeometry((0.0, 0.0931), (0.035, 0.1931), (0.135, 0.1931), (0.248575, 0.1931))
+    >>> T, J = _fk_jac_single(g, 0.0, 0.0, 0.0, 0.0)
     >>> T[:3, 3].round(6).tolist(), (J[:, 1].round(4) + 0.0).tolist()
     ([0.248575, 0.0, 0.1931], [0.0, 1.0, 0.0, -0.0931, 0.0, 0.0])
+    >>> round(g.elbow_singular_angle, 4)
+    -1.2341
 """
 
 from __future__ import annotations
@@ -43,9 +50,6 @@ __all__ = [
     "GEOMETRY_TOL",
     "PlanarArmGeometry",
     "planar_geometry_from_screws",
-    "fk_px100",
-    "jacobian_space_px100",
-    "fk_jacobian_px100",
 ]
 
 GEOMETRY_TOL = 1e-12
@@ -119,14 +123,6 @@ def planar_geometry_from_screws(S, M, tol: float = GEOMETRY_TOL) -> PlanarArmGeo
     # v = −ω × p with ω = ŷ and p = (x, 0, z) gives v = (−z, 0, x)
     pts = [(float(S[5, i]), float(-S[3, i])) for i in range(1, 4)]
     return PlanarArmGeometry(pts[0], pts[1], pts[2], (float(M[0, 3]), float(M[2, 3])))
-
-
-def _default_geometry() -> PlanarArmGeometry:
-    from .model import px100_model  # deferred: model imports this module
-
-    g = px100_model().planar_geometry
-    assert g is not None
-    return g
 
 
 # --------------------------------------------------------------------------------------------
@@ -295,58 +291,3 @@ def _fk_jac_batch(g: PlanarArmGeometry, q: np.ndarray, want_T: bool, want_J: boo
     if J is not None:
         J = J.reshape(batch + (6, 4))
     return T, J
-
-
-# --------------------------------------------------------------------------------------------
-# public
-
-
-def fk_px100(q, geometry: PlanarArmGeometry | None = None) -> np.ndarray:
-    """Return T_base_ee(q) in closed form.
-
-    Args:
-        q: Joint positions (waist, shoulder, elbow, wrist_angle) [rad], shape (4,) or (..., 4).
-        geometry: Arm geometry; default: the shipped PX100 URDF's.
-
-    Returns:
-        T_base_ee, shape (4, 4) or (..., 4, 4) [m].
-    """
-    g = geometry or _default_geometry()
-    v = _q_floats(q)
-    if v is not None:
-        return _fk_single(g, *v)
-    return _fk_jac_batch(g, np.asarray(q, dtype=np.float64), True, False)[0]
-
-
-def jacobian_space_px100(q, geometry: PlanarArmGeometry | None = None) -> np.ndarray:
-    """Return the space Jacobian J_base(q) (rows ω then v) in closed form.
-
-    Args:
-        q: Joint positions [rad], shape (4,) or (..., 4).
-        geometry: Arm geometry; default: the shipped PX100 URDF's.
-
-    Returns:
-        J_base, shape (6, 4) or (..., 6, 4); angular rows [rad/s per rad/s], linear [m/s per rad/s].
-    """
-    g = geometry or _default_geometry()
-    v = _q_floats(q)
-    if v is not None:
-        return _jac_single(g, *v)
-    return _fk_jac_batch(g, np.asarray(q, dtype=np.float64), False, True)[1]
-
-
-def fk_jacobian_px100(q, geometry: PlanarArmGeometry | None = None):
-    """Return (T_base_ee, J_base) in closed form, sharing the trigonometry.
-
-    Args:
-        q: Joint positions [rad], shape (4,) or (..., 4).
-        geometry: Arm geometry; default: the shipped PX100 URDF's.
-
-    Returns:
-        (T_base_ee (…, 4, 4) [m], J_base (…, 6, 4)).
-    """
-    g = geometry or _default_geometry()
-    v = _q_floats(q)
-    if v is not None:
-        return _fk_jac_single(g, *v)
-    return _fk_jac_batch(g, np.asarray(q, dtype=np.float64), True, True)
