@@ -136,8 +136,8 @@ def test_profile_errors_list_valid_values():
 
 
 def test_docstring_examples_of_the_sim_package():
-    from xsarm_twist.sim import configs, servo
+    from xsarm_twist.sim import configs, engines, motion, profiles, servo, servo_state
 
-    for module in (dxl, servo, configs):
+    for module in (dxl, profiles, motion, servo_state, engines, servo, configs):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0, module.__name__

@@ -20,7 +20,6 @@ from xsarm_twist.sim.servo import (
     MODES,
     PROFILES,
     JointReading,
-    JointSpec,
     ServoBank,
     SimProfile,
     StopEvent,
@@ -54,43 +53,6 @@ def snapshot(bank: ServoBank):
         bank.true_positions().tolist(),
         bank.true_velocities().tolist(),
     )
-
-
-# ------------------------------------------------------------------ profiles
-def test_named_profiles():
-    assert set(PROFILES) == {"hardware", "interbotix-sim", "ideal"}
-    hw, sim, ideal = PROFILES["hardware"], PROFILES["interbotix-sim"], PROFILES["ideal"]
-    assert (hw.rate_hz, hw.report_velocity, hw.ramp, hw.quantize, hw.enforce_limits, hw.clamp_velocity) == (
-        100.0, True, True, True, True, True,
-    )
-    assert hw.read_latency_s == 0.002 and hw.stamp_jitter_s == 0.0002 and not hw.nominal_integration
-    assert not hw.supports_current_modes
-    assert (sim.rate_hz, sim.report_velocity, sim.ramp, sim.quantize, sim.enforce_limits) == (
-        30.0, False, False, False, False,
-    )
-    assert sim.nominal_integration and sim.read_latency_s == 0.0
-    assert ideal.report_velocity and not ideal.ramp and not ideal.quantize and not ideal.nominal_integration
-    assert ideal.rate_hz == 100.0
-
-
-def test_get_profile_overrides_and_errors():
-    p = get_profile("ideal", rate_hz=250.0)
-    assert p.rate_hz == 250.0 and p.name == "ideal" and PROFILES["ideal"].rate_hz == 100.0
-    with pytest.raises(ValueError, match=r"valid profiles: \['hardware', 'ideal', 'interbotix-sim'\]"):
-        get_profile("gazebo")
-    with pytest.raises(ValueError, match="valid fields"):
-        get_profile("ideal", rate=50.0)
-    for field, bad in (("rate_hz", 0.0), ("rate_hz", math.nan), ("stamp_jitter_s", -1e-3), ("substep_s", 0.0)):
-        with pytest.raises(ValueError, match=field):
-            get_profile("hardware", **{field: bad})
-
-
-def test_joint_spec_validation():
-    with pytest.raises(ValueError, match="lower < upper"):
-        JointSpec("j", 1.0, -1.0, 3.0)
-    with pytest.raises(ValueError, match="velocity_limit"):
-        JointSpec("j", -1.0, 1.0, 0.0)
-    JointSpec("g", -math.inf, math.inf, 3.0, has_stops=False)  # continuous: limits ignored
 
 
 def test_constructor_validation(specs):
