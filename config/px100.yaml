@@ -1,6 +1,6 @@
 # Motor config of the PincherX 100 (PX100), in the Interbotix xs_sdk format.
 #
-# Written from the published facts about the Interbotix px100 motor config (research/px100-facts.md §5);
+# Written from the published description of the Interbotix px100 motor config (interbotix_xsarm_control);
 # the values are the ones the Interbotix stack uses, so this file can be passed to the real driver:
 #   ros2 launch interbotix_xsarm_control xsarm_control.launch.py robot_model:=px100 \
 #       motor_configs:=/abs/path/to/config/px100.yaml

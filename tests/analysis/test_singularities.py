@@ -15,7 +15,7 @@ from xsarm_twist.core.kinematics import jacobian_space
 from xsarm_twist.core.model import px100_model
 from xsarm_twist.resources import data_path
 
-Q3_SINGULAR = -math.atan2(0.1, 0.035)  # px100-facts: forearm offset 0.035 m up, 0.1 m along
+Q3_SINGULAR = -math.atan2(0.1, 0.035)  # the URDF: forearm offset 0.035 m up, 0.1 m along
 
 
 @pytest.fixture(scope="module")

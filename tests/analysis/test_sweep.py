@@ -29,7 +29,7 @@ def test_slopes_are_the_orders(sweep):
 
 
 def test_errors_have_the_predicted_size(sweep):
-    # research/twist-estimation.md: first difference at the end ≈ (dt/2)|V̇|, log at the midpoint ≪ that
+    # Taylor: a first difference stamped at the end errs by ≈ (dt/2)|V̇|, the log at the midpoint by O(dt²)
     for r in sweep.table("classroom"):
         lm = next(x for x in sweep.table("log_midpoint") if x.rate_hz == r.rate_hz)
         assert lm.rms_error_relative < 0.1 * r.rms_error_relative

@@ -23,10 +23,10 @@ def rng():
 
 @pytest.fixture(scope="session")
 def nominal_trajectory(model):
-    """The "nominal" motion of research/twist-estimation.md: 0.5–1 Hz, 0.3–1 rad/s amplitude rate.
+    """A "nominal" PX100 motion: 0.5–1 Hz per joint, 0.3–1 rad/s amplitude rate.
 
-    Seed 11 draws a motion of the research note's size (RMS |ω_s| 0.93 rad/s, |v_s| 0.115 m/s; the
-    note: 1.02 and 0.109), so the note's absolute RMS figures apply to it; the estimator tests also
+    Seed 11 draws a motion of RMS |ω_s| 0.93 rad/s and |v_s| 0.115 m/s, the size for which the
+    absolute RMS targets of the estimator tests were set; the estimator tests also
     check per-sample errors against bounds derived from this trajectory's own derivatives.
     """
     r = np.random.default_rng(11)

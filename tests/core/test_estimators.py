@@ -1,5 +1,5 @@
 """Tests of the twist estimators on an analytic PX100 trajectory, with tolerances derived from the
-trajectory's own derivatives (research/twist-estimation.md), plus stream rules and validation.
+trajectory's own derivatives (their Taylor expansions), plus stream rules and validation.
 
 Truth: V(t) = J_s(q(t)) q̇(t) at the estimate's stamp. Leading error terms (derived by Taylor and
 Magnus expansion about the stamp, h = dt; [·] is the 4×4 matrix form, ad_V = [[ [ω], 0 ], [ [v], [ω] ]]):

@@ -19,7 +19,7 @@ from xsarm_twist.core.model import (
 from xsarm_twist.core.urdf import Urdf, UrdfError
 from xsarm_twist.resources import data_path
 
-# Interbotix toolbox, mr_descriptions.px100 (px100-facts §2): Slist columns (ω, v) and M.
+# Interbotix toolbox, mr_descriptions.px100 (as published): Slist columns (ω, v) and M.
 INTERBOTIX_SLIST = np.array(
     [
         [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
@@ -74,7 +74,7 @@ def test_poe_fk_equals_the_urdf_chain_product(model, rng):
 
 
 def test_sleep_pose_position(model):
-    # px100-facts §1: ee_gripper_link ≈ (0.0907, 0, 0.0868) at the sleep pose (4 decimals given)
+    # Interbotix's published value: ee_gripper_link ≈ (0.0907, 0, 0.0868) at the sleep pose (4 decimals)
     T = fk_space_poe(model, SLEEP_POSITIONS)
     assert np.allclose(T[:3, 3], [0.0907, 0.0, 0.0868], atol=5e-5)
 

@@ -57,7 +57,7 @@ def test_px100_chain_base_to_ee(px100_urdf):
 
 
 def test_px100_joint_values_match_the_published_table(px100_urdf):
-    """px100-facts §1: origins, axes and the limits defined in degrees in the xacro."""
+    """The published px100 xacro: origins, axes and the limits defined there in degrees."""
     j = px100_urdf.joints
     assert np.array_equal(j["waist"].T_parent_joint[:3, 3], [0, 0, 0.05085])
     assert np.array_equal(j["shoulder"].T_parent_joint[:3, 3], [0, 0, 0.04225])

@@ -16,7 +16,7 @@ J_s(q(t*)) q̇(t*) at the estimate's own stamp t* (the interval midpoint, or t_k
 The motion: q_i(t) = c_i + A_i (1 − cos 2π f_i t) — at rest at t = 0, within the PX100's limits
 and well away from the straight-arm singularity (RMS |ω_s| 1.7 rad/s, |v_s| 0.32 m/s over 4 s).
 
-Expected orders (``research/twist-estimation.md``): ``classroom`` (forward difference stamped at
+Expected orders (Taylor expansion, docs/method.md): ``classroom`` (forward difference stamped at
 the end of its interval) 1; ``log_midpoint``, ``midpoint_inverse`` (stamped at the midpoint) and
 ``central`` 2. The slope is fitted to the log RMS of the dimensionless error
 sqrt(|e_ω|²/W² + |e_v|²/U²), W and U the motion's RMS |ω_s| and |v_s|; per-part slopes too.
