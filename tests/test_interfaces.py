@@ -1,4 +1,4 @@
-"""Our interface definitions have exactly the fields of Interbotix's and tf2's (px100-facts §3)."""
+"""Our interface definitions have exactly the fields of Interbotix's and tf2's, as docs/xs-sdk-contract.md states them."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-FACTS = ROOT.parent / "shared" / "research" / "px100-facts.md"
+CONTRACT = ROOT / "docs" / "xs-sdk-contract.md"
 
-# The published field table (px100-facts.md §3), as (type, name) in order; services as (request, response).
+# The published field table, as (type, name) in order; services as (request, response).
 EXPECTED_MSGS = {
     "interbotix_xs_msgs/JointGroupCommand": [("string", "name"), ("float32[]", "cmd")],
     "interbotix_xs_msgs/JointSingleCommand": [("string", "name"), ("float32", "cmd")],
@@ -67,10 +67,9 @@ def test_every_definition_is_covered_and_colcon_ignores_the_folder():
     assert (ROOT / "interfaces" / "COLCON_IGNORE").exists()
 
 
-@pytest.mark.skipif(not FACTS.exists(), reason="shared/research/px100-facts.md not beside this checkout")
-def test_table_matches_the_facts_file():
-    """Where the research notes are at hand, the table above is checked against their wording."""
-    facts = FACTS.read_text()
+def test_table_matches_the_contract_doc():
+    """The table above and the project's own contract document say the same."""
+    facts = CONTRACT.read_text()
     for name, (req, resp) in EXPECTED_SRVS.items():
         line = next(ln for ln in facts.splitlines() if ln.startswith(f"- **{name}**"))
         for _, field in req + resp:

@@ -2,8 +2,8 @@
 <!--
   PincherX 100 (px100), kinematic model for xsarm_twist.
 
-  Written for this project from the published Interbotix joint table (shared/research/px100-facts.md
-  section 1): the same link and joint names, origins, axes and limits as the xacro-generated
+  Written for this project from the published Interbotix joint table (their px100.urdf.xacro, read
+  and re-derived): the same link and joint names, origins, axes and limits as the xacro-generated
   robot_description with robot_name:=px100 use_world_frame:=true, so TF frames and joint names match
   the real stack. Visual geometry is simple boxes and cylinders (no meshes); masses are the published
   link masses with small diagonal inertias (dynamics are not used by this project).
