@@ -34,10 +34,18 @@ from xsarm_twist.core.estimators import ESTIMATORS, TwistEstimator
 from xsarm_twist.core.kinematics import fk_and_jacobian_space, straight_arm_distance
 from xsarm_twist.core.lie import ANG, LIN, adjoint, inverse_se3
 from xsarm_twist.core.model import RobotModel
+from xsarm_twist.core.stamps import HOLD, LATE, RESTART, classify_stamp, jump_threshold_ns
 
 QDOT_SOURCES = ("positions", "measured", "auto")
 #: Below this straight-arm distance [rad] a comparison is flagged as near-singular.
 NEAR_SINGULAR_RAD = 0.05
+#: A joint position beyond this magnitude [rad] (16 turns) is no arm's: the state is refused.
+MAX_ABS_JOINT_POSITION = 100.0
+#: A joint velocity beyond this magnitude [rad/s] (955 rpm) is no arm's: the state is refused.
+MAX_ABS_JOINT_VELOCITY = 100.0
+#: A published twist component beyond this magnitude [rad/s or m/s] is no arm's motion: the
+#: comparison is dropped with a reason instead of being published.
+MAX_ABS_TWIST = 1e3
 
 
 @dataclass(frozen=True)
@@ -100,28 +108,98 @@ class Comparison:
         sv = np.linalg.svd(J_ee, compute_uv=False)
         return float(np.prod(sv)), (float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))
 
-class JointHistory:
-    """A bounded, time-sorted buffer of joint states with interpolation at any covered instant."""
+def joint_values_problem(q, qdot, n: int) -> str | None:
+    """Why joint positions ``q`` [rad] and velocities ``qdot`` [rad/s] (or None) cannot be used, or None.
 
-    def __init__(self, n: int, history_s: float = 5.0):
+    Both must have shape (n,), be finite and lie within ``MAX_ABS_JOINT_POSITION`` and
+    ``MAX_ABS_JOINT_VELOCITY``.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape != (n,):
+        return f"joint positions must have shape ({n},), got {q.shape}"
+    if not np.all(np.isfinite(q)):
+        return "non-finite joint position"
+    if np.max(np.abs(q), initial=0.0) > MAX_ABS_JOINT_POSITION:
+        return (f"joint position {float(np.max(np.abs(q))):.3g} rad is beyond the plausible "
+                f"|q| <= {MAX_ABS_JOINT_POSITION:g} rad (MAX_ABS_JOINT_POSITION)")
+    if qdot is not None:
+        qdot = np.asarray(qdot, dtype=float)
+        if qdot.shape != (n,):
+            return f"joint velocities must have shape ({n},), got {qdot.shape}"
+        if not np.all(np.isfinite(qdot)):
+            return "non-finite joint velocity"
+        if np.max(np.abs(qdot), initial=0.0) > MAX_ABS_JOINT_VELOCITY:
+            return (f"joint velocity {float(np.max(np.abs(qdot))):.3g} rad/s is beyond the plausible "
+                    f"|qdot| <= {MAX_ABS_JOINT_VELOCITY:g} rad/s (MAX_ABS_JOINT_VELOCITY)")
+    return None
+
+
+def comparison_problem(c: Comparison) -> str | None:
+    """Why a comparison must not be published, or None: every twist, ṗ and per-joint contribution
+    must be finite and within ``MAX_ABS_TWIST`` [rad/s, m/s]."""
+    for name, value in (("measured twist", c.V_measured_world), ("Jacobian twist", c.V_jacobian_world),
+                        ("error twist", c.error_world), ("ee point velocity", c.p_dot_world),
+                        ("joint contributions", c.contributions_world), ("pose", c.T_world_ee)):
+        a = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(a)):
+            return f"{name} is not finite"
+        if name != "pose" and np.max(np.abs(a), initial=0.0) > MAX_ABS_TWIST:
+            return (f"{name} component {float(np.max(np.abs(a))):.3g} is beyond the plausible "
+                    f"{MAX_ABS_TWIST:g} rad/s or m/s (MAX_ABS_TWIST)")
+    return None
+
+
+class JointHistory:
+    """A bounded, time-sorted buffer of joint states with interpolation at any covered instant.
+
+    Stamps follow :func:`xsarm_twist.core.stamps.classify_stamp`: a state not after the newest is
+    refused, a single state stamped far from the stream (an hour ahead, say) is held back rather
+    than stored, and two consecutive states that agree with each other far from the stream (a
+    restarted clock) restart the history. The buffer holds at most ``max_samples`` states and
+    ``history_s`` of stamps.
+    """
+
+    def __init__(self, n: int, history_s: float = 5.0, max_samples: int = 10_000):
         self.n = n
         self._keep_ns = int(history_s * 1e9)
-        self.stamps: deque[int] = deque()
-        self.q: deque[np.ndarray] = deque()
-        self.qdot: deque[np.ndarray | None] = deque()
+        self.stamps: deque[int] = deque(maxlen=max_samples)
+        self.q: deque[np.ndarray] = deque(maxlen=max_samples)
+        self.qdot: deque[np.ndarray | None] = deque(maxlen=max_samples)
+        self._held: tuple[int, np.ndarray, np.ndarray | None] | None = None
+        #: How the last :meth:`add` classified its state: next, late, hold or restart.
+        self.last_status: str | None = None
 
     def add(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray | None) -> bool:
-        """Append a state; a stamp not after the newest is refused (returns False)."""
-        if self.stamps and stamp_ns <= self.stamps[-1]:
+        """Append a state; returns False when it was refused (late) or held back (see the class doc)."""
+        stamp_ns = int(stamp_ns)
+        q = np.asarray(q, dtype=float)
+        qdot = None if qdot is None else np.asarray(qdot, dtype=float)
+        newest = self.stamps[-1] if self.stamps else None
+        interval = self.stamps[-1] - self.stamps[-2] if len(self.stamps) > 1 else None
+        held = self._held[0] if self._held is not None else None
+        status = classify_stamp(stamp_ns, newest, held, jump_threshold_ns(interval))
+        self.last_status = status
+        if status == LATE:
             return False
-        self.stamps.append(int(stamp_ns))
-        self.q.append(np.asarray(q, dtype=float))
-        self.qdot.append(None if qdot is None else np.asarray(qdot, dtype=float))
+        if status == HOLD:
+            self._held = (stamp_ns, q, qdot)
+            return False
+        if status == RESTART:
+            h = self._held
+            self.clear()
+            self._append(*h)
+        self._held = None
+        self._append(stamp_ns, q, qdot)
         while self.stamps and self.stamps[0] < stamp_ns - self._keep_ns:
             self.stamps.popleft()
             self.q.popleft()
             self.qdot.popleft()
         return True
+
+    def _append(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray | None) -> None:
+        self.stamps.append(stamp_ns)
+        self.q.append(q)
+        self.qdot.append(qdot)
 
     def covers(self, stamp_ns: int) -> bool:
         return bool(self.stamps) and self.stamps[0] <= stamp_ns <= self.stamps[-1]
@@ -157,6 +235,7 @@ class JointHistory:
         self.stamps.clear()
         self.q.clear()
         self.qdot.clear()
+        self._held = None
 
 
 class TwistComparator:
@@ -191,6 +270,7 @@ class TwistComparator:
         self._estimator = TwistEstimator(estimator)
         self._origin_ns: int | None = None
         self._pose_stamps: deque[int] = deque(maxlen=3)
+        self._held_pose: tuple[int, np.ndarray] | None = None
         # estimates waiting for joint states that cover their instant (TF may arrive first)
         self._pending: deque[tuple[int, np.ndarray, tuple[int, int]]] = deque(maxlen=64)
         #: Why the last pose gave no comparison (None when it gave one).
@@ -210,17 +290,43 @@ class TwistComparator:
         self._pending.clear()
         self.joints.clear()
         self._origin_ns = None
+        self._held_pose = None
+
+    def _restart_poses(self) -> None:
+        """The pose stream jumped: forget poses and the estimates waiting for joint states."""
+        self._estimator.reset()
+        self._pose_stamps.clear()
+        self._pending.clear()
+        self._origin_ns = None
 
     def add_joint_state(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray | None) -> list[Comparison]:
         """Buffer a joint state already mapped to the model's joint order.
 
         Returns the comparisons of earlier pose samples that were waiting for joint states around
         their instant (poses can arrive before the joint state they were computed from).
-        A joint state whose stamp is not after the newest is refused; ``last_reason`` says so.
+        A joint state whose stamp is not after the newest is refused, one stamped far from the
+        stream is held back (:class:`JointHistory`), and implausible values
+        (:func:`joint_values_problem`) or a negative stamp are refused; ``last_reason`` says so.
         """
-        if not self.joints.add(stamp_ns, q, qdot):
-            self.last_reason = "joint state stamp not after the previous one: skipped"
+        problem = joint_values_problem(q, qdot, self.model.n)
+        if problem is None and int(stamp_ns) < 0:
+            problem = f"negative stamp {int(stamp_ns)} ns"
+        if problem is not None:
+            self.last_reason = f"joint state refused: {problem}"
             return []
+        if not self.joints.add(stamp_ns, q, qdot):
+            if self.joints.last_status == HOLD:
+                newest = self.joints.stamps[-1]
+                self.last_reason = (f"joint state held back: stamp {int(stamp_ns) * 1e-9:.9f} s is "
+                                    f"{(int(stamp_ns) - newest) * 1e-9:+.3g} s from the stream "
+                                    f"(a second state near it would restart the stream)")
+            else:
+                self.last_reason = "joint state stamp not after the previous one: skipped"
+            return []
+        if self.joints.last_status == RESTART:
+            # poses waiting for the old stream's joint states will never be covered
+            self._pending.clear()
+        self.last_reason = None
         done = []
         while self._pending:
             t_ns, V, interval = self._pending[0]
@@ -241,10 +347,36 @@ class TwistComparator:
         return self._origin_ns + int(round(t * 1e9))
 
     def add_pose(self, stamp_ns: int, T_world_ee: np.ndarray) -> Comparison | None:
-        """Feed one pose sample; return the comparison it completes, or None (see ``last_reason``)."""
-        if self._pose_stamps and stamp_ns <= self._pose_stamps[-1]:
+        """Feed one pose sample; return the comparison it completes, or None (see ``last_reason``).
+
+        Pose stamps follow the same rule as joint states (:mod:`xsarm_twist.core.stamps`): a late
+        pose is skipped, a single pose far from the stream is held back, and two that agree far
+        from it restart the pose stream (the estimator starts over).
+        """
+        stamp_ns = int(stamp_ns)
+        T_world_ee = np.asarray(T_world_ee, dtype=float)
+        if T_world_ee.shape != (4, 4) or not np.all(np.isfinite(T_world_ee)):
+            self.last_reason = "pose is not a finite 4x4 matrix: skipped"
+            return None
+        s = self._pose_stamps
+        newest = s[-1] if s else None
+        interval = s[-1] - s[-2] if len(s) > 1 else None
+        held = self._held_pose[0] if self._held_pose is not None else None
+        status = classify_stamp(stamp_ns, newest, held, jump_threshold_ns(interval))
+        if status == LATE:
             self.last_reason = "pose stamp not after the previous one: skipped"
             return None
+        if status == HOLD:
+            self._held_pose = (stamp_ns, T_world_ee)
+            self.last_reason = (f"pose held back: stamp {stamp_ns * 1e-9:.9f} s is {(stamp_ns - newest) * 1e-9:+.3g} s "
+                                f"from the pose stream (a second pose near it would restart the stream)")
+            return None
+        if status == RESTART:
+            held_stamp, held_T = self._held_pose
+            self._restart_poses()
+            self._estimator.push(self._seconds(held_stamp), held_T)
+            self._pose_stamps.append(held_stamp)
+        self._held_pose = None
         est = self._estimator.push(self._seconds(stamp_ns), T_world_ee)
         self._pose_stamps.append(int(stamp_ns))
         if est is None:
@@ -285,28 +417,38 @@ class TwistComparator:
             qdot = (self.joints.position(b) - self.joints.position(a)) / ((b - a) * 1e-9)
         return self.evaluate(t_ns, q, qdot, V_measured, dt=(b - a) * 1e-9, qdot_source=source)
 
-    def evaluate(self, t_ns: int, q, qdot, V_measured, dt: float, qdot_source: str) -> Comparison:
-        """Build the comparison for one instant from q, q̇ and the measured twist."""
+    def evaluate(self, t_ns: int, q, qdot, V_measured, dt: float, qdot_source: str) -> Comparison | None:
+        """Build the comparison for one instant from q, q̇ and the measured twist.
+
+        Returns None (``last_reason`` says why) when an output would not be finite or plausible
+        (:func:`comparison_problem`): nothing non-finite or absurd is ever published.
+        """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        T_base_ee, J_base = fk_and_jacobian_space(self.model, q)
-        J_world = self._Ad_world_base @ J_base
-        V_jac = J_world @ qdot
-        V_measured = np.asarray(V_measured, dtype=float)
+        with np.errstate(all="ignore"):  # an overflow shows as a non-finite output, refused below
+            T_base_ee, J_base = fk_and_jacobian_space(self.model, q)
+            J_world = self._Ad_world_base @ J_base
+            V_jac = J_world @ qdot
+            V_measured = np.asarray(V_measured, dtype=float)
+            c = Comparison(
+                stamp_ns=int(t_ns),
+                dt=float(dt),
+                V_measured_world=V_measured,
+                V_jacobian_world=V_jac,
+                error_world=V_measured - V_jac,
+                q=q,
+                qdot=qdot,
+                straight_arm_distance=float(straight_arm_distance(q, self.model)),
+                qdot_source=qdot_source,
+                J_world=J_world,
+                T_world_ee=self.T_world_base @ T_base_ee,
+            )
+            problem = comparison_problem(c)
+        if problem is not None:
+            self.last_reason = f"comparison not published: {problem}"
+            return None
         self.last_reason = None
-        return Comparison(
-            stamp_ns=int(t_ns),
-            dt=float(dt),
-            V_measured_world=V_measured,
-            V_jacobian_world=V_jac,
-            error_world=V_measured - V_jac,
-            q=q,
-            qdot=qdot,
-            straight_arm_distance=float(straight_arm_distance(q, self.model)),
-            qdot_source=qdot_source,
-            J_world=J_world,
-            T_world_ee=self.T_world_base @ T_base_ee,
-        )
+        return c
 
 
 class ClassroomComparator:

@@ -18,6 +18,7 @@ import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped
 
+from xsarm_twist.core.comparison import joint_values_problem
 from xsarm_twist.core.lie import ANG, LIN, quaternion_xyzw_from_rotation
 from xsarm_twist.ros.tf_graph import stamp_to_ns, tf_message_items  # noqa: F401 - re-exported for the nodes
 
@@ -59,7 +60,9 @@ def joint_sample(msg, joint_names: Sequence[str]) -> JointSample:
 
     Raises:
         MessageError: name/position lengths differ, a velocity array of the wrong length, duplicate
-            names, a wanted joint missing, or a non-finite value in a wanted entry.
+            names, a wanted joint missing, a non-finite or implausible value in a wanted entry
+            (beyond ``MAX_ABS_JOINT_POSITION`` [rad] or ``MAX_ABS_JOINT_VELOCITY`` [rad/s] of
+            :mod:`xsarm_twist.core.comparison`), or a negative stamp.
     """
     names = list(msg.name)
     positions = list(msg.position)
@@ -80,7 +83,13 @@ def joint_sample(msg, joint_names: Sequence[str]) -> JointSample:
     qdot = np.array([velocities[i] for i in idx], dtype=float) if velocities else None
     if not np.all(np.isfinite(q)) or (qdot is not None and not np.all(np.isfinite(qdot))):
         raise MessageError(f"JointState has a non-finite value for one of {list(joint_names)}")
-    return JointSample(stamp_to_ns(msg.header.stamp), q, qdot, missing)
+    problem = joint_values_problem(q, qdot, len(idx))
+    if problem is not None:
+        raise MessageError(f"JointState: {problem}")
+    stamp_ns = stamp_to_ns(msg.header.stamp)
+    if stamp_ns < 0:
+        raise MessageError(f"JointState stamp is negative ({stamp_ns} ns)")
+    return JointSample(stamp_ns, q, qdot, missing)
 
 
 # ------------------------------------------------------------------------------------ transforms

@@ -35,6 +35,8 @@ from tf2_msgs.msg import TFMessage
 from xsarm_twist.core.comparison import ClassroomComparator, Comparison, TwistComparator
 from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.model import RobotModel, px100_model
+from xsarm_twist.core.urdf import Urdf, UrdfError
+from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import (
     MessageError,
     joint_sample,
@@ -58,6 +60,31 @@ from xsarm_twist.ros.tf_graph import TfError, TfGraph
 
 #: A joint state older than this when a pose arrives means the data is stale [s].
 STALE_S = 0.5
+#: The URDF frames are named with this prefix; a robot_name other than it renames them.
+_URDF_PREFIX = "px100/"
+
+
+def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, str]:
+    """``{child: parent}`` of every link on the arm's own chain base → ee, from the PX100 URDF.
+
+    These edges come from the arm's URDF (fixed and moving joints alike); the monitor's TF graph
+    refuses any transform that would give one of these frames another parent (a ``/tf_static``
+    ``world -> ee`` shortcut), whichever arrives first. Frames named ``<robot>/...`` are looked up
+    as ``px100/...``. Returns {} when the frames are not the URDF's.
+    """
+    prefix = f"{robot}/"
+
+    def to_urdf(frame: str) -> str:
+        return _URDF_PREFIX + frame[len(prefix):] if frame.startswith(prefix) else frame
+
+    def from_urdf(frame: str) -> str:
+        return prefix + frame[len(_URDF_PREFIX):] if frame.startswith(_URDF_PREFIX) else frame
+
+    try:
+        chain = Urdf.from_file(data_path("urdf", "px100.urdf")).chain(to_urdf(base_frame), to_urdf(ee_frame))
+    except (UrdfError, OSError):
+        return {}
+    return {from_urdf(j.child): from_urdf(j.parent) for j in chain}
 
 
 class TwistMonitorNode(Node):
@@ -82,7 +109,9 @@ class TwistMonitorNode(Node):
         self.model = model or px100_model()
         self.joint_names = list(self.model.joint_names)
         self._throttle = Throttle(self)
-        self.tf = TfGraph()
+        # the clock only times out frames that are no longer updated (TfGraph expire_s)
+        self.tf = TfGraph(fixed_parents=arm_chain_parents(self.robot, self.base_frame, self.ee_frame),
+                          clock=lambda: self.get_clock().now().nanoseconds)
         self._have_world_base = False
         self.comparisons = 0
         self.classroom = self.estimator == "classroom"
@@ -128,8 +157,11 @@ class TwistMonitorNode(Node):
             return
         for c in self._guard(lambda: self.comparator.add_joint_state(s.stamp_ns, s.q, s.qdot)) or []:
             self._publish(c)
-        if self.comparator.last_reason and "not after" in self.comparator.last_reason:
-            self._throttle.warn("js_stamp", f"joint_states: {self.comparator.last_reason}")
+        reason = self.comparator.last_reason
+        if reason and reason.startswith("joint state"):
+            # refused (implausible), held back (a stamp far from the stream) or late
+            key = "js_refused" if "refused" in reason else "js_held" if "held back" in reason else "js_stamp"
+            self._throttle.warn(key, f"joint_states: {reason}")
 
     def _on_tf(self, msg: TFMessage) -> None:
         if self.latency_log is None:
