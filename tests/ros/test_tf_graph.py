@@ -147,3 +147,152 @@ def test_samples_before_a_late_static_edge_are_emitted_once_it_arrives():
     np.testing.assert_allclose([x for _, x in seen], [11, 12], atol=1e-12)
     g.set_transform(item("base", "ee", 3 * SEC, (3, 0, 0)))
     assert [t for t, _ in seen] == [SEC, 2 * SEC, 3 * SEC]
+
+
+# ------------------------------------------------------------------ hostile input (issue 9)
+from xsarm_twist.ros.tf_graph import MAX_STAMP_NS, MAX_TRANSLATION_M  # noqa: E402
+
+
+def arm_like_graph(**kw):
+    """world -static-> base -moving-> l1 -moving-> ee -static-> tip, moving samples every 50 ms."""
+    g = TfGraph(**kw)
+    g.set_transforms([item("world", "base", 0, (0, 0, 0.1)), item("ee", "tip", 0, (0.05, 0, 0))], static=True,
+                     now_ns=0)
+    return g
+
+
+T_ARM = 200 * SEC
+
+
+def moving(g, k, now_ns=None):
+    t = T_ARM + k * SEC // 20
+    return g.set_transforms([item("base", "l1", t, (0.1 * k, 0, 0)), item("l1", "ee", t, (0, 0.2, 0))],
+                            now_ns=t if now_ns is None else now_ns)
+
+
+def test_implausible_values_and_stamps_are_refused_by_name():
+    g = arm_like_graph()
+    moving(g, 0)
+    bad = [
+        TransformItem("base", "l1", 2 * SEC, (1.7e308, 0, 0), (0, 0, 0, 1)),  # finite, absurd
+        TransformItem("base", "l1", 2 * SEC, (1.7e308, 1.7e308, 0), (0, 0, 0, 1)),  # |p| overflows
+        TransformItem("base", "l1", 2 * SEC, (MAX_TRANSLATION_M, 1, 0), (0, 0, 0, 1)),
+        TransformItem("base", "l1", -1, (0, 0, 0), (0, 0, 0, 1)),
+        TransformItem("base", "l1", MAX_STAMP_NS + 1, (0, 0, 0), (0, 0, 0, 1)),
+        TransformItem("base", "x" * 300, 2 * SEC, (0, 0, 0), (0, 0, 0, 1)),
+        TransformItem("base", "l1", 2 * SEC, (0, 0), (0, 0, 0, 1)),
+    ]
+    assert g.set_transforms(bad, now_ns=T_ARM) == 0
+    assert sum("max_translation_m" in r for r in g.rejected) == 3
+    assert sum("MAX_STAMP_NS" in r for r in g.rejected) == 2
+    assert any("MAX_FRAME_ID_CHARS" in r for r in g.rejected)
+    assert any("3 values" in r for r in g.rejected)
+    # a static edge is held to the same bounds
+    assert not g.set_transform(item("world", "far", 0, (2e3, 0, 0)), static=True, now_ns=T_ARM)
+    assert g.counts["value"] == 5
+    np.testing.assert_allclose(g.lookup("base", "l1", T_ARM), pose((0, 0, 0), (0, 0, 0)), atol=0)
+
+
+def test_a_frame_keeps_its_parent_and_static_and_moving_edges_never_replace_each_other():
+    g = arm_like_graph()
+    seen = []
+    g.watch("world", "tip", lambda t, T: seen.append(t))
+    for k in range(3):
+        moving(g, k)
+    # a /tf_static world -> ee would cut the moving joints out of the chain
+    assert not g.set_transform(item("world", "ee", 0, (0.2, 0, 0.2)), static=True, now_ns=T_ARM)
+    assert "already has parent 'l1'" in g.rejected[-1]
+    assert not g.set_transform(item("base", "l1", 0, (0, 0, 0)), static=True, now_ns=T_ARM)
+    assert "is moving" in g.rejected[-1]
+    assert not g.set_transform(item("world", "base", 3 * SEC, (0, 0, 0)), now_ns=T_ARM)
+    assert "is static" in g.rejected[-1]
+    for k in range(3, 6):
+        moving(g, k)
+    assert len(seen) == 6
+    assert g.chain("world", "tip") == ([], ["tip", "ee", "l1", "base"])
+
+
+def test_fixed_parents_hold_whatever_arrives_first():
+    """The arm's own chain, named up front: a shortcut that is first on the wire is still refused."""
+    g = TfGraph(fixed_parents={"ee": "l1", "l1": "base"})
+    assert not g.set_transform(item("world", "ee", 0, (0.2, 0, 0.2)), static=True, now_ns=0)
+    assert "belongs to the arm's chain under 'l1'" in g.rejected[-1]
+    g.set_transform(item("world", "base", 0, (0, 0, 0)), static=True, now_ns=0)
+    moving(g, 0)
+    assert g.chain("world", "ee") == ([], ["ee", "l1", "base"])
+
+
+def test_one_sample_stamped_far_ahead_poisons_nothing_and_a_real_jump_restarts_the_edge():
+    g = arm_like_graph()
+    seen = []
+    g.watch("world", "ee", lambda t, T: seen.append(t))
+    for k in range(5):
+        moving(g, k)
+    # one sample of one edge stamped at the largest ROS time
+    assert not g.set_transform(item("base", "l1", MAX_STAMP_NS, (9, 9, 9)), now_ns=T_ARM)
+    assert "held back" in g.rejected[-1] and g.counts["jump"] == 1
+    for k in range(5, 25):
+        moving(g, k)
+    assert len(seen) == 25  # every good sample after it
+    # a source whose clock jumped back by 199 s (a restarted simulator): both edges restart
+    for k in range(3):
+        t = SEC + k * SEC // 20
+        g.set_transforms([item("base", "l1", t, (0, 0, 0)), item("l1", "ee", t, (0, 0.2, 0))], now_ns=T_ARM)
+    assert g.counts["restart"] == 2
+    assert seen[-2:] == [SEC + SEC // 20, SEC + 2 * SEC // 20]  # the watch followed at the second sample
+    assert g.latest_common_time("world", "ee") == seen[-1]
+
+
+def test_moving_edges_not_updated_expire_and_the_graph_is_bounded_under_a_flood():
+    g = arm_like_graph(max_frames=200, expire_s=1.0)
+    seen = []
+    g.watch("world", "tip", lambda t, T: seen.append(t))
+    n_arm = len(g)
+    for k in range(40):  # 2 s of the arm at 20 Hz, each message followed by 50 never-repeated names
+        moving(g, k)
+        g.set_transforms([item("flood", f"f{k}_{i}", T_ARM + k, (0, 0, 0)) for i in range(50)],
+                         now_ns=T_ARM + k * SEC // 20)
+        assert len(g) <= 200
+    assert len(seen) == 40  # the arm's chain was never disturbed
+    assert g.counts["full"] > 0 and g.counts["expired"] > 0
+    assert any("max_frames" in r for r in g.rejected)
+    # once the flood stops, its frames expire and the graph is back to the arm
+    moving(g, 40, now_ns=T_ARM + 10 * SEC)
+    assert n_arm == 4 and len(g) == 5  # only the arm is left: world, base, l1, ee, tip
+    assert g.frames() == {"world", "base", "l1", "ee", "tip"}
+
+
+def test_static_chains_are_bounded_in_depth_and_cost_linear_work():
+    def chain_cost(n, max_depth):
+        g = TfGraph(max_depth=max_depth, max_frames=10 * n)
+        items = [item(f"c{i}", f"c{i + 1}", 0, (0, 0, 0)) for i in range(n)]
+        g.visits = 0
+        g.set_transforms(items, static=True, now_ns=0)
+        return g, g.visits
+
+    g, _ = chain_cost(1000, max_depth=256)
+    assert g.counts["depth"] > 0 and "max_depth 256" in next(r for r in g.rejected if "deep" in r)
+    depth_256 = g.chain("c0", "c256")
+    assert len(depth_256[1]) == 256
+    with pytest.raises(ConnectivityError):
+        g.chain("c0", "c258")  # c256 -> c257 refused: c257 -> c258 starts a new tree ...
+    # ... so does a chain too deep cost O(n) in all, not O(n^2)
+    _, v1 = chain_cost(2000, max_depth=100_000)
+    _, v2 = chain_cost(8000, max_depth=100_000)
+    assert v2 <= 4 * v1 + 100  # 4× the frames: at most 4× the edge visits
+    g, _ = chain_cost(8000, max_depth=100_000)
+    g.visits = 0
+    g.lookup("c0", "c8000")
+    assert g.visits <= 2 * 8001 + 10  # a look-up walks the chain, not the frame set
+
+
+def test_lookups_cost_the_chain_length_whatever_the_number_of_frames():
+    g = arm_like_graph(max_frames=100_000)
+    moving(g, 0)
+    g.set_transforms([item("junk", f"j{i}", T_ARM, (0, 0, 0)) for i in range(50_000)], now_ns=T_ARM)
+    g.visits = 0
+    g.lookup("world", "tip", T_ARM)
+    assert g.visits <= 20
+    with pytest.raises(UnknownFrameError, match="known frames: .* and 49986 more") as err:
+        g.lookup("world", "nowhere", T_ARM)
+    assert len(str(err.value)) < 1000  # names a few frames, never the whole set
