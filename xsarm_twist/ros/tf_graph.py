@@ -517,6 +517,11 @@ class TfGraph:
         """All frame ids that appear as parent or child."""
         return set(self._depth)
 
+    def parent(self, frame: str) -> str | None:
+        """The parent of ``frame``, or None for a root or an unknown frame."""
+        edge = self._edges.get(frame.lstrip("/"))
+        return None if edge is None else edge.parent
+
     def __len__(self) -> int:
         """The number of frames."""
         return len(self._depth)
