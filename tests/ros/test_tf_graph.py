@@ -220,6 +220,9 @@ def test_fixed_parents_hold_whatever_arrives_first():
     g.set_transform(item("world", "base", 0, (0, 0, 0)), static=True, now_ns=0)
     moving(g, 0)
     assert g.chain("world", "ee") == ([], ["ee", "l1", "base"])
+    # a moving source of the same frame (motion capture) is not the arm's chain: first come
+    h = TfGraph(fixed_parents={"ee": "l1"})
+    assert h.set_transform(item("world", "ee", SEC, (0.2, 0, 0.2)), now_ns=0)
 
 
 def test_one_sample_stamped_far_ahead_poisons_nothing_and_a_real_jump_restarts_the_edge():

@@ -68,8 +68,8 @@ def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, s
     """``{child: parent}`` of every link on the arm's own chain base → ee, from the PX100 URDF.
 
     These edges come from the arm's URDF (fixed and moving joints alike); the monitor's TF graph
-    refuses any transform that would give one of these frames another parent (a ``/tf_static``
-    ``world -> ee`` shortcut), whichever arrives first. Frames named ``<robot>/...`` are looked up
+    refuses a static transform that would give one of these frames another parent (a latched
+    ``/tf_static`` ``world -> ee`` shortcut), whichever arrives first. Frames named ``<robot>/...`` are looked up
     as ``px100/...``. Returns {} when the frames are not the URDF's.
     """
     prefix = f"{robot}/"

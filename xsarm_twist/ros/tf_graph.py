@@ -24,7 +24,8 @@ Bounded, and safe against anything a topic can carry:
   :attr:`TfGraph.rejected` and counted by kind in :attr:`TfGraph.counts`;
 - a frame keeps its first parent, and a static edge never replaces a moving one nor the reverse:
   a transform that would re-parent a frame (a ``/tf_static`` ``world -> ee`` shortcut of the arm's
-  chain, say) is refused; ``fixed_parents`` names parents that hold whatever arrives first;
+  chain, say) is refused; ``fixed_parents`` names parents that no static transform can change,
+  whatever arrives first;
 - per moving edge, a stamp further than the cache time from the edge's newest sample is held back
   rather than stored, so one sample stamped years ahead poisons nothing; two in a row that agree
   restart the edge (:mod:`xsarm_twist.core.stamps`);
@@ -216,8 +217,9 @@ class TfGraph:
         max_depth: Most edges between a frame and the root of its tree.
         max_samples: Most samples kept per moving edge.
         max_translation_m: Largest accepted translation of one edge [m].
-        fixed_parents: ``{child: parent}`` that never change: a transform giving one of these
-            children another parent is refused even if it arrives first (the arm's own chain).
+        fixed_parents: ``{child: parent}`` of the arm's own chain: a static transform giving one of
+            these children another parent is refused even if it arrives first. (A moving one, a
+            motion-capture ``world -> ee`` say, is taken when the frame has no parent yet.)
         clock: Returns the time [ns] used for expiry when :meth:`set_transforms` is given none;
             default ``time.monotonic_ns``.
     """
@@ -328,7 +330,7 @@ class TfGraph:
         if parent == child:
             return "frame_id", f"frame {child!r} cannot be its own parent"
         # structure first: the cheap refusals (a flood of names costs a few dict look-ups each)
-        fixed = self._fixed_parents.get(child)
+        fixed = self._fixed_parents.get(child) if static else None
         if fixed is not None and fixed != parent:
             return "parent", (f"{parent} -> {child}: {child!r} belongs to the arm's chain under {fixed!r}; "
                               f"a transform from {parent!r} would replace it: refused")
