@@ -4,6 +4,7 @@ clock jumps; nothing non-finite or absurd comes out, and good data works again a
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -107,7 +108,6 @@ def test_implausible_joint_states_are_refused_by_name(model, q, qdot, match):
     feed(comp, model, range(10))
     assert comp.add_joint_state(T0 + 10 * DT, q, qdot) == []
     assert comp.last_reason.startswith("joint state refused")
-    import re
     assert re.search(match, comp.last_reason)
     assert len(feed(comp, model, range(10, 20))) == 10  # the next good state is used at once
 

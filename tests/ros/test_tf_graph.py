@@ -7,6 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 from xsarm_twist.ros.tf_graph import (
+    MAX_STAMP_NS,
+    MAX_TRANSLATION_M,
     ConnectivityError,
     ExtrapolationError,
     TfGraph,
@@ -150,7 +152,6 @@ def test_samples_before_a_late_static_edge_are_emitted_once_it_arrives():
 
 
 # ------------------------------------------------------------------ hostile input (issue 9)
-from xsarm_twist.ros.tf_graph import MAX_STAMP_NS, MAX_TRANSLATION_M  # noqa: E402
 
 
 def arm_like_graph(**kw):
