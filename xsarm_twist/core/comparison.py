@@ -25,6 +25,7 @@ that float64 seconds keep sub-nanosecond resolution even for wall-clock epochs.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -117,13 +118,18 @@ def joint_values_problem(q, qdot, n: int) -> str | None:
     q = np.asarray(q, dtype=float)
     if q.shape != (n,):
         return f"joint positions must have shape ({n},), got {q.shape}"
+    if qdot is not None:
+        qdot = np.asarray(qdot, dtype=float)
+    # the common case in one comparison each (NaN fails it too); the reason is looked for below
+    if n == 0 or (np.abs(q).max() <= MAX_ABS_JOINT_POSITION and (
+            qdot is None or (qdot.shape == (n,) and np.abs(qdot).max() <= MAX_ABS_JOINT_VELOCITY))):
+        return None
     if not np.all(np.isfinite(q)):
         return "non-finite joint position"
     if np.max(np.abs(q), initial=0.0) > MAX_ABS_JOINT_POSITION:
         return (f"joint position {float(np.max(np.abs(q))):.3g} rad is beyond the plausible "
                 f"|q| <= {MAX_ABS_JOINT_POSITION:g} rad (MAX_ABS_JOINT_POSITION)")
     if qdot is not None:
-        qdot = np.asarray(qdot, dtype=float)
         if qdot.shape != (n,):
             return f"joint velocities must have shape ({n},), got {qdot.shape}"
         if not np.all(np.isfinite(qdot)):
@@ -355,7 +361,7 @@ class TwistComparator:
         """
         stamp_ns = int(stamp_ns)
         T_world_ee = np.asarray(T_world_ee, dtype=float)
-        if T_world_ee.shape != (4, 4) or not np.all(np.isfinite(T_world_ee)):
+        if T_world_ee.shape != (4, 4) or not np.abs(T_world_ee).max() < math.inf:  # NaN fails too
             self.last_reason = "pose is not a finite 4x4 matrix: skipped"
             return None
         s = self._pose_stamps
@@ -425,30 +431,48 @@ class TwistComparator:
         """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        with np.errstate(all="ignore"):  # an overflow shows as a non-finite output, refused below
-            T_base_ee, J_base = fk_and_jacobian_space(self.model, q)
-            J_world = self._Ad_world_base @ J_base
-            V_jac = J_world @ qdot
-            V_measured = np.asarray(V_measured, dtype=float)
-            c = Comparison(
-                stamp_ns=int(t_ns),
-                dt=float(dt),
-                V_measured_world=V_measured,
-                V_jacobian_world=V_jac,
-                error_world=V_measured - V_jac,
-                q=q,
-                qdot=qdot,
-                straight_arm_distance=float(straight_arm_distance(q, self.model)),
-                qdot_source=qdot_source,
-                J_world=J_world,
-                T_world_ee=self.T_world_base @ T_base_ee,
-            )
-            problem = comparison_problem(c)
-        if problem is not None:
-            self.last_reason = f"comparison not published: {problem}"
-            return None
+        V_measured = np.asarray(V_measured, dtype=float)
+        # outputs checked before anyone can publish them: the three twists here (NaN fails the
+        # comparison too); ṗ and the per-joint shares follow from them and from the bounded q, q̇
+        if not np.abs(V_measured).max() <= MAX_ABS_TWIST:
+            return self._refuse(V_measured, None, None)
+        T_base_ee, J_base = fk_and_jacobian_space(self.model, q)
+        J_world = self._Ad_world_base @ J_base
+        V_jac = J_world @ qdot
+        error = V_measured - V_jac
+        if not max(np.abs(V_jac).max(), np.abs(error).max()) <= MAX_ABS_TWIST:
+            return self._refuse(V_measured, V_jac, error)
         self.last_reason = None
-        return c
+        return Comparison(
+            stamp_ns=int(t_ns),
+            dt=float(dt),
+            V_measured_world=V_measured,
+            V_jacobian_world=V_jac,
+            error_world=error,
+            q=q,
+            qdot=qdot,
+            straight_arm_distance=float(straight_arm_distance(q, self.model)),
+            qdot_source=qdot_source,
+            J_world=J_world,
+            T_world_ee=self.T_world_base @ T_base_ee,
+        )
+
+    def _refuse(self, V_measured, V_jac, error) -> None:
+        for name, value in (("measured twist", V_measured), ("Jacobian twist", V_jac), ("error twist", error)):
+            if value is None:
+                continue
+            m = float(np.max(np.abs(value)))
+            if not math.isfinite(m):
+                problem = f"{name} is not finite"
+                break
+            if m > MAX_ABS_TWIST:
+                problem = (f"{name} component {m:.3g} is beyond the plausible {MAX_ABS_TWIST:g} rad/s or m/s "
+                           f"(MAX_ABS_TWIST)")
+                break
+        else:  # pragma: no cover - only called for a failed check
+            problem = "implausible output"
+        self.last_reason = f"comparison not published: {problem}"
+        return None
 
 
 class ClassroomComparator:
