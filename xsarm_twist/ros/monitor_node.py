@@ -69,8 +69,8 @@ def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, s
 
     These edges come from the arm's URDF (fixed and moving joints alike); the monitor's TF graph
     refuses a static transform that would give one of these frames another parent (a latched
-    ``/tf_static`` ``world -> ee`` shortcut), whichever arrives first. Frames named ``<robot>/...`` are looked up
-    as ``px100/...``. Returns {} when the frames are not the URDF's.
+    ``/tf_static`` ``world -> ee`` shortcut), whichever arrives first. Frames named
+    ``<robot>/...`` are looked up as ``px100/...``. Returns {} when the frames are not the URDF's.
     """
     prefix = f"{robot}/"
 
@@ -158,10 +158,11 @@ class TwistMonitorNode(Node):
         for c in self._guard(lambda: self.comparator.add_joint_state(s.stamp_ns, s.q, s.qdot)) or []:
             self._publish(c)
         reason = self.comparator.last_reason
-        if reason and reason.startswith("joint state"):
-            # refused (implausible), held back (a stamp far from the stream) or late
-            key = "js_refused" if "refused" in reason else "js_held" if "held back" in reason else "js_stamp"
-            self._throttle.warn(key, f"joint_states: {reason}")
+        # refused (implausible), held back (a stamp far from the stream) or late: one key per cause
+        for prefix, key in (("joint state refused", "js_refused"), ("joint state held back", "js_held"),
+                            ("joint state stamp", "js_stamp")):
+            if reason and reason.startswith(prefix):
+                self._throttle.warn(key, f"joint_states: {reason}")
 
     def _on_tf(self, msg: TFMessage) -> None:
         if self.latency_log is None:
