@@ -19,8 +19,14 @@ from tests.ros.helpers import Probe, fast_runner, ros_context, run_sim_until
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import ArmSimNode
-from xsarm_twist.ros.conversions import ns_to_stamp, transform_stamped, twist_from_msg
-from xsarm_twist.ros.monitor_node import TwistMonitorNode
+from xsarm_twist.ros.conversions import (
+    MessageError,
+    joint_sample,
+    ns_to_stamp,
+    transform_stamped,
+    twist_from_msg,
+)
+from xsarm_twist.ros.monitor_node import TwistMonitorNode, arm_chain_parents
 from xsarm_twist.ros.node_utils import TF_QOS, TF_STATIC_QOS
 from xsarm_twist.ros.state_publisher import StatePublisherNode
 from xsarm_twist.ros.tf_graph import MAX_FRAMES
@@ -160,3 +166,28 @@ def test_a_flood_of_new_names_is_bounded_and_expires():
         w.run(10.5)  # the graph's expiry time (its cache time, 10 s) passes
         assert len(w.monitor.tf) < 50
         assert w.monitor.tf.counts["expired"] >= MAX_FRAMES - 50
+
+
+def test_the_arm_chain_the_monitor_protects_comes_from_the_urdf_under_any_robot_name():
+    urdf = Urdf.from_file(data_path("urdf", "px100.urdf"))
+    expected = {j.child: j.parent for j in urdf.chain("px100/base_link", EE)}
+    assert arm_chain_parents("px100", "px100/base_link", EE) == expected
+    assert len(expected) >= 5 and expected[EE] != "world"
+    renamed = arm_chain_parents("arm1", "arm1/base_link", "arm1/ee_gripper_link")
+    assert renamed == {c.replace("px100/", "arm1/"): p.replace("px100/", "arm1/") for c, p in expected.items()}
+    assert arm_chain_parents("px100", "px100/base_link", "elsewhere/tool") == {}
+
+
+@pytest.mark.parametrize(
+    "position, velocity, stamp_sec, match",
+    [
+        ([0.0, 0.0, 1.7e308, 0.0], [], 1, "MAX_ABS_JOINT_POSITION"),
+        ([0.0] * 4, [0.0, 1e300, 0.0, 0.0], 1, "MAX_ABS_JOINT_VELOCITY"),
+        ([0.0] * 4, [], -5, "negative"),
+    ],
+)
+def test_joint_sample_refuses_implausible_values_and_stamps(position, velocity, stamp_sec, match):
+    m = JointState(name=["waist", "shoulder", "elbow", "wrist_angle"], position=position, velocity=velocity)
+    m.header.stamp.sec = stamp_sec
+    with pytest.raises(MessageError, match=match):
+        joint_sample(m, ["waist", "shoulder", "elbow", "wrist_angle"])
