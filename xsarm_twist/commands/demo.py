@@ -67,8 +67,9 @@ def run_pipeline(args, progress=None) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mcap_path = out / "run.mcap"
-    if mcap_path.exists():
-        mcap_path.unlink()
+    for stale in (mcap_path, out / "metadata.yaml"):  # the recorder writes both anew
+        if stale.exists():
+            stale.unlink()
     profile = get_profile(args.profile)
     rate = args.rate or profile.rate_hz
     tf_rate = args.tf_rate if args.tf_rate is not None else (rate if args.profile == "ideal" else 20.0)

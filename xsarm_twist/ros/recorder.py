@@ -31,6 +31,7 @@ from std_msgs.msg import Float64MultiArray, String
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
+from xsarm_twist.analysis.bag_metadata import write_bag_metadata
 from xsarm_twist.ros.msgdefs import message_definition, type_name_of
 from xsarm_twist.ros.node_utils import OUTPUT_QOS, TF_STATIC_QOS, Throttle, quiet_subscription
 
@@ -229,6 +230,10 @@ class RecorderNode(Node):
                     self._file.close()
                 except OSError as exc:
                     self.get_logger().error(f"recorder: cannot close {self.path}: {exc}")
+                try:  # the folder becomes a rosbag2 bag: ros2 bag info/play open it
+                    write_bag_metadata(self.path)
+                except (OSError, ValueError) as exc:
+                    self.get_logger().error(f"recorder: cannot write the bag metadata beside {self.path}: {exc}")
         self.get_logger().info(f"recorded {self.total_messages()} messages to {self.path}")
 
     def on_shutdown(self) -> None:

@@ -25,8 +25,9 @@ from rosgraph_msgs.msg import Clock
 
 from xsarm_twist.ros.conversions import ns_to_stamp
 
-#: Sim time starts here rather than at 0, so that "no stamp yet" (0) is never a valid sample time.
-SIM_START_NS = 1_000_000_000
+#: Sim time starts at the wall time of the process start (whole seconds): recordings carry a real date, and
+#: "no stamp yet" (0) is never a valid sample time.
+SIM_START_NS = time.time_ns() // 1_000_000_000 * 1_000_000_000
 #: Wall time without any delivery after which discovery counts as settled [s].
 SETTLE_S = 0.05
 
