@@ -181,3 +181,51 @@ def test_measured_qdot_without_velocities_is_refused(demo_run):
         analyze_recording(rec, qdot_source="measured")
     s = analyze_recording(rec).summary  # positions need none
     assert s["overall"]["samples"] > 150 and set(s["qdot_sources"]) == {"estimator", "positions"}
+
+
+def test_a_bag_folder_is_analysed_like_its_mcap(demo_run, analyzed, capsys, tmp_path):
+    """The demo's folder is a rosbag2 bag: analyze opens it (metadata.yaml → run.mcap)."""
+    assert (demo_run / "metadata.yaml").is_file()
+    code, out, err = run_cli(capsys, "analyze", demo_run, "--out", tmp_path, "--no-report", "--json")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["bag"] == str(demo_run)
+    for key in CONTRACT_KEYS:
+        assert_same_numbers(summary[key], analyzed[0][key], key)
+
+
+def test_several_runs_give_one_row_each_and_a_pooled_aggregate(demo_run, capsys, tmp_path):
+    code, out, err = run_cli(capsys, "analyze", demo_run, demo_run / "run.mcap", "--out", tmp_path, "--no-report",
+                             "--json")
+    assert code == 0, err
+    result = json.loads(out)
+    assert json.loads((tmp_path / "runs.json").read_text()) == result
+    rows = result["runs"]
+    assert len(rows) == 2 and len({r["out"] for r in rows}) == 2
+    demo = json.loads((demo_run / "summary.json").read_text())
+    for r in rows:
+        assert_same_numbers(r["overall"], demo["overall"], "overall")
+        assert (tmp_path / r["out"].split("/")[-1] / "summary.json").is_file()
+    # the same run twice: twice the comparisons, the same RMS and relative errors
+    agg = result["aggregate"]
+    assert agg["samples"] == 2 * demo["overall"]["samples"] and agg["runs"] == 2
+    for k in ("rms_error_angular", "rms_error_linear", "relative_error_angular", "relative_error_linear"):
+        assert math.isclose(agg[k], demo["overall"][k], rel_tol=1e-12)
+    assert math.isclose(result["aggregate_classroom_timer"]["relative_error_linear"],
+                        demo["baseline_classroom"]["relative_error_linear"], rel_tol=1e-12)
+    code, out, err = run_cli(capsys, "analyze", demo_run, demo_run, "--out", tmp_path / "t", "--no-report")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert sum(line.startswith(demo_run.name) for line in lines) == 2
+    assert any(line.startswith("all runs (pooled)") for line in lines)
+
+
+def test_several_runs_with_one_unreadable(demo_run, capsys, tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not mcap")
+    code, out, err = run_cli(capsys, "analyze", demo_run, bad, "--out", tmp_path / "o", "--no-report")
+    assert code == 1
+    assert "not an MCAP file" in err and "1 of the 2 runs could not be analysed" in err
+    assert "all runs (pooled)" in out and "Traceback" not in err
+    code, out, err = run_cli(capsys, "analyze", tmp_path / "nothing-here", "--no-report")
+    assert code == 1 and out == "" and err.count("\n") == 1 and "no such file or folder" in err

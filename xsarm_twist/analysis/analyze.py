@@ -15,10 +15,11 @@ estimator and q̇ source), then replays the same messages through every estimato
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from xsarm_twist.analysis.evaluate import build_summary, events_from_recording, replay
-from xsarm_twist.analysis.metrics import TwistSeries, summarize
+from xsarm_twist.analysis.metrics import STILL_ANGULAR, STILL_LINEAR, TwistSeries, summarize
 from xsarm_twist.analysis.recording import RecordingError
 from xsarm_twist.analysis.timing import stream_timing
 from xsarm_twist.core.comparison import QDOT_SOURCES
@@ -26,7 +27,7 @@ from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.model import RobotModel, px100_model
 
 __all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze_recording", "estimator_overview",
-           "qdot_source_overview", "known_qdot_overalls", "default_estimator", "default_qdot_source"]
+           "qdot_source_overview", "known_qdot_overalls", "default_estimator", "default_qdot_source", "pooled_overall"]
 
 DEFAULT_QDOT_SOURCE = "positions"
 ESTIMATOR_DESCRIPTIONS = {
@@ -174,3 +175,42 @@ def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None
     summary["warnings"] = list(rec.warnings)
     summary["truncated"] = bool(rec.truncated)
     return Analysis(summary, series, by_estimator)
+
+
+def pooled_overall(overalls: list[dict], name: str = "all runs") -> dict:
+    """Pool the overall metrics of several runs as if their comparisons were one series.
+
+    RMS values combine as sqrt(Σ nᵢ rmsᵢ² / Σ nᵢ) (errors and twists alike), maxima as the
+    maximum; the relative errors are the pooled RMS error over the pooled RMS twist (None where
+    the pooled motion is "still", as for one run). Runs with no comparisons add nothing.
+
+    Args:
+        overalls: ``summary["overall"]`` dicts (``samples``, ``rms_*``, ``max_*`` in [rad/s], [m/s]).
+        name: The ``name`` of the result.
+
+    Returns:
+        A dict with the same keys as an overall block (without ``t_start``/``t_end``) and ``runs``.
+
+    Raises:
+        ValueError: ``overalls`` is empty.
+    """
+    if not overalls:
+        raise ValueError("pooled_overall: no runs given")
+    used = [o for o in overalls if o.get("samples")]
+    n = sum(int(o["samples"]) for o in used)
+    out: dict = {"name": name, "runs": len(overalls), "samples": n}
+
+    def rms(key: str):
+        vals = [(int(o["samples"]), o.get(key)) for o in used]
+        if n == 0 or any(v is None or not math.isfinite(v) for _, v in vals):
+            return None
+        return math.sqrt(sum(k * v * v for k, v in vals) / n)
+
+    for part, still in (("angular", STILL_ANGULAR), ("linear", STILL_LINEAR)):
+        e, t = rms(f"rms_error_{part}"), rms(f"rms_twist_{part}")
+        maxima = [o.get(f"max_error_{part}") for o in used if o.get(f"max_error_{part}") is not None]
+        out[f"rms_error_{part}"] = e
+        out[f"max_error_{part}"] = max(maxima) if maxima else None
+        out[f"rms_twist_{part}"] = t
+        out[f"relative_error_{part}"] = e / t if e is not None and t is not None and t > still else None
+    return out

@@ -166,11 +166,8 @@ class RecordingInput:
 
     mcap: Path
     bag: Path | None = None
-
-    @property
-    def label(self) -> str:
-        """Short name of the run: the bag folder's name, else the file's."""
-        return self.bag.name if self.bag is not None else self.mcap.name
+    label: str = ""
+    """Short name of the run: the bag folder's name (plus the file's for a split bag), else the file's."""
 
 
 def _bag_files(folder: Path) -> list[Path]:
@@ -207,10 +204,12 @@ def resolve_recordings(paths: Sequence[str | Path] | Iterable[str | Path]) -> li
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            out.extend(RecordingInput(f, p) for f in _bag_files(p))
+            files = _bag_files(p)
+            name = p.resolve().name
+            out.extend(RecordingInput(f, p, name if len(files) == 1 else f"{name}/{f.name}") for f in files)
         elif p.is_file():
             bag = p.parent if (p.parent / METADATA_FILE).is_file() else None
-            out.append(RecordingInput(p, bag))
+            out.append(RecordingInput(p, bag, bag.resolve().name if bag is not None else p.name))
         else:
             raise BagError(f"{p}: no such file or folder")
     if not out:

@@ -403,7 +403,8 @@ def read_recording(
     """Read a recording of a twist-monitor run.
 
     Args:
-        path: An ``.mcap`` file (ours, or from ``ros2 bag record -s mcap``).
+        path: An ``.mcap`` file (ours, or from ``ros2 bag record -s mcap``), or a rosbag2 bag folder
+            (``metadata.yaml`` listing one MCAP storage file) or a folder holding one ``.mcap``.
         robot: Robot namespace of the topics (``/px100/joint_states``, ...).
         require: What must be present, from :data:`REQUIRABLE` (``monitor``: any of its topics).
 
@@ -420,6 +421,17 @@ def read_recording(
     unknown = [r for r in require if r not in REQUIRABLE]
     if unknown:
         raise ValueError(f"require: unknown names {unknown}; choose from {list(REQUIRABLE)}")
+    if path.is_dir():  # a rosbag2 bag folder (metadata.yaml) or a folder holding one .mcap
+        from xsarm_twist.analysis.bag_metadata import BagError, resolve_recordings
+
+        try:
+            files = [r.mcap for r in resolve_recordings([path])]
+        except BagError as exc:
+            raise RecordingError(str(exc)) from None
+        if len(files) > 1:
+            raise RecordingError(f"{path}: holds {len(files)} MCAP files ({', '.join(f.name for f in files)}); "
+                                 "read them one at a time")
+        path = files[0]
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
     size = path.stat().st_size

@@ -1,17 +1,20 @@
-"""``xsarm-twist analyze RUN.mcap``: re-evaluate a recording with every estimator and write the report.
+"""``xsarm-twist analyze RUN [RUN ...]``: re-evaluate recordings with every estimator and write the report.
 
-Reads a recording of ours or any MCAP file holding /px100/joint_states and /tf (/tf_static), e.g.
-`ros2 bag record -s mcap /px100/joint_states /tf /tf_static` on the real arm. Recomputes the
-twist from TF with every estimator and the classroom 10 Hz-timer baseline, and the Jacobian
+Reads rosbag2 bag folders (what `ros2 bag record -s mcap` writes, and the demo's output folder)
+or MCAP files holding /px100/joint_states and /tf (/tf_static), e.g. `ros2 bag record -s mcap
+/px100/joint_states /tf /tf_static` on the real arm. Recomputes the twist from TF with every
+estimator and the classroom_timer baseline (the handout's 10 Hz timer node), and the Jacobian
 twist J_s(q) qdot at the same instants; splits the error by dance phase when the phase topic is
 present; writes DIR/summary.json (the demo's contract plus an estimators block) and
-DIR/report.html with its PNGs.
+DIR/report.html with its PNGs. Given several runs, it analyses each into DIR/<run>/ and prints
+one row per run plus the aggregate over all of them (DIR/runs.json).
 
 Examples::
 
-    xsarm-twist analyze runs/demo/run.mcap --out runs/analysis
-    xsarm-twist analyze rosbag2_2026_01_01/rosbag2_2026_01_01_0.mcap --json
+    xsarm-twist analyze runs/demo --out runs/analysis
+    xsarm-twist analyze rosbag2_2026_01_01 --json
     xsarm-twist analyze run.mcap --estimator central --qdot-source measured --animation
+    xsarm-twist analyze runs/a runs/b runs/c.mcap --no-report
 """
 
 from __future__ import annotations
@@ -32,12 +35,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``analyze`` subcommand."""
     p = subparsers.add_parser(
         "analyze",
-        help="re-evaluate a recording (MCAP) with every estimator; summary.json and report.html",
+        help="re-evaluate recordings (bag folders or MCAP files) with every estimator; summary.json and report.html",
         description=_capitalized(" ".join(" ".join(__doc__.split("\n\n")[:2]).split(": ", 1)[1].split())),
     )
-    p.add_argument("recording", metavar="RUN.mcap", help="the MCAP file")
+    p.add_argument("recordings", nargs="+", metavar="RUN",
+                   help="a rosbag2 bag folder (metadata.yaml beside .mcap storage), an .mcap file, or several of "
+                        "either")
     p.add_argument("--out", metavar="DIR", default=None,
-                   help="output folder (default: <folder of RUN.mcap>/analysis)")
+                   help="output folder (default: RUN/analysis for a bag folder, <folder of RUN.mcap>/analysis for a "
+                        "file; for several runs <their common folder>/analysis, one subfolder per run)")
     add_twist_options(p, from_recording=True)
     p.add_argument("--profile", default=None, help="label for summary.json's profile (default: the recording's)")
     p.add_argument("--animation", action="store_true", help="also render the arm as an animated GIF (a few s)")
@@ -73,47 +79,48 @@ def format_estimators(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
+class _Failed(Exception):
+    """A run that cannot be analysed: the one-line message is already printed."""
+
+
+def _analyze_one(args, inp, out, quiet: bool) -> tuple[dict, object]:
+    """Read, analyse and write one run into ``out``; return (summary, report path or None)."""
     import json
-    from pathlib import Path
 
     from xsarm_twist.analysis.analyze import analyze_recording
     from xsarm_twist.analysis.recording import RecordingError, read_recording
-    from xsarm_twist.commands.demo import format_table
 
-    if not 2 <= args.animation_frames <= 120:
-        print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)
-        return 2
-    path = Path(args.recording)
-    out = Path(args.out) if args.out else path.parent / "analysis"
-    if not args.json:
+    path = inp.mcap
+    if not quiet:
         _say(args, f"reading {path}")
     try:
         rec = read_recording(path, require=("joint_states", "tf"))
     except RecordingError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 1
+        raise _Failed from None
     except OSError as exc:
         print(f"{PROG}: error: {path}: {exc.strerror or exc}", file=sys.stderr)
-        return 1
+        raise _Failed from None
     for w in rec.warnings:
         print(f"{PROG}: warning: {w}", file=sys.stderr)
-    if not args.json:
+    if not quiet:
         _say(args, f"{len(rec.joint_states)} joint states, {len(rec.tf)} TF messages, {len(rec.phases)} phase events; "
                    "replaying every estimator")
     try:
         analysis = analyze_recording(rec, args.estimator, args.qdot_source, args.profile)
     except (RecordingError, ValueError, KeyError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 1
+        raise _Failed from None
     summary = analysis.summary
+    if inp.bag is not None:
+        summary["bag"] = str(inp.bag)
     out.mkdir(parents=True, exist_ok=True)
     report = None
     animation = None
     if args.animation:
         from xsarm_twist.analysis.animation import animate_series
 
-        if not args.json:
+        if not quiet:
             _say(args, "rendering the animation")
         animation = animate_series(analysis.series[summary["estimator"]], out / "animation.gif",
                                    phases=rec.phases, origin_ns=rec.origin_ns, max_frames=args.animation_frames)
@@ -121,15 +128,114 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_report:
         from xsarm_twist.analysis.report import write_report
 
-        if not args.json:
+        if not quiet:
             _say(args, "plots and report")
         report = write_report(rec, summary, analysis.series, out, animation=animation)
         summary["report"] = str(report)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    if args.json:
-        print(json.dumps(summary, indent=2, default=float))
+    return summary, report
+
+
+def _default_out(inputs) -> "Path":
+    import os
+    from pathlib import Path
+
+    if len(inputs) == 1:
+        inp = inputs[0]
+        return (inp.bag if inp.bag is not None and inp.mcap.parent == inp.bag else inp.mcap.parent) / "analysis"
+    homes = [str((i.bag.parent if i.bag is not None else i.mcap.parent).resolve()) for i in inputs]
+    return Path(os.path.commonpath(homes)) / "analysis"
+
+
+def _run_folders(inputs) -> list[str]:
+    names, seen = [], {}
+    for inp in inputs:
+        base = inp.label.replace("/", "_").removesuffix(".mcap") or "run"
+        k = seen.get(base, 0) + 1
+        seen[base] = k
+        names.append(base if k == 1 else f"{base}-{k}")
+    return names
+
+
+def format_runs(rows: list[dict], aggregate: dict, aggregate_timer: dict) -> str:
+    """One line per run and one for the aggregate: ours and classroom_timer, relative and absolute."""
+    from xsarm_twist.analysis.metrics import format_percent as pct
+
+    def g(x):
+        return "—" if x is None else f"{x:.3g}"
+
+    head = (f"{'run':<24} {'estimator':<16} {'n':>5} | {'RMS err ω':>10} {'rel ω':>8} {'RMS err v':>10} {'rel v':>8} "
+            f"| {'classroom_timer rel ω':>21} {'rel v':>8}")
+    lines = [head, "-" * len(head)]
+    for r in [*rows, {"label": "all runs (pooled)", "estimator": rows[0]["estimator"] if len({x["estimator"] for x in rows}) == 1 else "mixed",
+                      "overall": aggregate, "classroom_timer": aggregate_timer}]:
+        o, b = r["overall"], r["classroom_timer"]
+        lines.append(f"{r['label'][:24]:<24} {r['estimator'][:16]:<16} {o['samples']:>5} | "
+                     f"{g(o['rms_error_angular']):>10} {pct(o['relative_error_angular']):>8} "
+                     f"{g(o['rms_error_linear']):>10} {pct(o['relative_error_linear']):>8} | "
+                     f"{pct(b.get('relative_error_angular')):>21} {pct(b.get('relative_error_linear')):>8}")
+    lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist; the pooled row treats "
+                 "all comparisons as one series")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from xsarm_twist.analysis.analyze import pooled_overall
+    from xsarm_twist.analysis.bag_metadata import BagError, resolve_recordings
+    from xsarm_twist.commands.demo import format_table
+
+    if not 2 <= args.animation_frames <= 120:
+        print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)
+        return 2
+    try:
+        inputs = resolve_recordings(args.recordings)
+    except BagError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    out = Path(args.out) if args.out else _default_out(inputs)
+    if len(inputs) == 1:
+        try:
+            summary, report = _analyze_one(args, inputs[0], out, quiet=args.json)
+        except _Failed:
+            return 1
+        if args.json:
+            print(json.dumps(summary, indent=2, default=float))
+            return 0
+        print(format_table(summary))
+        print(format_estimators(summary))
+        print(f"\nwrote {out / 'summary.json'}" + (f" and {report}" if report else ""))
         return 0
-    print(format_table(summary))
-    print(format_estimators(summary))
-    print(f"\nwrote {out / 'summary.json'}" + (f" and {report}" if report else ""))
+
+    rows, failed = [], 0
+    for inp, folder in zip(inputs, _run_folders(inputs)):
+        try:
+            summary, report = _analyze_one(args, inp, out / folder, quiet=True)
+        except _Failed:
+            failed += 1
+            continue
+        if not args.json:
+            _say(args, f"{inp.label}: {summary['overall']['samples']} comparisons -> {out / folder}")
+        timer = {k: v for k, v in summary["baseline_classroom"].items() if k != "phases"}
+        rows.append({"label": inp.label, "source": str(inp.mcap), "estimator": summary["estimator"],
+                     "out": str(out / folder), "overall": summary["overall"], "classroom_timer": timer})
+    if not rows:
+        print(f"{PROG}: error: none of the {len(inputs)} runs could be analysed", file=sys.stderr)
+        return 1
+    result = {"runs": rows,
+              "aggregate": pooled_overall([r["overall"] for r in rows]),
+              "aggregate_classroom_timer": pooled_overall([r["classroom_timer"] for r in rows], "classroom_timer"),
+              "failed": failed}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    if args.json:
+        print(json.dumps(result, indent=2, default=float))
+    else:
+        print(format_runs(rows, result["aggregate"], result["aggregate_classroom_timer"]))
+        print(f"\nwrote {out / 'runs.json'} and one folder per run under {out}")
+    if failed:
+        print(f"{PROG}: error: {failed} of the {len(inputs)} runs could not be analysed (see above)", file=sys.stderr)
+        return 1
     return 0
