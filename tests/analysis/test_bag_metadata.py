@@ -122,7 +122,7 @@ def test_the_demo_folder_is_a_rosbag2_bag(demo_run):
         assert qos["/tf_static"] and qos["/tf_static"][0].durability.name == "TRANSIENT_LOCAL"
         assert all(qos[t] for t in counts)
         stamps = []
-        for conn, t, raw in r.messages(connections=[c for c in r.connections if c.topic == "/px100/joint_states"]):
+        for conn, _t, raw in r.messages(connections=[c for c in r.connections if c.topic == "/px100/joint_states"]):
             msg = typestore.deserialize_cdr(raw, conn.msgtype)
             stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
             assert "waist" in msg.name

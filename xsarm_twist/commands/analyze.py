@@ -136,7 +136,7 @@ def _analyze_one(args, inp, out, quiet: bool) -> tuple[dict, object]:
     return summary, report
 
 
-def _default_out(inputs) -> "Path":
+def _default_out(inputs):
     import os
     from pathlib import Path
 
