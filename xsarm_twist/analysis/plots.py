@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from xsarm_twist.analysis.metrics import TwistSeries, phase_spans
@@ -40,7 +41,6 @@ FIGSIZE = (12.0, 8.0)
 WIDTH_PX = int(FIGSIZE[0] * DPI)
 HEIGHT_PX = int(FIGSIZE[1] * DPI)
 _PHASE_COLORS = ("#e8eef7", "#f7f0e4")
-_LABEL_CHAR_PX = 5.2  # width of one character of an 8 pt label [px] at DPI 100
 _JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 _COMPONENTS = ("ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]", "v_x [m/s]", "v_y [m/s]", "v_z [m/s]")
 
@@ -50,6 +50,7 @@ def _figure(left: float = 0.075, right: float = 0.985, bottom: float = 0.07, top
     # fixed margins rather than constrained layout: the figure size is fixed anyway, and the layout
     # solver costs more than drawing the figure
     fig = Figure(figsize=FIGSIZE, dpi=DPI)
+    FigureCanvasAgg(fig)  # a canvas from the start: labels are measured before saving
     fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
     return fig
 
@@ -76,21 +77,21 @@ def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_fir
             ax.axvspan((a - origin_ns) * 1e-9, (b - origin_ns) * 1e-9, color=_PHASE_COLORS[k % 2], zorder=0, lw=0)
     if not label_axes:
         return
-    # labels go on the lowest line where they do not overlap the previous label (greedy, 3 lines)
-    ax0 = label_axes[0]
-    t_lo = (spans[0][1] - origin_ns) * 1e-9
-    t_hi = (spans[-1][2] - origin_ns) * 1e-9
-    width_px = ax0.get_position().width * FIGSIZE[0] * DPI
-    s_per_px = max(t_hi - t_lo, 1e-9) * 1.1 / width_px  # x limits have a 5 % margin either side
-    right_edge = [-math.inf, -math.inf, -math.inf]
-    for name, a, b in spans:
-        centre = 0.5 * (a + b - 2 * origin_ns) * 1e-9
-        half = 0.5 * (len(name) * _LABEL_CHAR_PX + 4) * s_per_px
-        level = next((i for i, edge in enumerate(right_edge) if centre - half > edge), 0)
-        right_edge[level] = centre + half
-        for ax in label_axes:
-            ax.text(centre, 1.0 + 0.055 * level, name, transform=ax.get_xaxis_transform(), ha="center",
-                    va="bottom", fontsize=8, color="#444444", clip_on=False)
+    # each label goes on the lowest of three lines where its drawn extent clears the labels already
+    # there (measured with the renderer, so the font's real widths count, plus a 4 px gap)
+    renderer = label_axes[0].figure.canvas.get_renderer()
+    for ax in label_axes:
+        ax.get_xlim()  # settle the autoscaled limits first: the measured positions depend on them
+        placed: list[list[tuple[float, float]]] = [[], [], []]
+        for name, a, b in spans:
+            centre = 0.5 * (a + b - 2 * origin_ns) * 1e-9
+            txt = ax.text(centre, 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                          fontsize=8, color="#444444", clip_on=False)
+            box = txt.get_window_extent(renderer)
+            lo, hi = box.x0 - 2.0, box.x1 + 2.0
+            level = next((i for i, line in enumerate(placed) if all(hi <= x0 or lo >= x1 for x0, x1 in line)), 2)
+            placed[level].append((lo, hi))
+            txt.set_y(1.0 + 0.06 * level)
 
 
 def _span_ns(series: TwistSeries, origin_ns: int) -> tuple[int, int]:
@@ -147,16 +148,18 @@ def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Seq
         first = a if first is None else min(first, a)
         last = b if last is None else max(last, b)
     for ax, unit, part in zip(axes, ("|e_ω| [rad/s]", "|e_v| [m/s]"), ("angular", "linear")):
+        floor = ERROR_FLOOR[part]
         ax.set_yscale("log")
-        ax.set_ylim(bottom=0.5 * ERROR_FLOOR[part])
+        ax.set_ylim(bottom=0.05 * floor)  # a band below the floor for its label, clear of the lines on it
         ax.set_ylabel(unit)
-        ax.grid(True, which="both", lw=0.3)
-        ax.text(0.005, 0.01, f"≤ {ERROR_FLOOR[part]:g}: rounding", transform=ax.transAxes, fontsize=7,
-                color="#666666", va="bottom")
+        ax.grid(True, which="major", lw=0.3)
+        ax.axhline(floor, color="#999999", lw=0.6, ls=":")
+        ax.text(0.005, 0.22 * floor, f"below {floor:g} {unit.split('[')[1].rstrip(']')}: rounding, drawn on the "
+                "dotted line", transform=ax.get_yaxis_transform(), fontsize=8, color="#555555", va="center")
     if first is not None:
         _shade_phases(axes, phases, origin_ns, first, last, label_axes=(axes[0],))
     if first is not None:
-        axes[0].legend(loc="lower right", fontsize=9)
+        axes[0].legend(loc="lower right", fontsize=9, framealpha=0.9)
     axes[1].set_xlabel("t [s]")
     fig.suptitle("Twist error |measured − J_s(q) q̇| over time")
     return _save(fig, path)
@@ -176,7 +179,7 @@ def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
     Left: the size of each contribution. Right: its signed component along the total, so the
     joints' lines add up to the total's magnitude (black).
     """
-    fig = _figure(left=0.07, wspace=0.2, hspace=0.12)
+    fig = _figure(left=0.07, wspace=0.2, hspace=0.12, top=0.86)
     axes = fig.subplots(2, 2, sharex=True)
     t = _times(series, origin_ns)
     C = series.contributions  # (N, n, 6)
@@ -201,10 +204,13 @@ def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
             ax.grid(True, lw=0.3)
     a, b = _span_ns(series, origin_ns)
     _shade_phases(axes.ravel(), phases, origin_ns, a, b, label_axes=(axes[0, 0], axes[0, 1]))
-    axes[0, 1].legend(loc="upper right", fontsize=8)
+    handles, labels = axes[0, 1].get_legend_handles_labels()
+    labels[-1] = "|total|"
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9, frameon=False,
+               bbox_to_anchor=(0.5, 0.955))
     axes[1, 0].set_xlabel("t [s]")
     axes[1, 1].set_xlabel("t [s]")
-    fig.suptitle("Each joint's share of the twist: J_i q̇_i (ω_s top, tool point velocity ṗ bottom)")
+    fig.suptitle("Each joint's share of the twist: J_i q̇_i (ω_s top, tool point velocity ṗ bottom)", y=0.995)
     return _save(fig, path)
 
 
@@ -216,7 +222,7 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
     Args:
         thresholds: Straight-arm distances [rad] to mark, label → value.
     """
-    fig = _figure(left=0.085, hspace=0.12)
+    fig = _figure(left=0.085, right=0.77, hspace=0.12)
     axes = fig.subplots(3, 1, sharex=True)
     t = _times(series, origin_ns)
     if len(series):
@@ -226,25 +232,25 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
     else:
         yosh = cond = dist = np.zeros(0)
     axes[0].plot(t, yosh, color="#1f77b4")
-    axes[0].set_ylabel("Yoshikawa √det(J_bᵀJ_b)")
+    axes[0].set_ylabel("Yoshikawa √det(J_bᵀJ_b)\n[mixed: ω rows 1, v rows m]")
     axes[1].plot(t, cond, color="#ff7f0e")
     finite = cond[np.isfinite(cond)]
     if finite.size and finite.max() > 10.0 * finite.min():  # log only where it spans a decade
         axes[1].set_yscale("log")
-    axes[1].set_ylabel("condition number of J_b")
+    axes[1].set_ylabel("condition number of J_b\n[1; v rows in m]")
     axes[2].plot(t, dist, color="#2ca02c", label="|q3 − q3_singular|")
     for k, (label, value) in enumerate((thresholds or {}).items()):
         axes[2].axhline(value, color=("#d62728", "#9467bd", "#8c564b")[k % 3], ls="--", lw=1.0,
                         label=f"{label} ({value:g} rad)")
     axes[2].set_ylim(bottom=0.0)
     axes[2].set_ylabel("straight-arm distance [rad]")
-    axes[2].legend(loc="upper right", fontsize=8)
+    axes[2].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     axes[2].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(True, which="both", lw=0.3)
     a, b = _span_ns(series, origin_ns)
     _shade_phases(axes, phases, origin_ns, a, b, label_axes=(axes[0],))
-    fig.suptitle("How well the arm can move along the path (mixed units: rad and m)")
+    fig.suptitle("How well the arm can move along the path (J_b with ω in rad/s and v in m/s per rad/s)")
     return _save(fig, path)
 
 
@@ -267,11 +273,11 @@ def plot_sweep(sweep: Mapping, path: str | Path) -> Path:
             err = np.array([r[f"rms_error_{part}"] for r in rows])
             slope = slopes.get(name, float("nan"))
             ax.loglog(dt_ms, err, marker=markers[k % len(markers)], color=_JOINT_COLORS[k % len(_JOINT_COLORS)],
-                      label=f"{name}: slope {slope:.2f}")
+                      label=f"{name}: {slope:.2f}")
         ax.set_xlabel("sampling period dt [ms]")
         ax.set_ylabel(f"RMS error of {'ω' if part == 'angular' else 'v'} [{unit}]")
         ax.grid(True, which="both", lw=0.3)
-        ax.legend(loc="lower right", fontsize=9, title="fitted slope of log error vs log dt")
+        ax.legend(loc="lower right", fontsize=9, title=f"fitted order (slope {'ω' if part == 'angular' else 'v'})")
         top = ax.secondary_xaxis("top", functions=(lambda x: 1e3 / np.maximum(x, 1e-12),
                                                    lambda x: 1e3 / np.maximum(x, 1e-12)))
         top.set_xlabel("rate [Hz]")
