@@ -25,9 +25,9 @@ from xsarm_twist.core.urdf import Urdf
 __all__ = ["MAX_FRAMES", "link_origins", "animate_series", "gif_frame_count"]
 
 MAX_FRAMES = 120
-SIZE_PX = (480, 400)
-_DPI = 80
-ARROW_M = 0.15
+SIZE_PX = (800, 640)
+_DPI = 100
+ARROW_M = 0.2
 """Length [m] of the longest arrow of each kind; the scales are printed on the animation."""
 
 
@@ -89,7 +89,8 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
         model: The robot (default PX100); urdf: its URDF (default the shipped one).
         phases: Phase events [(time_ns, name)] for the caption.
         origin_ns: The time shown as t = 0 [ns].
-        max_frames: At most this many frames, evenly spread over the series (≥ 2).
+        max_frames: At most this many frames, evenly spread over the series from the first sample
+            where the arm moves (≥ 2): the first frame, all a still image shows, has its arrows.
         twist: ``measured`` (from TF) or ``jacobian`` (J_s q̇) for the arrows.
 
     Returns:
@@ -109,9 +110,16 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
         from xsarm_twist.resources import data_path
 
         urdf = Urdf.from_file(data_path("urdf", f"{model.name}.urdf"))
-    idx = _frame_indices(len(series), max_frames)
+    V_all = series.V_measured if twist == "measured" else series.V_jacobian
+    # the clip starts where an arrow is at least a quarter of its longest (ω_s or the ee point's ṗ)
+    w_all = np.linalg.norm(V_all[:, ANG], axis=1)
+    p_all = np.linalg.norm(series.p_dot, axis=1)
+    rel = np.maximum(w_all / max(float(w_all.max()), 1e-9), p_all / max(float(p_all.max()), 1e-9))
+    moving = np.flatnonzero(rel >= 0.25) if float(max(w_all.max(), p_all.max())) > 1e-9 else np.zeros(1, int)
+    start = int(moving[0]) if len(series) - int(moving[0]) >= 2 else 0
+    idx = start + _frame_indices(len(series) - start, max_frames)
     q = series.q[idx]
-    V = (series.V_measured if twist == "measured" else series.V_jacobian)[idx]
+    V = V_all[idx]
     pts = link_origins(urdf, model, q)
     p_ee = pts[:, -1]
     omega = V[:, ANG]
@@ -127,28 +135,29 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
 
     fig = Figure(figsize=(SIZE_PX[0] / _DPI, SIZE_PX[1] / _DPI), dpi=_DPI)
     canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.92), projection="3d")
+    ax = fig.add_axes((0.0, 0.0, 1.0, 0.9), projection="3d")
     reach = float(np.max(np.linalg.norm(pts - pts[:, :1], axis=2))) * 1.05 + 0.05
     ax.set_xlim(-reach, reach)
     ax.set_ylim(-reach, reach)
     ax.set_zlim(0.0, reach * 1.2)
     ax.set_box_aspect((1, 1, 0.6))
     ax.view_init(elev=22, azim=-60)
-    ax.set_xlabel("x [m]", fontsize=7)
-    ax.set_ylabel("y [m]", fontsize=7)
-    ax.tick_params(labelsize=6)
-    (arm,) = ax.plot([], [], [], "-o", color="#333333", lw=3, ms=4)
+    ax.set_xlabel("x [m]", fontsize=11)
+    ax.set_ylabel("y [m]", fontsize=11)
+    ax.set_zlabel("z [m]", fontsize=11)
+    ax.tick_params(labelsize=9)
+    (arm,) = ax.plot([], [], [], "-o", color="#333333", lw=4, ms=6)
     (trail,) = ax.plot([], [], [], "-", color="#999999", lw=0.8)
-    title = fig.text(0.02, 0.95, "", fontsize=9, va="bottom")
-    fig.text(0.98, 0.95, f"arrows: ω_s {w_scale:.3g} m per rad/s, ṗ {p_scale:.3g} m per m/s", fontsize=7,
-             ha="right", va="bottom", color="#555555")
+    title = fig.text(0.02, 0.955, "", fontsize=13, va="bottom", family="DejaVu Sans Mono")
+    fig.text(0.02, 0.915, f"arrow scale: ω_s {w_scale:.3g} m per rad/s, ṗ and v_s {p_scale:.3g} m per m/s",
+             fontsize=11, va="bottom", color="#444444")
     from matplotlib.lines import Line2D
 
     ax.legend(handles=[Line2D([], [], color="#333333", lw=3, marker="o", ms=4),
-                       Line2D([], [], color="#d62728", lw=2), Line2D([], [], color="#1f77b4", lw=2),
-                       Line2D([], [], color="#1f77b4", lw=1, ls="--")],
+                       Line2D([], [], color="#d62728", lw=3), Line2D([], [], color="#1f77b4", lw=3),
+                       Line2D([], [], color="#1f77b4", lw=1.5, ls="--")],
               labels=["PX100 (URDF chain)", "ω_s at the ee", "ṗ of the ee point", "v_s (at the base origin)"],
-              loc="upper left", fontsize=7)
+              loc="upper left", bbox_to_anchor=(0.0, 0.97), fontsize=11, frameon=False)
     arrows: list = []
     frames = []
     for k in range(len(idx)):
@@ -163,14 +172,14 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
                                          (p_dot[k], p_scale, "#1f77b4", "ṗ")):
             d = vec * scale
             if float(np.linalg.norm(d)) > 1e-4:
-                arrows.append(ax.quiver(e[0], e[1], e[2], d[0], d[1], d[2], color=color, lw=2,
-                                        arrow_length_ratio=0.25, label=label))
+                arrows.append(ax.quiver(e[0], e[1], e[2], d[0], d[1], d[2], color=color, lw=3,
+                                        arrow_length_ratio=0.3, label=label))
         d = v_s[k] * p_scale
         if float(np.linalg.norm(d)) > 1e-4:
-            arrows.append(ax.quiver(0.0, 0.0, 0.0, d[0], d[1], d[2], color="#1f77b4", lw=1, linestyle="--",
+            arrows.append(ax.quiver(0.0, 0.0, 0.0, d[0], d[1], d[2], color="#1f77b4", lw=1.5, linestyle="--",
                                     arrow_length_ratio=0.2, label="v_s (at base origin)"))
         phase = _phase_at(phases, int(series.stamps_ns[idx[k]]))
-        title.set_text(f"t = {t[k]:5.2f} s  {phase}   |ω| {np.linalg.norm(omega[k]):.2f} rad/s  "
+        title.set_text(f"t = {t[k]:5.2f} s  {phase:<10}  |ω_s| {np.linalg.norm(omega[k]):.2f} rad/s  "
                        f"|ṗ| {np.linalg.norm(p_dot[k]):.3f} m/s")
         canvas.draw()
         rgba = np.asarray(canvas.buffer_rgba())
