@@ -98,7 +98,7 @@ def test_engineering_choices_quote_this_runs_numbers(report):
     assert "sensor_msgs/msg/JointState" in html and "geometry_msgs/msg/TwistStamped" in html
     assert "xsarm_twist.ros.monitor_node:main" in html  # entry points from the package metadata
     for name in ("log_midpoint", "midpoint_inverse", "central", "classroom", "classroom_timer"):
-        assert f"<td class=name>{name}</td>" in html
+        assert f"<td class=\"name\">{name}</td>" in html
     ratio = summary["improvement_over_classroom"]["angular"]
     assert f"{ratio:.3g}×" in html
 

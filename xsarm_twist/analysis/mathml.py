@@ -4,10 +4,19 @@ Browsers render MathML Core natively (Chromium ≥ 109, Firefox, Safari), so the
 MathJax or web fonts. The helpers below build MathML strings; :func:`method_equations` assembles
 the equations the course asks students to report, with the PX100's numbers taken from the model
 (screw axes, home pose M) and the closed-form J_s(q) from :mod:`xsarm_twist.analysis.derive`.
+
+Why hand-written MathML and sympy's own presentation printer for J_s (and not latex2mathml):
+rendered side by side in Debian's headless Chromium, all three give the same layout once the page
+names a font with an OpenType MATH table (``MATH_FONTS``; without one Chromium neither stretches
+fences nor places accents, whatever the generator). sympy's printer needs only two fixes
+(:func:`tidy_sympy_mathml`: a true minus sign, numeric subscripts as ``<mn>``), and the rest needs
+constructs no converter emits well: accents as ``<mover accent="true">``, fences as ``<mo>``
+pairs around their content so they stretch, units in ``<mtext>``.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from html import escape
 
@@ -15,7 +24,12 @@ import numpy as np
 
 from xsarm_twist.core.model import RobotModel
 
-__all__ = ["mi", "mn", "mo", "row", "sub", "sup", "frac", "matrix", "math_block", "method_equations"]
+__all__ = ["MATH_FONTS", "mi", "mn", "mo", "row", "sub", "sup", "frac", "matrix", "math_block", "math_inline",
+           "method_equations", "estimator_formula", "tidy_sympy_mathml"]
+
+MATH_FONTS = ('"STIX Two Math", "Cambria Math", "Latin Modern Math", "Libertinus Math", "DejaVu Math TeX Gyre", '
+              '"TeX Gyre Termes Math", math')
+"""CSS font stack for ``<math>``: fonts with a MATH table on Windows, macOS and Linux, then the generic."""
 
 
 def mi(x: str, normal: bool = False) -> str:
@@ -52,11 +66,13 @@ def frac(a: str, b: str) -> str:
 
 
 def dot(x: str) -> str:
-    return f'<mover accent="true">{x}<mo>˙</mo></mover>'
+    # U+02D9 DOT ABOVE as an accent: the math font places it over the base's own top
+    return f'<mover accent="true">{x}<mo>\u02d9</mo></mover>'
 
 
 def hat(x: str) -> str:
-    return f'<mover accent="true">{x}<mo>^</mo></mover>'
+    # U+02C6 MODIFIER LETTER CIRCUMFLEX, not stretched: a small hat centred on the base
+    return f'<mover accent="true">{x}<mo stretchy="false">\u02c6</mo></mover>'
 
 
 def text(x: str) -> str:
@@ -68,16 +84,22 @@ def space(em: float = 0.5) -> str:
 
 
 def fenced(x: str, left: str = "(", right: str = ")") -> str:
-    return row(mo(left), x, mo(right))
+    # prefix and postfix forms explicit, so the pair stretches around its content
+    return row(f'<mo form="prefix" stretchy="true">{escape(left)}</mo>', x,
+               f'<mo form="postfix" stretchy="true">{escape(right)}</mo>')
 
 
 def matrix(rows: Sequence[Sequence[str]], left: str = "[", right: str = "]") -> str:
     body = "".join("<mtr>" + "".join(f"<mtd>{c}</mtd>" for c in r) + "</mtr>" for r in rows)
-    return row(mo(left), f"<mtable>{body}</mtable>", mo(right))
+    return fenced(f"<mtable>{body}</mtable>", left, right)
 
 
 def math_block(*parts: str) -> str:
     return '<math display="block">' + row(*parts) + "</math>"
+
+
+def math_inline(*parts: str) -> str:
+    return "<math>" + row(*parts) + "</math>"
 
 
 def _num(x: float, digits: int = 6) -> str:
@@ -167,41 +189,73 @@ def _twist_definition() -> str:
                       v, mo("="), dot(mi("p")), mo("−"), dot(mi("R")), sup(mi("R"), mi("T", normal=True)), mi("p"))
 
 
-def _discrete_forms() -> list[tuple[str, str]]:
+def _estimators() -> dict[str, tuple[str, str]]:
+    """Each estimator's formula: name → (MathML row, the instant it is stamped at)."""
     Tk, Tk1, Tkp = _T("k"), _T("k-1"), _T("k+1")
     dt = row(_t("k"), mo("−"), _t("k-1"))
     mid = sub(mi("t"), row(mi("k"), mo("−"), frac(mn(1), mn(2))))
     Vhat = hat(_V())
-    classroom = math_block(_bracket(row(Vhat, fenced(_t("k")))), mo("="), frac(row(Tk, mo("−"), Tk1), row(mi("Δ"), mi("t"))),
-                           _inv(Tk), mo(","), space(1), mi("Δ"), mi("t"), mo("="), mn("0.1"), text(" s (fixed)"))
-    log = math_block(row(Vhat, fenced(mid)), mo("="), frac(sup(row(mi("log", normal=True), fenced(row(Tk, _inv(Tk1)))),
-                                                             mo("∨")), fenced(dt)), mo(","), space(1), mid, mo("="),
-                     frac(row(_t("k-1"), mo("+"), _t("k")), mn(2)))
-    midinv = math_block(_bracket(row(Vhat, fenced(mid))), mo("="), frac(row(Tk, mo("−"), Tk1), fenced(dt)),
-                        _inv(fenced(frac(row(Tk, mo("+"), Tk1), mn(2)))))
-    central = math_block(_bracket(row(Vhat, fenced(_t("k")))), mo("="),
-                         frac(row(Tkp, mo("−"), Tk1), row(_t("k+1"), mo("−"), _t("k-1"))), _inv(Tk))
+    return {
+        "classroom_timer": (row(_bracket(row(Vhat, fenced(_t("k")))), mo("="),
+                                frac(row(Tk, mo("−"), Tk1), row(mi("Δ"), mi("t"))), _inv(Tk), mo(","), space(0.6),
+                                mi("Δ"), mi("t"), mo("="), mn("0.1"), space(0.2), text("s")), "t_k"),
+        "classroom": (row(_bracket(row(Vhat, fenced(_t("k")))), mo("="), frac(row(Tk, mo("−"), Tk1), fenced(dt)),
+                          _inv(Tk)), "t_k"),
+        "log_midpoint": (row(row(Vhat, fenced(mid)), mo("="),
+                             frac(sup(row(mi("log", normal=True), fenced(row(Tk, _inv(Tk1)))), mo("∨")), fenced(dt)),
+                             mo(","), space(0.6), mid, mo("="), frac(row(_t("k-1"), mo("+"), _t("k")), mn(2))), "mid"),
+        "midpoint_inverse": (row(_bracket(row(Vhat, fenced(mid))), mo("="), frac(row(Tk, mo("−"), Tk1), fenced(dt)),
+                                 _inv(fenced(frac(row(Tk, mo("+"), Tk1), mn(2))))), "mid"),
+        "central": (row(_bracket(row(Vhat, fenced(_t("k")))), mo("="),
+                        frac(row(Tkp, mo("−"), Tk1), row(_t("k+1"), mo("−"), _t("k-1"))), _inv(Tk)), "t_k"),
+    }
+
+
+def estimator_formula(name: str) -> str:
+    """Inline MathML of one estimator's formula (names as in the summary's ``estimators`` block).
+
+    Raises:
+        KeyError: an unknown estimator name.
+    """
+    return math_inline(_estimators()[name][0])
+
+
+def _discrete_forms() -> list[tuple[str, str, str]]:
+    f = _estimators()
     return [
-        ("Classroom (the handout): forward difference, fixed Δt, stamped at the end of its interval — first order, "
-         "error ≈ (Δt/2)|d𝒱/dt|.", classroom),
-        ("Log at the midpoint (ours): exact for a constant twist; second order, error ≈ Δt²|𝒱̈|/24, "
-         "with Δt from the message stamps.", log),
-        ("Midpoint inverse: the same difference with the inverse of the average pose, stamped at the midpoint "
-         "— second order.", midinv),
-        ("Central difference: one sample of delay, second order.", central),
+        ("classroom_timer and classroom: forward difference stamped at the end",
+         "The handout's node (classroom_timer) runs this on a 10 Hz timer with the latest transform and a fixed "
+         "Δt = 0.1 s; the classroom estimator is the same formula on every TF sample with Δt from the message "
+         "stamps. Both are first order: the difference belongs to the interval's midpoint but is stamped at its end, "
+         "an error of about (Δt/2)|d𝒱/dt|.",
+         math_block(f["classroom_timer"][0]) + math_block(f["classroom"][0])),
+        ("log_midpoint (ours): matrix logarithm stamped at the midpoint",
+         "Exact for a constant twist over the interval; second order otherwise, error ≈ Δt²|𝒱̈|/24, with Δt "
+         "from the message stamps [s].", math_block(f["log_midpoint"][0])),
+        ("midpoint_inverse: difference times the inverse of the mean pose",
+         "The same difference with the inverse of the average pose, stamped at the midpoint — second order.",
+         math_block(f["midpoint_inverse"][0])),
+        ("central: symmetric difference over two intervals",
+         "Stamped at the middle sample, so it answers one sample late; second order.", math_block(f["central"][0])),
     ]
+
+
+def tidy_sympy_mathml(sympy_mathml: str) -> str:
+    """Tidy sympy's presentation MathML of J_s: a true minus sign (U+2212), numeric subscripts as ``<mn>``."""
+    out = sympy_mathml.replace("<mo>-</mo>", "<mo>\u2212</mo>")
+    return re.sub(r"<msub><mi>([A-Za-z])</mi><mi>(\d+)</mi></msub>", r"<msub><mi>\1</mi><mn>\2</mn></msub>", out)
 
 
 def _home_pose(model: RobotModel) -> str:
     M = np.asarray(model.M_base_ee)
     return math_block(mi("M"), mo("="), matrix([[_num(M[r, c]) for c in range(4)] for r in range(4)]),
-                      text(f"  ({model.ee_frame} in {model.base_frame} at q = 0, metres)"))
+                      space(1), text(f"({model.ee_frame} in {model.base_frame} at q = 0; translation in m)"))
 
 
 def screw_table_html(model: RobotModel) -> str:
     """An HTML table of the model's screw axes S_i = (ω_i, v_i), one row per joint."""
     S = np.asarray(model.S_space)
-    head = "<tr><th>i</th><th>joint</th><th>ω<sub>x</sub></th><th>ω<sub>y</sub></th><th>ω<sub>z</sub></th>" \
+    head = "<tr><th>i</th><th>joint</th><th>ω<sub>x</sub> [1]</th><th>ω<sub>y</sub> [1]</th><th>ω<sub>z</sub> [1]</th>" \
            "<th>v<sub>x</sub> [m]</th><th>v<sub>y</sub> [m]</th><th>v<sub>z</sub> [m]</th></tr>"
     rows = []
     for i, name in enumerate(model.joint_names):
@@ -256,8 +310,7 @@ def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> l
          "The spatial twist 𝒱_s = (ω_s, v_s) in world coordinates (MR eq. 3.70); v_s is the velocity of the "
          "body point at the world origin, not of the gripper.", _twist_definition()),
     ]
-    for expl, eq in _discrete_forms():
-        out.append(("Discrete form", expl, eq))
+    out.extend(_discrete_forms())
     out.append(("Screw axes and home pose of the " + model.name.upper(),
                 f"From the URDF chain {model.base_frame} → {model.ee_frame} at q = 0: for a revolute joint with "
                 "unit axis ω through the point q, S = (ω, −ω × q) (MR §4.1).",
@@ -271,10 +324,12 @@ def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> l
     if jacobian_mathml:
         out.append(("J_s(q) of the " + model.name.upper() + " in closed form",
                     "Derived symbolically with sympy from the screw axes above (trigsimp); q = (waist, shoulder, "
-                    "elbow, wrist_angle), lengths in m. The wrist does not appear: the last column of J_s never "
-                    "depends on its own joint.",
-                    '<math display="block">' + row(sub(mi("J"), mi("s")), fenced(mi("q")), mo("=")) +
-                    jacobian_mathml + "</math>"))
+                    "elbow, wrist_angle) [rad], lengths in m: the ω rows are in rad/s and the v rows in m/s per "
+                    "rad/s of joint rate. The wrist does not appear: the last column of J_s never depends on its "
+                    "own joint.",
+                    '<math display="block" class="wide">' + row(sub(mi("J"), mi("s")), fenced(mi("q")), mo("="),
+                                                                 tidy_sympy_mathml(jacobian_mathml))
+                    + "</math>"))
     out.append(("Twist and velocity equations",
                 "The Jacobian twist, the velocity of the end-effector point (pitfall 12) and the body twist.",
                 _twist_equations()))

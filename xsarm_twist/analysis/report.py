@@ -2,17 +2,26 @@
 
 :func:`write_report` writes ``report.html`` and the PNGs it embeds into a folder. The HTML holds
 everything: images as base64 ``data:`` URIs, equations as MathML (rendered natively by the
-browser, no MathJax, no web fonts), styles inline, no scripts. Sections:
+browser, no MathJax, no web fonts, a font stack with OpenType MATH tables so that fences stretch
+and accents sit on their letters), styles inline, no scripts. It is rendered from one jinja2
+template with autoescaping on: every value from a recording is escaped, and only the MathML and
+the report's own fragments are marked safe. Sections:
 
-1. Summary: per phase, our estimator beside the classroom baseline, absolute and relative.
+1. Summary: per phase, our estimator beside classroom_timer (the handout's node), absolute and
+   relative.
 2. What the numbers mean: sentences generated from this run's numbers.
 3. Plots: twist components, error over time, joint contributions, manipulability, error vs
    sampling rate (the servo-model sweep), and the animation when one was rendered.
-4. Method: quaternion → R, [𝒱] = Ṫ T⁻¹ and its discrete forms, the screw axes and M (from the
-   model), J_s by the product of exponentials and in closed form (sympy), the twist equations.
+4. Method: quaternion → R, [𝒱] = Ṫ T⁻¹ and the estimators' discrete forms, the screw axes and M
+   (from the model), J_s by the product of exponentials and in closed form (sympy), the twist
+   equations.
 5. Engineering choices: topics, message types, entry points, operating mode, sampling period,
    differencing window, q̇ source — each justified with this run's measured numbers.
 6. Recording: the file, its topics and any warnings.
+
+The parts that do not depend on the recording (the closed-form J_s, which needs sympy, and the
+sweep with its plot) can be prepared in a helper process while a run is still going:
+:class:`ReportWorker` (the demo starts one before its nodes).
 """
 
 from __future__ import annotations
@@ -20,17 +29,29 @@ from __future__ import annotations
 import base64
 import datetime
 import math
-from html import escape
+import struct
+from concurrent.futures import Future
 from pathlib import Path
 
-from xsarm_twist.analysis import plots
+from jinja2 import Environment, StrictUndefined
+from markupsafe import Markup
+
 from xsarm_twist.analysis.metrics import TwistSeries, format_percent
 from xsarm_twist.core.model import RobotModel, px100_model
 
-__all__ = ["write_report", "interpret", "SECTIONS"]
+__all__ = ["write_report", "interpret", "SECTIONS", "ReportWorker", "static_parts", "ESTIMATOR_LABELS"]
 
 SECTIONS = ("Summary", "What the numbers mean", "Plots", "Method", "Engineering choices", "Recording")
 """Headings of the report's sections, in order."""
+
+ESTIMATOR_LABELS = {
+    "log_midpoint": "matrix log of the pose step, stamped at the interval's midpoint; order 2",
+    "midpoint_inverse": "pose step times the inverse of the mean pose, at the midpoint; order 2",
+    "central": "symmetric difference over two intervals, at the middle sample; order 2",
+    "classroom": "forward difference on every TF sample, Δt from the stamps, stamped at the end; order 1",
+    "classroom_timer": "the handout's node: 10 Hz timer, latest transform, fixed Δt = 0.1 s; order 1",
+}
+"""One line per estimator variant, by the name the table, summary.json and the CLI all use."""
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0;color:#1d1d1f;
@@ -42,17 +63,23 @@ margin-top:1.8em}h3{font-size:1.05em;margin:1.2em 0 .3em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.88em}
 th,td{border:1px solid #d0d7de;padding:.25em .55em;text-align:left;vertical-align:top}
 th{background:#f3f5f7}
-table.num td{text-align:right;font-variant-numeric:tabular-nums}
-table.num td:first-child,table.num td.name{text-align:left}
+table.num td{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
+table.num td.name{text-align:left;white-space:normal}
 tr.overall td{font-weight:600;background:#f7faff}
 figure{margin:1em 0}figcaption{color:#444;font-size:.9em;margin-top:.3em}
 img{max-width:100%;height:auto;border:1px solid #e5e5e5}
-.eq{overflow-x:auto;padding:.2em 0}
-math{font-size:1.05em}
+.eq{overflow-x:auto;overflow-y:hidden;padding:.3em 0}
+math{font-family:MATHFONTS;font-size:1.1em}
+math[display="block"]{margin:.45em 0}
+math.wide{font-size:.98em}
+mtd{padding:.28em .55em}
 .warn{color:#8a4b00}
 code{background:#f3f5f7;padding:0 .25em;border-radius:3px}
 nav a{margin-right:1em}
 """
+
+ROUNDING = 1e-10
+"""Errors below this [rad/s], [m/s] are rounding: no ratio is formed with them."""
 
 
 # ------------------------------------------------------------------------------ formatting
@@ -63,11 +90,8 @@ def _g(x, digits: int = 3) -> str:
 
 
 def _pct(x, digits: int = 3) -> str:
-    return format_percent(x, digits, sep=" ")
-
-
-ROUNDING = 1e-10
-"""Errors below this [rad/s], [m/s] are rounding: no ratio is formed with them."""
+    # a no-break space before "%": the sign never wraps onto a line of its own
+    return format_percent(x, digits, sep="\u00a0")
 
 
 def _ratio(a, b) -> str:
@@ -75,58 +99,26 @@ def _ratio(a, b) -> str:
     return f"{a / b:.3g}×" if ok else "—"
 
 
-def _img(path: Path, alt: str, mime: str = "image/png") -> str:
-    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    if mime == "image/png":
-        size = f' width="{plots.WIDTH_PX}" height="{plots.HEIGHT_PX}"'
-    else:
-        from PIL import Image
-
-        with Image.open(path) as im:
-            size = f' width="{im.size[0]}" height="{im.size[1]}"'
-    return f'<img src="data:{mime};base64,{data}"{size} alt="{escape(alt)}">'
+def _png_size(data: bytes) -> tuple[int, int]:
+    if data[:8] != b"\x89PNG\r\n\x1a\n" or data[12:16] != b"IHDR":
+        raise ValueError("not a PNG")
+    return struct.unpack(">II", data[16:24])
 
 
-def _figure(path: Path, caption: str, mime: str = "image/png") -> str:
-    return f"<figure>{_img(path, caption, mime)}<figcaption>{caption}</figcaption></figure>"
+def _gif_size(data: bytes) -> tuple[int, int]:
+    if data[:6] not in (b"GIF87a", b"GIF89a"):
+        raise ValueError("not a GIF")
+    return struct.unpack("<HH", data[6:10])
 
 
-# ------------------------------------------------------------------------------ sections
-def _summary_table(summary: dict) -> str:
-    base = {p["name"]: p for p in summary["baseline_classroom"].get("phases", [])}
-    head = ("<tr><th rowspan=2>phase</th><th rowspan=2>t [s]</th><th rowspan=2>n</th>"
-            f"<th colspan=4>ours: {escape(summary['estimator'])}</th><th colspan=5>classroom (10 Hz timer, Δt = 0.1 s)</th>"
-            "<th colspan=2>classroom / ours</th></tr>"
-            "<tr><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th>"
-            "<th>n</th><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th>"
-            "<th>ω</th><th>v</th></tr>")
-    rows = []
-    for p in [*summary["phases"], summary["overall"]]:
-        b = summary["baseline_classroom"] if p["name"] == "overall" else base.get(p["name"])
-        cls = ' class="overall"' if p["name"] == "overall" else ""
-        bcells = ("<td>—</td>" * 5 + "<td>—</td><td>—</td>") if b is None else (
-            f"<td>{b['samples']}</td><td>{_g(b['rms_error_angular'])}</td><td>{_pct(b['relative_error_angular'])}</td>"
-            f"<td>{_g(b['rms_error_linear'])}</td><td>{_pct(b['relative_error_linear'])}</td>"
-            f"<td>{_ratio(b['rms_error_angular'], p['rms_error_angular'])}</td>"
-            f"<td>{_ratio(b['rms_error_linear'], p['rms_error_linear'])}</td>")
-        rows.append(
-            f"<tr{cls}><td class=name>{escape(p['name'])}</td><td>{p['t_start']:.2f}–{p['t_end']:.2f}</td>"
-            f"<td>{p['samples']}</td><td>{_g(p['rms_error_angular'])}</td><td>{_pct(p['relative_error_angular'])}</td>"
-            f"<td>{_g(p['rms_error_linear'])}</td><td>{_pct(p['relative_error_linear'])}</td>{bcells}</tr>")
-    note = ("<p class=meta>Errors are |measured − J<sub>s</sub>(q) q̇| in world coordinates; rel = RMS error / RMS "
-            "twist of the span (— when the arm is still there, where a relative error means nothing). The classroom "
-            "columns apply the handout's own method to the same messages.</p>")
-    return f'<table class="num">{head}{"".join(rows)}</table>{note}'
-
-
-def _estimator_table(block: dict) -> str:
-    head = ("<tr><th>estimator</th><th>n</th><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th>"
-            "<th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th><th>what it is</th></tr>")
-    rows = [f"<tr><td class=name>{escape(n)}</td><td>{o['samples']}</td><td>{_g(o['rms_error_angular'])}</td>"
-            f"<td>{_pct(o['relative_error_angular'])}</td><td>{_g(o['rms_error_linear'])}</td>"
-            f"<td>{_pct(o['relative_error_linear'])}</td><td class=name>{escape(o.get('description', ''))}</td></tr>"
-            for n, o in block.items()]
-    return f'<table class="num">{head}{"".join(rows)}</table>'
+def _image(path: str | Path, caption: str) -> dict:
+    """An embedded image: data URI, its pixel size from the file's header, alt and caption text."""
+    data = Path(path).read_bytes()
+    gif = data[:3] == b"GIF"
+    w, h = _gif_size(data) if gif else _png_size(data)
+    mime = "image/gif" if gif else "image/png"
+    return {"src": f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}", "width": w, "height": h,
+            "caption": caption}
 
 
 def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = None,
@@ -162,8 +154,8 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
     if b.get("samples"):
         rb_a, rb_l = b.get("relative_error_angular"), b.get("relative_error_linear")
         imp = summary.get("improvement_over_classroom") or {}
-        text = (f"The handout's classroom method on the same messages is off by {_pct(rb_a)} (angular) and "
-                f"{_pct(rb_l)} (linear)")
+        text = (f"The handout's node (classroom_timer: a 10 Hz timer with a fixed Δt = 0.1 s) on the same messages "
+                f"is off by {_pct(rb_a)} (angular) and {_pct(rb_l)} (linear)")
         if imp.get("angular") and imp.get("linear"):
             text += f": {imp['angular']:.3g}× and {imp['linear']:.3g}× the error of {est}"
         text += "."
@@ -196,8 +188,8 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
                     key=lambda x: x[1])
     if len(ranked) >= 2:
         out.append("Ranked by RMS angular error on this run: " + ", ".join(f"{n} {_g(v)} rad/s" for n, v in ranked) +
-                   ". The estimators stamped at the midpoint of their interval are second order; the classroom forms "
-                   "are first order.")
+                   ". The estimators stamped at the midpoint of their interval are second order; classroom and "
+                   "classroom_timer, stamped at its end, are first order.")
     if sweep and sweep.get("slopes"):
         s = sweep["slopes"]
         out.append("On the servo model with a smooth motion and an exact reference, the fitted orders are " +
@@ -213,9 +205,134 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
     return out
 
 
-def _topic_rows(rec, timing: dict) -> str:
-    robot = rec.robot
-    why = {
+# ------------------------------------------------------------------------------ the template
+_TEMPLATE = r"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{{ title }}</title><style>{{ css }}</style></head><body><main>
+<h1>{{ title }}</h1>
+<p class="meta">Profile <b>{{ summary.profile }}</b>, estimator <b>{{ est }}</b>, q̇ from <b>{{ summary.qdot_source }}</b>;
+{{ o.samples }} comparisons over {{ "%.2f"|format(o.t_end - o.t_start) }} s. Generated {{ generated }} by xsarm_twist.</p>
+<nav>{% for s in sections %}<a href="#s{{ loop.index0 }}">{{ s }}</a>{% endfor %}</nav>
+
+<h2 id="s0">{{ sections[0] }}</h2>
+<table class="num">
+<tr><th rowspan="2">phase</th><th rowspan="2">t [s]</th><th rowspan="2">n</th><th colspan="4">ours: {{ est }}</th>
+<th colspan="5">classroom_timer (the handout's node: 10 Hz timer, Δt = 0.1 s)</th><th colspan="2">classroom_timer / ours</th></tr>
+<tr><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th>
+<th>n</th><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th><th>ω</th><th>v</th></tr>
+{% for r in summary_rows %}<tr{% if r.p.name == "overall" %} class="overall"{% endif %}><td class="name">{{ r.p.name }}</td>
+<td>{{ "%.2f"|format(r.p.t_start) }}–{{ "%.2f"|format(r.p.t_end) }}</td><td>{{ r.p.samples }}</td>
+<td>{{ r.p.rms_error_angular|g }}</td><td>{{ r.p.relative_error_angular|pct }}</td><td>{{ r.p.rms_error_linear|g }}</td><td>{{ r.p.relative_error_linear|pct }}</td>
+{% if r.b %}<td>{{ r.b.samples }}</td><td>{{ r.b.rms_error_angular|g }}</td><td>{{ r.b.relative_error_angular|pct }}</td><td>{{ r.b.rms_error_linear|g }}</td><td>{{ r.b.relative_error_linear|pct }}</td>
+<td>{{ ratio(r.b.rms_error_angular, r.p.rms_error_angular) }}</td><td>{{ ratio(r.b.rms_error_linear, r.p.rms_error_linear) }}</td>
+{% else %}{% for _ in range(7) %}<td>—</td>{% endfor %}{% endif %}</tr>
+{% endfor %}</table>
+<p class="meta">Errors are |measured − J<sub>s</sub>(q) q̇| in world coordinates [rad/s], [m/s]; rel = RMS error / RMS twist of the span
+(— when the arm is still there, where a relative error means nothing). The classroom_timer columns apply the handout's own node
+to the same messages; the headline ratio below compares {{ est }} with it.</p>
+
+<h2 id="s1">{{ sections[1] }}</h2>
+{% for para in findings %}<p>{{ para }}</p>
+{% endfor %}
+
+<h2 id="s2">{{ sections[2] }}</h2>
+{% for f in figures %}<figure><img src="{{ f.src }}" width="{{ f.width }}" height="{{ f.height }}" alt="{{ f.caption }}">
+<figcaption>{{ f.caption }}</figcaption></figure>
+{% endfor %}
+
+<h2 id="s3">{{ sections[3] }}</h2>
+{% for heading, expl, eq in equations %}<h3>{{ heading }}</h3><p>{{ expl }}</p><div class="eq">{{ eq }}</div>
+{% endfor %}
+
+<h2 id="s4">{{ sections[4] }}</h2>
+<h3>Topic names and message types</h3>
+<p>The arm-side names are the Interbotix stack's own (<code>/{{ robot }}/joint_states</code>, <code>/{{ robot }}/commands/joint_group</code>,
+frames <code>world</code>, <code>{{ robot }}/base_link</code>, <code>{{ robot }}/ee_gripper_link</code>), so the same nodes run against the
+real <code>xs_sdk</code> unchanged. The outputs keep the handout's names and types (<code>/end_eff_vel</code>, <code>/vel_err</code>,
+<code>geometry_msgs/Twist</code>) for the assignment, and add <code>TwistStamped</code> twins: a bare <code>Twist</code> has no stamp
+and no frame, so a plot or a bag of it cannot say which instant or which coordinates a number belongs to. This recording holds:</p>
+<table class="num"><tr><th>topic</th><th>type</th><th>messages</th><th>rate</th><th>why</th></tr>
+{% for t in topics %}<tr><td class="name"><code>{{ t.topic }}</code></td><td class="name">{{ t.type }}</td><td>{{ t.n }}</td><td>{{ t.rate }}</td><td class="name">{{ t.why }}</td></tr>
+{% endfor %}</table>
+
+<h3>Entry points</h3>
+{% if entry_points %}<p>One console script per node, so <code>ros2 run xsarm_twist &lt;name&gt;</code> works in a workspace, and one
+<code>xsarm-twist</code> command for everything else:</p>
+<ul>{% for n, v in entry_points %}<li><code>{{ n }}</code> → <code>{{ v }}</code></li>{% endfor %}</ul>
+{% else %}<p>(package metadata not found: the entry points could not be listed)</p>{% endif %}
+
+<h3>Operating mode</h3>
+<p>The arm group runs in <b>velocity</b> mode, because the dance is a programme of joint velocities and the Jacobian maps joint
+velocities to the twist.
+{%- if mode %} Profile <b>{{ mode.profile_type }}</b> with profile_acceleration <b>{{ mode.profile_acceleration }} ms</b> (the shipped
+<code>config/{{ mode.file }}</code>, the handout's values): each change of goal velocity is ramped over that time, which spares the
+gearboxes the handout's 1 rad/s steps but means that for that long the actual velocity is not the commanded one (pitfall 8).{% endif %}
+{%- if ramp %} Measured on this run: the {{ ramp.joint }} reached its steady {{ ramp.steady_speed|g }} rad/s in '{{ ramp.phase }}'
+after a {{ "%.0f"|format(1e3 * ramp.ramp_s) }} ms ramp.{% elif no_velocities %} (The joint states of this recording carry no velocities, so the
+ramp cannot be measured here.){% endif %} Hence the monitor never multiplies the command into the Jacobian: it uses the measured
+joint positions at the instant of each pose estimate.</p>
+
+<h3>Sampling period</h3>
+<p>The monitor has no timer: each new pose sample from TF produces one estimate, with Δt taken from the message stamps.
+{%- if js %} Joint states arrived at {{ "%.1f"|format(js.rate_hz) }} Hz (median Δt {{ ms(js.median_dt, 2) }} ms, σ {{ ms(js.std_dt, 3) }} ms,
+range {{ ms(js.min_dt, 2) }}–{{ ms(js.max_dt, 2) }} ms){% endif %}
+{%- if tf %}; TF pose samples at {{ "%.1f"|format(tf.rate_hz) }} Hz (median Δt {{ ms(tf.median_dt, 1) }} ms, range
+{{ ms(tf.min_dt, 1) }}–{{ ms(tf.max_dt, 1) }} ms).{% endif %}
+{%- if cw %} A fixed 0.1 s timer on these messages (classroom_timer) would see its window hold a varying number of TF updates:
+dividing by 0.1 s instead of the true interval scales the twist by ×{{ "%.2f"|format(cw.min) }} to ×{{ "%.2f"|format(cw.max) }}
+(median ×{{ "%.2f"|format(cw.median) }}, σ {{ "%.2f"|format(cw.std) }}; {{ cw.zero }} of {{ cw.ticks }} ticks saw no new pose at all)
+— pitfall 6, measured.{% endif %}
+{%- if commands_per_s %} Commands went out at ≈ {{ "%.0f"|format(commands_per_s) }}/s.{% endif %}</p>
+
+<h3>Numeric differencing window</h3>
+<p>One pose interval, the shortest there is, differenced on SE(3) and stamped at its midpoint, where a first difference is
+second-order accurate; the Jacobian side is evaluated at that same midpoint.
+{%- if tf %} Here that window is {{ ms(tf.median_dt, 1) }} ms (median).{% endif %}
+{%- if ests %} On this run {{ est }} gives {{ lo.relative_error_angular|pct }} / {{ lo.relative_error_linear|pct }} (ω / v relative RMS error)
+{%- if ests.classroom %}; the classroom estimator (forward difference on the very same windows, stamped at their end)
+{{ ests.classroom.relative_error_angular|pct }} / {{ ests.classroom.relative_error_linear|pct }}{% endif %}; classroom_timer (the handout's
+node) {{ b.relative_error_angular|pct }} / {{ b.relative_error_linear|pct }}, {{ ratio(b.rms_error_angular, o.rms_error_angular) }} the
+angular error of ours.{% endif %}
+{%- if near %} On the sweep's smooth test motion at the nearest rate, {{ "%g"|format(near.rate_hz) }} Hz, {{ est }} is off by
+{{ "%.2g"|format(100 * near.ours) }}&nbsp;% and the classroom formula by {{ "%.2g"|format(100 * near.classroom) }}&nbsp;% (both grow with the
+motion's speed and bandwidth; the ratio is what carries over): a longer window only adds truncation error, and the remedy for a slow
+TF stream is a faster one, not a longer window.{% endif %}</p>
+{% if ests %}<table class="num"><tr><th>estimator</th><th>n</th><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th>
+<th>rel v</th><th>formula</th><th>what it is</th></tr>
+{% for name, e in ests.items() %}<tr><td class="name">{{ name }}</td><td>{{ e.samples }}</td><td>{{ e.rms_error_angular|g }}</td>
+<td>{{ e.relative_error_angular|pct }}</td><td>{{ e.rms_error_linear|g }}</td><td>{{ e.relative_error_linear|pct }}</td>
+<td class="name">{{ formulas.get(name, "") }}</td><td class="name">{{ labels.get(name, e.get("description", "")) }}</td></tr>
+{% endfor %}</table>{% endif %}
+
+<h3>Joint velocities for the Jacobian</h3>
+<p>q̇ = <b>{{ summary.qdot_source }}</b>. The secant of the joint positions over the pose interval is exactly the motion that
+interval's pose difference saw, needs no velocity field (the Interbotix simulator sends none, pitfall 10), and is immune to the
+servo's 0.024 rad/s velocity quantisation.
+{%- if qsrc %} On this run: positions {{ qsrc.positions.relative_error_angular|pct }} / {{ qsrc.positions.relative_error_linear|pct }},
+reported velocities {{ qsrc.measured.relative_error_angular|pct }} / {{ qsrc.measured.relative_error_linear|pct }} (ω / v).{% endif %}</p>
+
+<h2 id="s5">{{ sections[5] }}</h2>
+<p><code>{{ rec_path }}</code>: {{ "%.2f"|format(size_mb) }} MB, {{ "%.2f"|format(duration_s) }} s, {{ n_messages }} messages,
+MCAP profile '{{ mcap_profile }}', written by '{{ library }}'{% if truncated %} — <b class="warn">truncated</b>{% endif %}.
+{%- if bag %} The folder is a rosbag2 bag (<code>{{ bag }}</code>): <code>ros2 bag info</code> and <code>ros2 bag play</code> open it.{% endif %}</p>
+{% if warnings %}<ul>{% for w in warnings %}<li class="warn">{{ w }}</li>{% endfor %}</ul>{% else %}<p>No warnings.</p>{% endif %}
+{% if metadata %}<table class="num"><tr><th>metadata</th><th>value</th></tr>
+{% for k, v in metadata %}<tr><td class="name">{{ k }}</td><td class="name">{{ v }}</td></tr>{% endfor %}</table>{% endif %}
+</main></body></html>
+"""
+
+_ENV = Environment(autoescape=True, undefined=StrictUndefined, keep_trailing_newline=True)
+_ENV.filters["g"] = _g
+_ENV.filters["pct"] = _pct
+
+
+def _ms(x: float, digits: int) -> str:
+    return f"{1e3 * x:.{digits}f}"
+
+
+def _why(robot: str) -> dict[str, str]:
+    return {
         f"/{robot}/joint_states": "q of every joint by name (the driver's topic; velocities on the real arm only)",
         "/tf": "moving transforms from the state publisher: the ground-truth pose samples",
         "/tf_static": "fixed transforms (world → base, gripper frames), latched",
@@ -225,19 +342,22 @@ def _topic_rows(rec, timing: dict) -> str:
         f"/{robot}/twist/measured": "the same with a header: stamp = the estimate's instant, frame_id = world",
         f"/{robot}/twist/jacobian": "J_s q̇ at that instant, stamped",
         f"/{robot}/twist/error": "their difference, stamped",
-        f"/{robot}/ee_point_velocity": "ṗ, the end-effector point's velocity (not v_s, pitfall 12)",
-        f"/{robot}/manipulability": "Yoshikawa measure, condition number, straight-arm distance",
+        f"/{robot}/ee_point_velocity": "ṗ, the end-effector point's velocity [m/s] (not v_s, pitfall 12)",
+        f"/{robot}/manipulability": "Yoshikawa measure, condition number, straight-arm distance [rad]",
         f"/{robot}/dance/phase": "the dance segment now playing, for per-phase statistics",
     }
-    rates = {f"/{robot}/joint_states": timing.get("joint_states"), "/tf": timing.get("tf")}
+
+
+def _topics(rec, timing: dict) -> list[dict]:
+    why = _why(rec.robot)
+    rates = {f"/{rec.robot}/joint_states": timing.get("joint_states"), "/tf": timing.get("tf")}
     rows = []
     for topic, n in sorted(rec.topics.items()):
         r = rates.get(topic)
-        rate = f"{r['rate_hz']:.1f} Hz" if r else (f"≈ {n / rec.duration_s:.1f}/s" if rec.duration_s > 0 and n > 1 else "")
-        rows.append(f"<tr><td class=name><code>{escape(topic)}</code></td><td class=name>{escape(rec.types.get(topic, ''))}"
-                    f"</td><td>{n}</td><td>{rate}</td><td class=name>{escape(why.get(topic, ''))}</td></tr>")
-    return ('<table class="num"><tr><th>topic</th><th>type</th><th>messages</th><th>rate</th><th>why</th></tr>'
-            + "".join(rows) + "</table>")
+        rate = f"{r['rate_hz']:.1f}\u00a0Hz" if r else (f"≈\u00a0{n / rec.duration_s:.1f}/s"
+                                                       if rec.duration_s > 0 and n > 1 else "")
+        rows.append({"topic": topic, "type": rec.types.get(topic, ""), "n": n, "rate": rate, "why": why.get(topic, "")})
+    return rows
 
 
 def _entry_points() -> list[tuple[str, str]]:
@@ -257,145 +377,109 @@ def _mode_settings() -> dict | None:
 
         cfg = load_mode_config(data_path("config", "modes_velocity.yaml"))
         arm = cfg.groups.get("arm")
-        return None if arm is None else {"path": cfg.path, **arm.__dict__}
+        return None if arm is None else {"path": cfg.path, "file": Path(cfg.path).name, **arm.__dict__}
     except (FileNotFoundError, ValueError, OSError):
         return None
 
 
-def _nearest_sweep(sweep: dict | None, rate_hz: float | None) -> dict[str, dict] | None:
+def _nearest_sweep(sweep: dict | None, rate_hz: float | None, est: str) -> dict | None:
     if not sweep or not rate_hz:
         return None
     rates = sweep.get("rates_hz") or []
     if not rates:
         return None
     r = min(rates, key=lambda x: abs(math.log(x / rate_hz)))
-    return {row["estimator"]: row for row in sweep["table"] if row["rate_hz"] == r}
+    rows = {row["estimator"]: row for row in sweep["table"] if row["rate_hz"] == r}
+    if est not in rows or "classroom" not in rows:
+        return None
+    return {"rate_hz": r, "ours": rows[est]["rms_error_relative"], "classroom": rows["classroom"]["rms_error_relative"]}
 
 
-def _choices(rec, summary: dict, timing: dict, sweep: dict | None) -> str:
-    js, tf, cw = timing.get("joint_states"), timing.get("tf"), timing.get("classroom_window")
-    ramp = timing.get("velocity_ramp")
-    mode = _mode_settings()
-    ests = summary.get("estimators") or {}
-    est = summary["estimator"]
-    o, b = summary["overall"], summary["baseline_classroom"]
-    parts = []
+# ------------------------------------------------------------------------------ the parts
+def _equations(model: RobotModel) -> list[tuple[str, str, str]]:
+    from xsarm_twist.analysis import derive
+    from xsarm_twist.analysis.mathml import method_equations
 
-    parts.append("<h3>Topic names and message types</h3>")
-    parts.append(
-        "<p>The arm-side names are the Interbotix stack's own (<code>/px100/joint_states</code>, "
-        "<code>/px100/commands/joint_group</code>, frames <code>world</code>, <code>px100/base_link</code>, "
-        "<code>px100/ee_gripper_link</code>), so the same nodes run against the real <code>xs_sdk</code> unchanged. "
-        "The outputs keep the handout's names and types (<code>/end_eff_vel</code>, <code>/vel_err</code>, "
-        "<code>geometry_msgs/Twist</code>) for the assignment, and add <code>TwistStamped</code> twins: a bare "
-        "<code>Twist</code> has no stamp and no frame, so a plot or a bag of it cannot say which instant or which "
-        "coordinates a number belongs to. This recording holds:</p>")
-    parts.append(_topic_rows(rec, timing))
-
-    eps = _entry_points()
-    parts.append("<h3>Entry points</h3>")
-    if eps:
-        parts.append("<p>One console script per node, so <code>ros2 run xsarm_twist &lt;name&gt;</code> works in a "
-                     "workspace, and one <code>xsarm-twist</code> command for everything else:</p><ul>" +
-                     "".join(f"<li><code>{escape(n)}</code> → <code>{escape(v)}</code></li>" for n, v in eps) + "</ul>")
-    else:
-        parts.append("<p>(package metadata not found: the entry points could not be listed)</p>")
-
-    parts.append("<h3>Operating mode</h3>")
-    txt = ("The arm group runs in <b>velocity</b> mode, because the dance is a programme of joint velocities and "
-           "the Jacobian maps joint velocities to the twist.")
-    if mode:
-        txt += (f" Profile <b>{escape(mode['profile_type'])}</b> with profile_acceleration "
-                f"<b>{mode['profile_acceleration']} ms</b> (the shipped <code>config/{escape(Path(mode['path']).name)}"
-                "</code>, the handout's values): each "
-                "change of goal velocity is ramped over that time, which spares the gearboxes the handout's 1 rad/s "
-                "steps but means that for that long the actual velocity is not the commanded one (pitfall 8).")
-    if ramp:
-        txt += (f" Measured on this run: the {escape(ramp['joint'])} reached its steady {ramp['steady_speed']:.3g} "
-                f"rad/s in '{escape(ramp['phase'])}' after a {1e3 * ramp['ramp_s']:.0f} ms ramp.")
-    elif rec.joint_states.velocity is None:
-        txt += " (The joint states of this recording carry no velocities, so the ramp cannot be measured here.)"
-    txt += (" Hence the monitor never multiplies the command into the Jacobian: it uses the measured joint "
-            "positions at the instant of each pose estimate.")
-    parts.append(f"<p>{txt}</p>")
-
-    parts.append("<h3>Sampling period</h3>")
-    txt = ("The monitor has no timer: each new pose sample from TF produces one estimate, with Δt taken from the "
-           "message stamps.")
-    if js:
-        txt += (f" Joint states arrived at {js['rate_hz']:.1f} Hz (median Δt {1e3 * js['median_dt']:.2f} ms, "
-                f"σ {1e3 * js['std_dt']:.3f} ms, range {1e3 * js['min_dt']:.2f}–{1e3 * js['max_dt']:.2f} ms)")
-    if tf:
-        txt += (f"; TF pose samples at {tf['rate_hz']:.1f} Hz (median Δt {1e3 * tf['median_dt']:.1f} ms, "
-                f"range {1e3 * tf['min_dt']:.1f}–{1e3 * tf['max_dt']:.1f} ms).")
-    if cw:
-        txt += (f" A fixed 0.1 s timer on these messages would see its window hold a varying number of TF updates: "
-                f"dividing by 0.1 s instead of the true interval scales the twist by ×{cw['min']:.2f} to "
-                f"×{cw['max']:.2f} (median ×{cw['median']:.2f}, σ {cw['std']:.2f}; {cw['zero']} of {cw['ticks']} "
-                "ticks saw no new pose at all) — pitfall 6, measured.")
-    if timing.get("commands_per_s"):
-        txt += f" Commands went out at ≈ {timing['commands_per_s']:.0f}/s."
-    parts.append(f"<p>{txt}</p>")
-
-    parts.append("<h3>Numeric differencing window</h3>")
-    txt = ("One pose interval, the shortest there is, differenced on SE(3) and stamped at its midpoint, where a "
-           "first difference is second-order accurate; the Jacobian side is evaluated at that same midpoint.")
-    if tf:
-        txt += f" Here that window is {1e3 * tf['median_dt']:.1f} ms (median)."
-    if ests:
-        lo = ests.get(est, o)
-        txt += (f" On this run {escape(est)} gives {_pct(lo.get('relative_error_angular'))} / "
-                f"{_pct(lo.get('relative_error_linear'))} (ω / v relative RMS error)")
-        if "classroom" in ests:
-            c = ests["classroom"]
-            txt += (f"; the classroom forward difference on the very same windows, stamped at their end, "
-                    f"{_pct(c.get('relative_error_angular'))} / {_pct(c.get('relative_error_linear'))}")
-        txt += (f"; the full classroom method (0.1 s timer) {_pct(b.get('relative_error_angular'))} / "
-                f"{_pct(b.get('relative_error_linear'))}, {_ratio(b.get('rms_error_angular'), o.get('rms_error_angular'))}"
-                " the angular error of ours.")
-    near = _nearest_sweep(sweep, tf["rate_hz"] if tf else None)
-    if near and est in near and "classroom" in near:
-        r = near[est]
-        txt += (f" On the sweep's smooth test motion at the nearest rate, {r['rate_hz']:g} Hz, {escape(est)} is off by "
-                f"{100 * r['rms_error_relative']:.2g} % and the classroom formula by "
-                f"{100 * near['classroom']['rms_error_relative']:.2g} % (both grow with the motion's speed and "
-                "bandwidth; the ratio is what carries over): a longer window only adds truncation error, and the "
-                "remedy for a slow TF stream is a faster one, not a longer window.")
-    parts.append(f"<p>{txt}</p>")
-    if ests:
-        parts.append(_estimator_table(ests))
-
-    q = summary.get("qdot_sources") or {}
-    parts.append("<h3>Joint velocities for the Jacobian</h3>")
-    txt = (f"q̇ = <b>{escape(summary.get('qdot_source', ''))}</b>. The secant of the joint positions over the pose "
-           "interval is exactly the motion that interval's pose difference saw, needs no velocity field (the "
-           "Interbotix simulator sends none, pitfall 10), and is immune to the servo's 0.024 rad/s velocity "
-           "quantisation.")
-    if "positions" in q and "measured" in q:
-        p_, m_ = q["positions"], q["measured"]
-        txt += (f" On this run: positions {_pct(p_.get('relative_error_angular'))} / "
-                f"{_pct(p_.get('relative_error_linear'))}, reported velocities {_pct(m_.get('relative_error_angular'))}"
-                f" / {_pct(m_.get('relative_error_linear'))} (ω / v).")
-    parts.append(f"<p>{txt}</p>")
-    return "\n".join(parts)
+    return method_equations(model, derive.format_mathml(derive.symbolic_jacobian_space(model)))
 
 
-def _recording_section(rec, summary: dict) -> str:
-    meta = "".join(f"<tr><td class=name>{escape(k)}</td><td class=name>{escape(str(v))}</td></tr>"
-                   for k, v in sorted(rec.metadata.items()))
-    size = rec.path.stat().st_size if rec.path.exists() else 0
-    warn = "".join(f"<li class=warn>{escape(w)}</li>" for w in rec.warnings)
-    return (f"<p><code>{escape(str(rec.path))}</code>: {size / 1e6:.2f} MB, {rec.duration_s:.2f} s, "
-            f"{sum(rec.topics.values())} messages, MCAP profile '{escape(rec.profile)}', written by "
-            f"'{escape(rec.library)}'{' — <b class=warn>truncated</b>' if rec.truncated else ''}.</p>"
-            + (f"<ul>{warn}</ul>" if warn else "<p>No warnings.</p>")
-            + (f'<table class="num"><tr><th>metadata</th><th>value</th></tr>{meta}</table>' if meta else ""))
+def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: dict | None = None) -> dict:
+    """The parts of a report that do not depend on the recording.
+
+    Args:
+        out_dir: Folder for ``sweep.png``.
+        model: The robot (default PX100).
+        sweep: A sweep result dict to plot; default a quick sweep on the servo model (~0.3 s).
+
+    Returns:
+        ``{"equations": [(heading, explanation, MathML)], "sweep": dict, "sweep_png": str}``
+        (plain data: it crosses a process boundary).
+    """
+    from xsarm_twist.analysis import plots
+
+    model = model or px100_model()
+    if sweep is None:
+        from xsarm_twist.analysis.sweep import run_sweep
+
+        sweep = run_sweep(model=model).as_dict()
+    png = plots.plot_sweep(sweep, Path(out_dir) / "sweep.png")
+    return {"equations": _equations(model), "sweep": sweep, "sweep_png": str(png)}
+
+
+def _draw(kind: str, args: tuple, kwargs: dict) -> str:
+    """Draw one figure by name (runs in this process or in a :class:`ReportWorker`)."""
+    from xsarm_twist.analysis import plots
+
+    return str(getattr(plots, kind)(*args, **kwargs))
+
+
+class ReportWorker:
+    """One helper process that prepares a report's recording-independent parts and draws figures.
+
+    Start it before a run (it imports matplotlib and sympy and derives J_s while the run goes),
+    pass it to :func:`write_report`, then :meth:`close` it. Uses the ``spawn`` start method: no
+    state of a running ROS process is inherited. Any failure in it falls back to drawing here.
+
+    Args:
+        out_dir: Folder of the report.
+        model: The robot (default PX100).
+    """
+
+    def __init__(self, out_dir: str | Path, model: RobotModel | None = None):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        self.static: Future = self._pool.submit(static_parts, str(out_dir), model)
+
+    def draw(self, kind: str, *args, **kwargs) -> Future:
+        """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments)."""
+        return self._pool.submit(_draw, kind, args, kwargs)
+
+    def close(self) -> None:
+        """Stop the process (pending work is cancelled)."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> ReportWorker:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _result(fut: Future | None, fallback):
+    if fut is not None:
+        try:
+            return fut.result(timeout=120)
+        except Exception:  # a broken helper process: draw here instead
+            pass
+    return fallback()
 
 
 # ------------------------------------------------------------------------------ entry point
 def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: str | Path, *,
                  sweep: dict | None = None, animation: str | Path | None = None,
-                 model: RobotModel | None = None) -> Path:
+                 model: RobotModel | None = None, worker: ReportWorker | None = None) -> Path:
     """Write ``out_dir/report.html`` (self-contained) and its PNGs; return the HTML's path.
 
     Args:
@@ -403,15 +487,16 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
         summary: The ``summary.json`` dict (from the demo or :func:`~xsarm_twist.analysis.analyze.analyze_recording`);
             its ``estimators``, ``qdot_sources`` and ``timing`` blocks are computed when absent
             (the dict itself is not modified).
-        series: ``{summary["estimator"]: main series, "classroom": timer baseline}``.
+        series: ``{summary["estimator"]: main series, "classroom": classroom_timer baseline}``.
         out_dir: Folder for report.html and the PNGs.
         sweep: A sweep result dict (``SweepResult.as_dict()``); default ``summary["sweep"]``, else a
             quick sweep on the servo model (~0.3 s).
         animation: A GIF to embed (from :func:`~xsarm_twist.analysis.animation.animate_series`).
         model: The robot (default PX100).
+        worker: A :class:`ReportWorker` started for this folder: its prepared parts are used and
+            the figures drawn there while this process computes the rest.
     """
-    from xsarm_twist.analysis import derive
-    from xsarm_twist.analysis.mathml import method_equations
+    from xsarm_twist.analysis.mathml import MATH_FONTS, estimator_formula
 
     model = model or px100_model()
     out = Path(out_dir)
@@ -419,7 +504,39 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
     summary = dict(summary)
     est = summary["estimator"]
     main = series[est]
-    classroom = series.get("classroom")
+    timer = series.get("classroom")
+    phases, origin = list(rec.phases), rec.origin_ns
+    if sweep is None:
+        sweep = summary.get("sweep")
+
+    from xsarm_twist.core.comparison import NEAR_SINGULAR_RAD
+    from xsarm_twist.core.safety import SafetyConfig
+
+    fields = SafetyConfig.__dataclass_fields__
+    thresholds = {"safety filter slows down": float(fields["singularity_slowdown"].default),
+                  "safety filter stops": float(fields["singularity_stop"].default),
+                  "monitor flags near-singular": NEAR_SINGULAR_RAD}
+    error_series = {est: main, **({"classroom_timer": timer} if timer is not None and len(timer) else {})}
+    specs = [
+        ("plot_twist_components", (main, str(out / "twist.png"), phases, origin), {},
+         f"Each component of the twist measured from TF ({est}, line) and J_s(q) q̇ (dots), in world coordinates: "
+         "ω in rad/s, v in m/s."),
+        ("plot_errors", (error_series, str(out / "error.png"), phases, origin), {},
+         f"Size of the error over time, log scale [rad/s], [m/s]: {est} and classroom_timer (the handout's node) on "
+         "the same messages."),
+        ("plot_contributions", (main, model, str(out / "contributions.png"), phases, origin), {},
+         "Each joint's contribution J_i q̇_i (column i of J_s times q̇_i) to ω_s [rad/s] and to the tool point "
+         "velocity ṗ [m/s]: its size (left) and its signed component along the total (right; the joints' lines add "
+         "up to the dashed total)."),
+        ("plot_manipulability", (main, model, str(out / "manipulability.png"), phases, origin, thresholds), {},
+         "Yoshikawa manipulability and condition number of J_b along the path, and the elbow's distance from the "
+         "straight-arm singularity [rad] with the thresholds the safety filter and the monitor use."),
+    ]
+    # the figures go to the helper first, so that it draws while this process computes the tables
+    futures = [worker.draw(kind, *args, **kw) if worker is not None else None for kind, args, kw, _ in specs]
+    static = _result(worker.static if worker is not None and sweep is None else None,
+                     lambda: static_parts(out, model, sweep))
+
     if "estimators" not in summary or "qdot_sources" not in summary:
         from xsarm_twist.analysis.analyze import estimator_overview, known_qdot_overalls, qdot_source_overview
         from xsarm_twist.analysis.evaluate import events_from_recording
@@ -437,71 +554,60 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
 
         summary["timing"] = stream_timing(rec, model)
     timing = summary["timing"]
-    if sweep is None:
-        sweep = summary.get("sweep")
-    if sweep is None:
-        from xsarm_twist.analysis.sweep import run_sweep
+    sweep = static["sweep"]
 
-        sweep = run_sweep(model=model).as_dict()
-
-    phases, origin = list(rec.phases), rec.origin_ns
-    from xsarm_twist.core.comparison import NEAR_SINGULAR_RAD
-    from xsarm_twist.core.safety import SafetyConfig
-
-    fields = SafetyConfig.__dataclass_fields__
-    thresholds = {"safety filter slows down": float(fields["singularity_slowdown"].default),
-                  "safety filter stops": float(fields["singularity_stop"].default),
-                  "monitor flags near-singular": NEAR_SINGULAR_RAD}
-    figs = [
-        (plots.plot_twist_components(main, out / "twist.png", phases, origin),
-         f"Each component of the twist measured from TF ({est}, line) and J_s(q) q̇ (dots), in world coordinates."),
-        (plots.plot_errors({est: main, **({"classroom (10 Hz timer, Δt 0.1 s)": classroom} if classroom is not None
-                                          and len(classroom) else {})}, out / "error.png", phases, origin),
-         "Size of the error over time, log scale: ours and the handout's classroom method on the same messages."),
-        (plots.plot_contributions(main, model, out / "contributions.png", phases, origin),
-         "Each joint's contribution J_i q̇_i (column i of J_s times q̇_i) to ω_s and to the tool point velocity ṗ: "
-         "its size (left) and its signed component along the total (right; the joints' lines add up to the dashed "
-         "total)."),
-        (plots.plot_manipulability(main, model, out / "manipulability.png", phases, origin, thresholds),
-         "Yoshikawa manipulability and condition number of J_b along the path, and the elbow's distance from the "
-         "straight-arm singularity with the thresholds the safety filter and the monitor use."),
-        (plots.plot_sweep(sweep, out / "sweep.png"),
-         "RMS error against the exact twist versus sampling period for each estimator (servo model, smooth motion; "
-         "<code>xsarm-twist sweep</code>), log–log; the legend gives the fitted slopes (orders)."),
-    ]
+    figures = [_image(_result(f, lambda k=kind, a=args, kw=kw: _draw(k, a, kw)), caption)
+               for f, (kind, args, kw, caption) in zip(futures, specs)]
+    figures.append(_image(static["sweep_png"], "RMS error against the exact twist versus sampling period for each "
+                                               "estimator (servo model, smooth motion; xsarm-twist sweep), log–log, "
+                                               "[rad/s] and [m/s]; the legends give the fitted orders."))
+    if animation is not None and Path(animation).exists():
+        figures.append(_image(animation, "The arm as a stick figure (URDF chain) doing the dance; arrows: ω_s and "
+                                         "the end-effector point velocity ṗ at the gripper, v_s at the base origin."))
     min_dist = float(main.straight_arm_distance.min()) if len(main) else None
 
-    J = derive.symbolic_jacobian_space(model)
-    equations = method_equations(model, derive.format_mathml(J))
-
-    title = f"{model.name.upper()} twist report — {escape(rec.path.name)}"
-    o = summary["overall"]
-    html = [
-        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-        '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        f"<title>{title}</title><style>{_CSS}</style></head><body><main>",
-        f"<h1>{title}</h1>",
-        f"<p class=meta>Profile <b>{escape(str(summary.get('profile', '')))}</b>, estimator <b>{escape(est)}</b>, "
-        f"q̇ from <b>{escape(str(summary.get('qdot_source', '')))}</b>; {o['samples']} comparisons over "
-        f"{o['t_end'] - o['t_start']:.2f} s. Generated {datetime.datetime.now().isoformat(timespec='seconds')} by "
-        "xsarm_twist.</p>",
-        "<nav>" + "".join(f'<a href="#s{i}">{s}</a>' for i, s in enumerate(SECTIONS)) + "</nav>",
-        f'<h2 id="s0">{SECTIONS[0]}</h2>', _summary_table(summary),
-        f'<h2 id="s1">{SECTIONS[1]}</h2>',
-        *(f"<p>{escape(p)}</p>" for p in interpret(summary, timing, sweep, min_dist)),
-        f'<h2 id="s2">{SECTIONS[2]}</h2>',
-        *(_figure(p, c) for p, c in figs),
-    ]
-    if animation is not None and Path(animation).exists():
-        html.append(_figure(Path(animation), "The arm as a stick figure (URDF chain) doing the dance; arrows: ω_s and "
-                                             "the end-effector point velocity ṗ at the gripper, v_s at the base "
-                                             "origin.", mime="image/gif"))
-    html.append(f'<h2 id="s3">{SECTIONS[3]}</h2>')
-    for heading, expl, eq in equations:
-        html.append(f"<h3>{escape(heading)}</h3><p>{escape(expl)}</p><div class=eq>{eq}</div>")
-    html += [f'<h2 id="s4">{SECTIONS[4]}</h2>', _choices(rec, summary, timing, sweep),
-             f'<h2 id="s5">{SECTIONS[5]}</h2>', _recording_section(rec, summary),
-             "</main></body></html>"]
+    o, b = summary["overall"], summary["baseline_classroom"]
+    base = {p["name"]: p for p in b.get("phases", [])}
+    ests = summary.get("estimators") or {}
+    q = summary.get("qdot_sources") or {}
+    tf = timing.get("tf")
+    formulas = {}
+    for name in ests:
+        try:
+            formulas[name] = Markup(estimator_formula(name))
+        except KeyError:
+            pass
+    size = rec.path.stat().st_size if rec.path.exists() else 0
+    context = {
+        "title": f"{model.name.upper()} twist report — {rec.path.name}",
+        "css": Markup(_CSS.replace("MATHFONTS", MATH_FONTS)),
+        "summary": summary, "est": est, "o": o, "b": b,
+        "generated": datetime.datetime.now().isoformat(timespec="seconds"),
+        "sections": SECTIONS,
+        "summary_rows": [{"p": p, "b": b if p["name"] == "overall" else base.get(p["name"])}
+                         for p in [*summary["phases"], o]],
+        "ratio": _ratio, "ms": _ms,
+        "findings": interpret(summary, timing, sweep, min_dist),
+        "figures": figures,
+        "equations": [(h, e, Markup(m)) for h, e, m in static["equations"]],
+        "robot": rec.robot,
+        "topics": _topics(rec, timing),
+        "entry_points": _entry_points(),
+        "mode": _mode_settings(),
+        "ramp": timing.get("velocity_ramp"),
+        "no_velocities": rec.joint_states.velocity is None,
+        "js": timing.get("joint_states"), "tf": tf, "cw": timing.get("classroom_window"),
+        "commands_per_s": timing.get("commands_per_s"),
+        "ests": ests, "lo": ests.get(est, o),
+        "near": _nearest_sweep(sweep, tf["rate_hz"] if tf else None, est),
+        "formulas": formulas, "labels": ESTIMATOR_LABELS,
+        "qsrc": q if "positions" in q and "measured" in q else None,
+        "rec_path": str(rec.path), "size_mb": size / 1e6, "duration_s": rec.duration_s,
+        "n_messages": sum(rec.topics.values()), "mcap_profile": rec.profile, "library": rec.library,
+        "truncated": rec.truncated, "warnings": list(rec.warnings),
+        "bag": str(rec.path.parent / "metadata.yaml") if (rec.path.parent / "metadata.yaml").is_file() else None,
+        "metadata": sorted((k, str(v)) for k, v in rec.metadata.items()),
+    }
     path = out / "report.html"
-    path.write_text("\n".join(html), encoding="utf-8")
+    path.write_text(_ENV.from_string(_TEMPLATE).render(**context), encoding="utf-8")
     return path
