@@ -122,3 +122,21 @@ def test_analysis_modules_import_without_rclpy():
             + "assert not [m for m in sys.modules if m.startswith('rclpy') and sys.modules[m] is not None]\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
+
+
+def test_the_helper_processes_give_the_same_report(report, tmp_path):
+    """ReportWorker (what the demo starts before its nodes) changes where the work runs, not the result."""
+    from xsarm_twist.analysis.report import ReportWorker
+
+    _, html, rec, summary = report
+    demo = json.loads((rec.path.parent / "summary.json").read_text())
+    _, series = build_summary(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                              profile=demo["profile"])
+    with ReportWorker(tmp_path) as worker:
+        path = write_report(rec, summary, series, tmp_path, worker=worker)
+    other = path.read_text(encoding="utf-8")
+
+    def strip(text):  # the generation time differs, and so do the PNGs' bytes only if the drawing did
+        return re.sub(r"Generated [0-9T:-]+ by", "", text)
+
+    assert strip(other) == strip(html)

@@ -426,6 +426,37 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
     return {"equations": _equations(model), "sweep": sweep, "sweep_png": str(png)}
 
 
+def _warm() -> bool:
+    """Import what the figures and the estimator overview need (run in a fresh helper process)."""
+    import xsarm_twist.analysis.analyze  # noqa: F401
+    import xsarm_twist.analysis.plots  # noqa: F401
+
+    return True
+
+
+def _overviews(rec, summary: dict, main: TwistSeries, model: RobotModel) -> tuple[dict, dict]:
+    """The ``estimators`` and ``qdot_sources`` blocks of a summary that lacks them."""
+    from xsarm_twist.analysis.analyze import estimator_overview, known_qdot_overalls, qdot_source_overview
+    from xsarm_twist.analysis.evaluate import events_from_recording
+
+    est = summary["estimator"]
+    events = events_from_recording(rec, model)
+    qsrc = summary.get("qdot_source", "positions")
+    ests = summary.get("estimators")
+    if ests is None:
+        ests, _ = estimator_overview(rec, qsrc, model, events, known={est: main}, baseline=summary["baseline_classroom"])
+    qs = summary.get("qdot_sources")
+    if qs is None:
+        qs = {"estimator": est, **qdot_source_overview(rec, est, model, events, known_qdot_overalls(summary))}
+    return ests, qs
+
+
+def _overviews_from_file(path: str, robot: str, summary: dict, main: TwistSeries, model: RobotModel | None):
+    from xsarm_twist.analysis.recording import read_recording
+
+    return _overviews(read_recording(path, robot=robot, require=()), summary, main, model or px100_model())
+
+
 def _draw(kind: str, args: tuple, kwargs: dict) -> str:
     """Draw one figure by name (runs in this process or in a :class:`ReportWorker`)."""
     from xsarm_twist.analysis import plots
@@ -434,11 +465,13 @@ def _draw(kind: str, args: tuple, kwargs: dict) -> str:
 
 
 class ReportWorker:
-    """One helper process that prepares a report's recording-independent parts and draws figures.
+    """Two helper processes that prepare a report's recording-independent parts and draw figures.
 
-    Start it before a run (it imports matplotlib and sympy and derives J_s while the run goes),
-    pass it to :func:`write_report`, then :meth:`close` it. Uses the ``spawn`` start method: no
-    state of a running ROS process is inherited. Any failure in it falls back to drawing here.
+    Start it before a run: one process imports sympy and derives J_s, runs the sweep and plots it,
+    the other imports matplotlib and the analysis, while the run goes. Pass it to
+    :func:`write_report`, which hands it the figures and the estimator overview, then
+    :meth:`close` it. Uses the ``spawn`` start method: no state of a running ROS process is
+    inherited. Any failure in it falls back to doing the work in the calling process.
 
     Args:
         out_dir: Folder of the report.
@@ -449,8 +482,14 @@ class ReportWorker:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"))
         self.static: Future = self._pool.submit(static_parts, str(out_dir), model)
+        self._warm = self._pool.submit(_warm)  # the second process starts now, not when the run is over
+
+    def overviews(self, rec_path: str | Path, robot: str, summary: dict, main: TwistSeries,
+                  model: RobotModel | None = None) -> Future:
+        """Submit the estimator and q̇-source overviews of a recording (read again in the helper)."""
+        return self._pool.submit(_overviews_from_file, str(rec_path), robot, summary, main, model)
 
     def draw(self, kind: str, *args, **kwargs) -> Future:
         """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments)."""
@@ -532,23 +571,17 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
          "Yoshikawa manipulability and condition number of J_b along the path, and the elbow's distance from the "
          "straight-arm singularity [rad] with the thresholds the safety filter and the monitor use."),
     ]
-    # the figures go to the helper first, so that it draws while this process computes the tables
+    # the overview and the figures go to the helpers first, so that they work while this process
+    # computes the rest
+    need_overview = "estimators" not in summary or "qdot_sources" not in summary
+    overview = (worker.overviews(rec.path, rec.robot, summary, main, model)
+                if worker is not None and need_overview else None)
     futures = [worker.draw(kind, *args, **kw) if worker is not None else None for kind, args, kw, _ in specs]
     static = _result(worker.static if worker is not None and sweep is None else None,
                      lambda: static_parts(out, model, sweep))
-
-    if "estimators" not in summary or "qdot_sources" not in summary:
-        from xsarm_twist.analysis.analyze import estimator_overview, known_qdot_overalls, qdot_source_overview
-        from xsarm_twist.analysis.evaluate import events_from_recording
-
-        events = events_from_recording(rec, model)
-        qsrc = summary.get("qdot_source", "positions")
-        if "estimators" not in summary:
-            summary["estimators"], _ = estimator_overview(rec, qsrc, model, events, known={est: main},
-                                                          baseline=summary["baseline_classroom"])
-        if "qdot_sources" not in summary:
-            summary["qdot_sources"] = {"estimator": est, **qdot_source_overview(rec, est, model, events,
-                                                                                known_qdot_overalls(summary))}
+    if need_overview:
+        summary["estimators"], summary["qdot_sources"] = _result(overview,
+                                                                 lambda: _overviews(rec, summary, main, model))
     if not summary.get("timing"):
         from xsarm_twist.analysis.timing import stream_timing
 

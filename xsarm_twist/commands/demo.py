@@ -162,9 +162,6 @@ def format_table(summary: dict) -> str:
 
 def run(args) -> int:
     _ensure_local_dds()
-    from xsarm_twist.analysis.evaluate import build_summary
-    from xsarm_twist.analysis.recording import RecordingError, read_recording
-    from xsarm_twist.core.choreography import DanceError
 
     def progress(phase, elapsed, total, n):
         if not args.json and sys.stderr.isatty():
@@ -174,6 +171,31 @@ def run(args) -> int:
     if not args.json:
         print(f"xsarm-twist demo: profile {args.profile}, {'fast (sim clock)' if args.fast else 'real time'}, "
               f"output {args.out}", file=sys.stderr)
+    worker = _start_report_worker(args)
+    try:
+        return _run(args, progress, worker)
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _start_report_worker(args):
+    """The report's helper process, started before the nodes so it works while they run (None: no report)."""
+    if args.no_report:
+        return None
+    try:
+        from xsarm_twist.analysis.report import ReportWorker
+
+        return ReportWorker(args.out)
+    except Exception:  # no jinja2/matplotlib, or no process to spare: the report is drawn in this process
+        return None
+
+
+def _run(args, progress, worker) -> int:
+    from xsarm_twist.analysis.evaluate import build_summary
+    from xsarm_twist.analysis.recording import RecordingError, read_recording
+    from xsarm_twist.core.choreography import DanceError
+
     try:
         facts = run_pipeline(args, progress)
     except (DanceError, FileNotFoundError, ValueError) as exc:
@@ -194,6 +216,14 @@ def run(args) -> int:
     summary["run"] = facts
     out = Path(args.out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    if not args.json:  # the table first: the report takes a moment more
+        print(format_table(summary))
+        print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
+              f"{facts['live_comparisons']} live comparisons; safety filter: "
+              f"{facts['filter_flags'] or 'no interventions'}")
+        if facts["stop_events"]:
+            print(f"mechanical stops hit: {facts['stop_events']}")
+        sys.stdout.flush()
     report_path = None
     if not args.no_report:
         try:
@@ -201,14 +231,9 @@ def run(args) -> int:
         except ImportError:
             write_report = None
         if write_report is not None:
-            report_path = write_report(rec, summary, series, out)
+            report_path = write_report(rec, summary, series, out, worker=worker)
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
         return 0
-    print(format_table(summary))
-    print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
-          f"{facts['live_comparisons']} live comparisons; safety filter: {facts['filter_flags'] or 'no interventions'}")
-    if facts["stop_events"]:
-        print(f"mechanical stops hit: {facts['stop_events']}")
     print(f"wrote {out / 'run.mcap'} and {out / 'summary.json'}" + (f" and {report_path}" if report_path else ""))
     return 0
