@@ -1,11 +1,12 @@
 """``xsarm-twist demo``: the whole course pipeline on the embedded PX100, end to end.
 
-Starts, in one process over real ROS 2: the arm simulator (``xs_sdk`` contract), the state
-publisher (``robot_state_publisher`` contract), the twist monitor, the dance commander and the MCAP
+Starts, in one process over real ROS 2: the arm simulator (xs_sdk contract), the state
+publisher (robot_state_publisher contract), the twist monitor, the dance commander and the MCAP
 recorder; plays the dance with a live progress line; then re-evaluates the recording with the
-monitor's estimator and with the handout's classroom method and prints both, phase by phase.
-Writes ``DIR/run.mcap`` and ``DIR/summary.json`` (and ``DIR/report.html`` where the report
-module is available).
+monitor's estimator and with classroom_timer (the handout's node: a 10 Hz timer, fixed 0.1 s)
+and prints both, phase by phase, the table first. DIR becomes a rosbag2 bag folder (run.mcap
+and metadata.yaml: ros2 bag info/play DIR opens it) and gets summary.json and report.html with
+its PNGs (twist, error, contributions, manipulability, sweep).
 """
 
 from __future__ import annotations
@@ -22,11 +23,18 @@ from xsarm_twist.commands.common import add_twist_options
 PROFILES = ("hardware", "interbotix-sim", "ideal")
 
 
+def _description() -> str:
+    """The module docstring for --help: its summary and its whole first paragraph, unwrapped."""
+    summary, body = __doc__.split("\n\n", 2)[:2]
+    text = summary.split(": ", 1)[1] + " " + " ".join(body.split())
+    return text[:1].upper() + text[1:]
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "demo",
         help="run the handout dance on the embedded PX100 and report the twist error",
-        description=__doc__.splitlines()[0].split(": ", 1)[1] + " " + " ".join(__doc__.splitlines()[2:5]),
+        description=_description(),
     )
     p.add_argument("--profile", choices=PROFILES, default="hardware",
                    help="simulator profile: the real arm as far as known (default), the Interbotix simulator, "
@@ -131,7 +139,7 @@ def format_table(summary: dict) -> str:
     """The per-phase error table, ours beside the classroom baseline."""
     base = {p["name"]: p for p in summary["baseline_classroom"]["phases"]}
     head = (f"{'phase':<12} {'t [s]':>11} {'n':>5} | {'RMS err ω':>10} {'max ω':>9} {'rel ω':>7} "
-            f"{'RMS err v':>10} {'max v':>9} {'rel v':>7} | {'classroom rel ω':>15} {'rel v':>7}")
+            f"{'RMS err v':>10} {'max v':>9} {'rel v':>7} | {'classroom_timer rel ω':>21} {'rel v':>7}")
     lines = [head, "-" * len(head)]
 
     from xsarm_twist.analysis.metrics import format_percent as pct
@@ -143,9 +151,10 @@ def format_table(summary: dict) -> str:
             f"{p['name']:<12} {p['t_start']:5.2f}–{p['t_end']:5.2f} {p['samples']:>5} | "
             f"{_fmt(p['rms_error_angular']):>10} {_fmt(p['max_error_angular']):>9} {pct(p['relative_error_angular']):>7} "
             f"{_fmt(p['rms_error_linear']):>10} {_fmt(p['max_error_linear']):>9} {pct(p['relative_error_linear']):>7} | "
-            f"{pct(b['relative_error_angular']) if b else '—':>15} {pct(b['relative_error_linear']) if b else '—':>7}"
+            f"{pct(b['relative_error_angular']) if b else '—':>21} {pct(b['relative_error_linear']) if b else '—':>7}"
         )
-    lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist")
+    lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist; classroom_timer = the "
+                 "handout's node (10 Hz timer, fixed Δt = 0.1 s) on the same messages")
     rv = summary.get("with_reported_velocities")
     if rv and rv.get("relative_error_angular") is not None:
         lines.append(f"with the joint velocities the servos report instead of the position secant: rel ω "
@@ -156,7 +165,7 @@ def format_table(summary: dict) -> str:
     imp = summary.get("improvement_over_classroom") or {}
     if imp.get("angular") and imp.get("linear"):
         lines.append(f"{summary['estimator']} is {imp['angular']:.0f}× (ω) and {imp['linear']:.0f}× (v) "
-                     f"more accurate than the classroom method on the same recording")
+                     f"more accurate than classroom_timer on the same recording")
     return "\n".join(lines)
 
 
