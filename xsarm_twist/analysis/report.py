@@ -73,6 +73,7 @@ math{font-family:MATHFONTS;font-size:1.1em}
 math[display="block"]{margin:.45em 0}
 math.wide{font-size:.98em}
 mtd{padding:.28em .55em}
+math.wide mtd{padding:.5em .5em}
 .warn{color:#8a4b00}
 code{background:#f3f5f7;padding:0 .25em;border-radius:3px}
 nav a{margin-right:1em}
