@@ -1,7 +1,8 @@
 # xsarm_twist: every target bootstraps what it needs into .venv on first use.
 #   make demo    run the embedded PX100 through the handout dance and print the error table
 #   make test    run the test suite (what CI runs)
-#   make bench   measure speed against Pinocchio and modern_robotics; writes bench/results.json
+#   make bench   measure speed against Pinocchio and modern_robotics, and make demo itself; writes
+#                runs/bench/results.json (UPDATE_README=1 also rewrites README's speed section)
 #   make lint    ruff with a Python 3.10 target, and a python3.10 syntax check where one exists
 #   make clean   remove .venv and build leftovers
 
@@ -34,7 +35,7 @@ help:
 	@echo "make demo   - run the PX100 dance on the embedded simulator and print the error table"
 	@echo "make test   - run the tests (bootstraps .venv on first use)"
 	@echo "make test-py310 - core and sim tests on Python 3.10 with Humble's numpy 1.21 (if a 3.10 exists)"
-	@echo "make bench  - benchmarks; writes bench/results.json"
+	@echo "make bench  - benchmarks; writes runs/bench/results.json (UPDATE_README=1: also the README's table)"
 	@echo "make lint   - ruff (py310 target) and a Python 3.10 syntax check"
 	@echo "make clean  - remove .venv"
 
@@ -84,7 +85,7 @@ test-py310:
 	    --deselect tests/core/test_imports_without_ros.py::test_core_sim_analysis_import_without_ros; fi
 
 bench: env
-	@$(PY) bench/run.py
+	@$(PY) bench/run.py $(if $(UPDATE_README),--update-readme)
 
 lint: env
 	@$(VENV)/bin/ruff check xsarm_twist tests bench tools

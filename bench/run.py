@@ -1,11 +1,16 @@
-"""``make bench``: every benchmark side by side in one run; writes bench/results.json and a table.
+"""``make bench``: every benchmark side by side in one run; writes runs/bench/results.json and a table.
 
 Single-threaded BLAS (set before numpy is imported) so that per-call numbers compare like with
 like. Speed targets are read from these numbers, never asserted in tests.
+
+Measuring leaves the tracked files alone: the results go to ``runs/bench/`` (ignored by git).
+Only with ``--update-readme`` (``make bench UPDATE_README=1``) are the README's speed section and
+the published ``bench/results.json`` rewritten from this run.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -21,6 +26,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import demo_bench  # noqa: E402
 import kinematics as kin_bench  # noqa: E402
 import ros_bench  # noqa: E402
 
@@ -58,6 +64,13 @@ def table(results: dict) -> str:
     lines.append(f"| simulator (arm + state publisher, 100 Hz) real-time factor, --fast | {sim['real_time_factor']:.1f}× |")
     lines.append(f"| `xsarm-twist demo --fast` wall time incl. start-up (handout dance, 11 s) | "
                  f"{r['demo_fast']['wall_s_best']:.2f} s |")
+    d = results.get("demo")
+    if d:
+        w, n = d["with_report"], d["without_report"]
+        lines.append(f"| `make demo` (`demo --fast`, report included), median of {d['repeats']}: table on screen / "
+                     f"done | {w['table_s_median']:.2f} / {w['total_s_median']:.2f} s |")
+        lines.append(f"| `demo --fast --no-report`, median of {d['repeats']}; the report's share | "
+                     f"{n['total_s_median']:.2f} s; {d['report_s_median']:.2f} s |")
     for key in ("latency_100hz", "latency_1000hz"):
         lat = r[key]
         if lat.get("p50_ms") is not None:
@@ -74,14 +87,18 @@ def table(results: dict) -> str:
 
 
 README = HERE.parent / "README.md"
-START, END = "<!-- bench:start (written by `make bench` from bench/results.json) -->", "<!-- bench:end -->"
+PUBLISHED = HERE / "results.json"
+OUT_DIR = HERE.parent / "runs" / "bench"
+START = "<!-- bench:start (written by `make bench UPDATE_README=1` from bench/results.json) -->"
+END = "<!-- bench:end -->"
+_OLD_START = "<!-- bench:start (written by `make bench` from bench/results.json) -->"
 
 
 def update_readme(results: dict) -> bool:
     """Rewrite the README's speed section between its markers from these results."""
     if not README.exists():
         return False
-    text = README.read_text()
+    text = README.read_text().replace(_OLD_START, START)
     if START not in text or END not in text:
         return False
     m = results["machine"]
@@ -97,22 +114,35 @@ def update_readme(results: dict) -> bool:
     return True
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="every benchmark in one run")
+    p.add_argument("--update-readme", action="store_true",
+                   help="also rewrite README.md's speed section and the published bench/results.json")
+    p.add_argument("--demo-repeats", type=int, default=5, help="demo runs with and without the report (default 5)")
+    args = p.parse_args(argv)
     t0 = time.perf_counter()
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
     print("bench: kinematics (ours vs Pinocchio vs modern_robotics) ...", file=sys.stderr, flush=True)
     results["kinematics"] = kin_bench.run()
     print("bench: ROS pipeline ...", file=sys.stderr, flush=True)
     results["ros"] = ros_bench.run()
+    print(f"bench: make demo, {args.demo_repeats} runs with the report and {args.demo_repeats} without ...",
+          file=sys.stderr, flush=True)
+    results["demo"] = demo_bench.run(args.demo_repeats)
     ratios = dict(results["kinematics"].get("ratios", {}))
     ratios["simulator_real_time_factor"] = results["ros"]["simulator"]["real_time_factor"]
     results["ratios"] = ratios
     results["wall_s"] = time.perf_counter() - t0
-    out = HERE / "results.json"
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    out = OUT_DIR / "results.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(table(results))
-    if update_readme(results):
-        print(f"updated the speed section of {README}")
+    if args.update_readme:
+        PUBLISHED.write_text(json.dumps(results, indent=2) + "\n")
+        if update_readme(results):
+            print(f"updated the speed section of {README} and {PUBLISHED}")
+    else:
+        print("(README and bench/results.json left alone: make bench UPDATE_README=1 rewrites them)")
     print(f"\nmachine: {results['machine']['cpu']} ({results['machine']['cores']} cores), "
           f"Python {results['machine']['python']}; wrote {out}")
     return 0
