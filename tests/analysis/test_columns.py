@@ -110,3 +110,26 @@ def test_columns_command(capsys):
     assert code == 0 and "+100.0%" in out
     code, _, err = run_cli(capsys, "columns", "--q", 0, 0, 0)
     assert code == 2 and "needs 4 values" in err and err.count("\n") == 1
+
+
+def test_columns_into_a_closed_pipe_ends_quietly():
+    """`xsarm-twist columns | head -1`: no BrokenPipeError traceback, exit status 0.
+
+    The reading end is closed before the command writes anything, so its first write meets a
+    closed pipe whatever the output's size (what head does once it has its lines).
+    """
+    import os
+    import subprocess
+    import sys
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "xsarm_twist.cli", "columns", "--q", "0", "0.1", "0.2", "0.3",
+                               "--qdot", "0.1", "0.2", "0.3", "0.4"], stdout=write_end, stderr=subprocess.PIPE,
+                              timeout=60)
+    finally:
+        os.close(write_end)
+    err = proc.stderr.decode()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err

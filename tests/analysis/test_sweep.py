@@ -75,3 +75,18 @@ def test_sweep_command(capsys, tmp_path):
     assert code == 2 and "choose from" in err
     code, _, err = run_cli(capsys, "sweep", "--rates", "10")
     assert code == 2 and "at least two rates" in err
+
+
+def test_rates_and_estimators_take_spaces_or_commas(capsys):
+    """`--rates 10 100` (as --q takes its values) and `--rates 10,100` are the same sweep."""
+    spaced = run_cli(capsys, "sweep", "--rates", "20", "40", "--duration", 1, "--estimators", "classroom",
+                     "log_midpoint", "--json")
+    commas = run_cli(capsys, "sweep", "--rates", "20,40", "--duration", 1, "--estimators", "classroom,log_midpoint",
+                     "--json")
+    assert spaced[0] == commas[0] == 0
+    a, b = json.loads(spaced[1]), json.loads(commas[1])
+    assert a["rates_hz"] == b["rates_hz"] == [20.0, 40.0] and a["slopes"] == b["slopes"]
+    code, _, err = run_cli(capsys, "sweep", "--rates", "10", "abc")
+    assert code == 2 and "'abc' is not a rate" in err and "Traceback" not in err
+    code, _, err = run_cli(capsys, "sweep", "--rates", "10", "10")
+    assert code == 2 and "at least two rates" in err and err.count("\n") == 1

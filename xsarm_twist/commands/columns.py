@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from xsarm_twist.commands.common import finite_float, joint_values
 
@@ -123,5 +124,10 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     r = compute(args.q, args.qdot)
-    print(json.dumps(r) if args.json else _table(r))
+    try:
+        print(json.dumps(r) if args.json else _table(r), flush=True)
+    except BrokenPipeError:  # `xsarm-twist columns | head`: the reader has what it wanted
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
     return 0

@@ -11,7 +11,8 @@ kinks hide the estimators' orders (see xsarm_twist.analysis.sweep).
 Examples::
 
     xsarm-twist sweep
-    xsarm-twist sweep --rates 10,30,100,300 --estimators log_midpoint,classroom --json
+    xsarm-twist sweep --rates 10 30 100 300 --estimators log_midpoint classroom --json
+    xsarm-twist sweep --rates 10,30,100,300          # commas work too
     xsarm-twist sweep --out runs/sweep       # also writes sweep.png and sweep.json
 """
 
@@ -22,25 +23,31 @@ import sys
 
 
 def _rates(text: str) -> list[float]:
+    """One --rates token: a rate or a comma-separated list of rates [Hz], each in (0, 10000]."""
     import math
 
     try:
         values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of rates [Hz]") from None
-    if len(values) < 2 or any(not (math.isfinite(v) and 0 < v <= 10000) for v in values):
-        raise argparse.ArgumentTypeError(f"need at least two rates in (0, 10000] Hz, got {text!r}")
-    return sorted(set(values))
+        raise argparse.ArgumentTypeError(f"{text!r} is not a rate [Hz] (give them as 10 100 or 10,100)") from None
+    if not values or any(not (math.isfinite(v) and 0 < v <= 10000) for v in values):
+        raise argparse.ArgumentTypeError(f"rates must be in (0, 10000] Hz, got {text!r}")
+    return values
 
 
 def _estimators(text: str) -> list[str]:
+    """One --estimators token: a name or a comma-separated list of names."""
     from xsarm_twist.core.estimators import ESTIMATORS
 
     names = [x.strip() for x in text.split(",") if x.strip()]
     bad = [n for n in names if n not in ESTIMATORS]
     if bad or not names:
         raise argparse.ArgumentTypeError(f"unknown estimator(s) {bad or text!r}; choose from {','.join(ESTIMATORS)}")
-    return list(dict.fromkeys(names))
+    return names
+
+
+def _flat(tokens) -> list | None:
+    return None if tokens is None else [x for t in tokens for x in t]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -50,10 +57,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="estimator error vs sampling rate on the servo model, with fitted orders",
         description=" ".join(__doc__.split("\n\n")[1].split()),
     )
-    p.add_argument("--rates", type=_rates, default=None, metavar="R1,R2,...",
-                   help="pose sampling rates [Hz] (default 10,20,50,100,200)")
-    p.add_argument("--estimators", type=_estimators, default=None, metavar="E1,E2,...",
-                   help="estimators (default: all of log_midpoint,midpoint_inverse,central,classroom)")
+    p.add_argument("--rates", type=_rates, nargs="+", action="extend", default=None, metavar="HZ",
+                   help="pose sampling rates [Hz], at least two, as 10 100 or 10,100 (default 10 20 50 100 200)")
+    p.add_argument("--estimators", type=_estimators, nargs="+", action="extend", default=None, metavar="NAME",
+                   help="estimators, as log_midpoint classroom or log_midpoint,classroom "
+                        "(default: all of log_midpoint, midpoint_inverse, central, classroom)")
     p.add_argument("--duration", type=float, default=4.0, metavar="S", help="length of the motion [s] (default 4)")
     p.add_argument("--out", metavar="DIR", default=None, help="also write DIR/sweep.png and DIR/sweep.json")
     p.add_argument("--json", action="store_true", help="print one JSON object (slopes and the table)")
@@ -65,14 +73,17 @@ def format_table(d: dict) -> str:
     lines = [f"RMS error against the exact twist, {d['duration_s']:g} s smooth motion "
              f"(RMS |w_s| {d['rms_twist_angular']:.3g} rad/s, |v_s| {d['rms_twist_linear']:.3g} m/s)", ""]
     rates = d["rates_hz"]
-    head = f"  {'estimator':<17}" + "".join(f"{f'{r:g} Hz':>22}" for r in rates) + f"{'slope':>8}{'expected':>10}"
+    head = (f"  {'estimator':<17}" + "".join(f"{f'{r:g} Hz':>22}" for r in rates)
+            + f"{'slope':>8}{'ω':>6}{'v':>6}{'expected':>10}")
     lines += [head, f"  {'':<17}" + "".join(f"{'w [rad/s] / v [m/s]':>22}" for _ in rates), "  " + "-" * (len(head) - 2)]
     for name in d["estimators"]:
         rows = {r["rate_hz"]: r for r in d["table"] if r["estimator"] == name}
         cells = "".join(f"{rows[r]['rms_error_angular']:>11.3g}/{rows[r]['rms_error_linear']:<10.3g}" for r in rates)
         exp = d["expected_order"].get(name)
-        lines.append(f"  {name:<17}{cells}{d['slopes'][name]:>8.2f}{exp if exp is not None else '—':>10}")
-    lines.append("  slope: least-squares fit of log RMS relative error vs log dt (1 = first order, 2 = second)")
+        lines.append(f"  {name:<17}{cells}{d['slopes'][name]:>8.2f}{d['slopes_angular'][name]:>6.2f}"
+                     f"{d['slopes_linear'][name]:>6.2f}{exp if exp is not None else '—':>10}")
+    lines.append("  slope: least-squares fit of log RMS relative error vs log dt (1 = first order, 2 = second); ω, v: "
+                 "the same per part (the report's sweep plot shows these)")
     return "\n".join(lines)
 
 
@@ -86,9 +97,14 @@ def run(args: argparse.Namespace) -> int:
     def progress(line: str) -> None:
         print(f"xsarm-twist sweep: {line}", file=sys.stderr, flush=True)
 
+    rates = sorted(set(_flat(args.rates) or DEFAULT_RATES))
+    estimators = list(dict.fromkeys(_flat(args.estimators) or ESTIMATORS))
+    if len(rates) < 2:
+        print(f"xsarm-twist sweep: error: --rates needs at least two rates (different ones) to fit an order, got {rates}",
+              file=sys.stderr)
+        return 2
     try:
-        result = run_sweep(args.rates or DEFAULT_RATES, args.estimators or ESTIMATORS, args.duration,
-                           progress=progress)
+        result = run_sweep(rates, estimators, args.duration, progress=progress)
     except ValueError as exc:
         print(f"xsarm-twist sweep: error: {exc}", file=sys.stderr)
         return 2
