@@ -153,8 +153,8 @@ def format_table(summary: dict) -> str:
             f"{_fmt(p['rms_error_linear']):>10} {_fmt(p['max_error_linear']):>9} {pct(p['relative_error_linear']):>7} | "
             f"{pct(b['relative_error_angular']) if b else '—':>21} {pct(b['relative_error_linear']) if b else '—':>7}"
         )
-    lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist; classroom_timer = the "
-                 "handout's node (10 Hz timer, fixed Δt = 0.1 s) on the same messages")
+    lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist")
+    lines.append("classroom_timer: the handout's node (10 Hz timer, fixed Δt = 0.1 s) on the same messages")
     rv = summary.get("with_reported_velocities")
     if rv and rv.get("relative_error_angular") is not None:
         lines.append(f"with the joint velocities the servos report instead of the position secant: rel ω "
