@@ -93,7 +93,12 @@ def test_animation_is_a_small_gif(series, tmp_path):
     assert gif_frame_count(path) == 6
     assert path.stat().st_size < 2_000_000
     with Image.open(path) as im:
-        assert im.size == (480, 400)
+        assert im.size == (800, 640)  # legible at its size: 11-13 pt text at 100 dpi
         assert 600 <= im.info["duration"] <= 1000  # real time: 4 s over 5 frame intervals
+        # the first frame (all a still view shows) has its arrows: pixels of ω_s's red and ṗ's blue
+        rgb = np.asarray(im.convert("RGB"), dtype=int)
+    for colour in ((0xD6, 0x27, 0x28), (0x1F, 0x77, 0xB4)):
+        near = np.abs(rgb - np.array(colour)).sum(axis=2) < 60
+        assert near.sum() > 100, colour
     with pytest.raises(ValueError, match="empty"):
         animate_series(TwistSeries.empty(), tmp_path / "x.gif")

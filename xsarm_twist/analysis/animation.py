@@ -186,9 +186,12 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
         frames.append(Image.fromarray(rgba[..., :3].copy()))
     # one palette for all frames, from a strip of frames spread over the clip (so every arrow colour is in it)
     picks = frames[:: max(1, len(frames) // 8)]
-    strip = Image.new("RGB", (SIZE_PX[0] * len(picks), SIZE_PX[1]))
+    strip = Image.new("RGB", (SIZE_PX[0] * (len(picks) + 1), SIZE_PX[1]), "white")
     for i, f in enumerate(picks):
         strip.paste(f, (SIZE_PX[0] * i, 0))
+    # swatches of the arrow and arm colours: thin lines alone would be merged into greys by the quantizer
+    for k, colour in enumerate(("#d62728", "#1f77b4", "#333333", "#999999")):
+        strip.paste(colour, (SIZE_PX[0] * len(picks), 150 * k, SIZE_PX[0] * (len(picks) + 1), 150 * (k + 1)))
     palette = strip.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
     gif = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     span = float(t[-1] - t[0])
