@@ -114,8 +114,8 @@ def test_interpretation_follows_the_numbers(report):
 
 
 def test_analysis_modules_import_without_rclpy():
-    mods = ["analyze", "animation", "columns", "derive", "mathml", "plots", "report", "singularities", "sweep",
-            "timing"]
+    mods = ["analyze", "animation", "bag_metadata", "columns", "derive", "mathml", "plots", "recording", "report",
+            "singularities", "sweep", "timing"]
     code = ("import sys; sys.modules['rclpy'] = None\n"
             + "".join(f"import xsarm_twist.analysis.{m}\n" for m in mods)
             + "import xsarm_twist.commands.analyze, xsarm_twist.commands.sweep, xsarm_twist.commands.derive\n"
