@@ -131,3 +131,54 @@ def test_the_demo_folder_is_a_rosbag2_bag(demo_run):
         start = datetime.datetime.fromtimestamp(r.start_time * 1e-9, datetime.timezone.utc)
         assert start.year >= 2024
         assert math.isclose(stamps[0], r.start_time * 1e-9, abs_tol=1.0)
+
+
+def _write_rosbags_bag(folder, n: int = 60) -> None:
+    """A bag as rosbag2 itself lays it out, written by rosbags' Writer (format 9, storage mcap)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    Header = ts.types["std_msgs/msg/Header"]
+    JointState = ts.types["sensor_msgs/msg/JointState"]
+    TFMessage = ts.types["tf2_msgs/msg/TFMessage"]
+    Stamped = ts.types["geometry_msgs/msg/TransformStamped"]
+    Transform = ts.types["geometry_msgs/msg/Transform"]
+    Vector3 = ts.types["geometry_msgs/msg/Vector3"]
+    Quaternion = ts.types["geometry_msgs/msg/Quaternion"]
+    import numpy as np
+
+    def tf(ns, parent, child, z):
+        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return Stamped(header=Header(stamp=stamp, frame_id=parent), child_frame_id=child,
+                       transform=Transform(translation=Vector3(x=0.0, y=0.0, z=z),
+                                           rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        js = w.add_connection("/px100/joint_states", JointState.__msgtype__, typestore=ts)
+        tfc = w.add_connection("/tf", TFMessage.__msgtype__, typestore=ts)
+        for k in range(n):
+            ns = T0_NS + k * DT_NS
+            stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            msg = JointState(header=Header(stamp=stamp, frame_id=""), name=["waist", "shoulder", "elbow",
+                                                                            "wrist_angle"],
+                             position=np.array([0.01 * k, 0.0, 0.0, 0.0]), velocity=np.zeros(0),
+                             effort=np.zeros(0))
+            w.write(js, ns, ts.serialize_cdr(msg, JointState.__msgtype__))
+            w.write(tfc, ns, ts.serialize_cdr(TFMessage(transforms=[tf(ns, "world", "px100/base_link", 0.0)]),
+                                              TFMessage.__msgtype__))
+
+
+def test_a_bag_that_rosbag2_lays_out_is_read_through_its_folder(tmp_path):
+    """What ``ros2 bag record -s mcap`` writes: a folder, metadata.yaml naming <folder>_0.mcap."""
+    from xsarm_twist.analysis.recording import read_recording
+
+    bag = tmp_path / "rosbag2_2026_12_16-09_00_00"
+    _write_rosbags_bag(bag)
+    info = read_bag_metadata(bag)
+    assert info["storage_identifier"] == "mcap" and info["version"] == 9
+    [inp] = resolve_recordings([bag])
+    assert inp.mcap.parent == bag and inp.mcap.suffix == ".mcap" and inp.label == bag.name
+    rec = read_recording(bag)
+    assert len(rec.joint_states) == 60 and len(rec.tf) == 60
+    assert rec.joint_states.position[5, 0] == pytest.approx(0.05)
