@@ -140,3 +140,14 @@ def test_the_helper_processes_give_the_same_report(report, tmp_path):
         return re.sub(r"Generated [0-9T:-]+ by", "", text)
 
     assert strip(other) == strip(html)
+
+
+def test_a_helper_closed_before_the_report_leaves_no_process(tmp_path):
+    """A run that ends early (a refused dance) closes the helpers while they still work: they are ended."""
+    from xsarm_twist.analysis.report import ReportWorker
+
+    worker = ReportWorker(tmp_path)
+    procs = list(worker._pool._processes.values())
+    assert procs and all(p.is_alive() for p in procs)
+    worker.close()
+    assert not any(p.is_alive() for p in procs)

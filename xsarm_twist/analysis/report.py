@@ -497,8 +497,17 @@ class ReportWorker:
         return self._pool.submit(_draw, kind, args, kwargs)
 
     def close(self) -> None:
-        """Stop the process (pending work is cancelled)."""
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        """Stop the processes: queued work is cancelled, and work still running (a run that ended
+        early, before the report) is ended by terminating the helper processes, ours by pid."""
+        busy = not (self.static.done() and self._warm.done())
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())  # shutdown forgets them
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        if busy:
+            for proc in procs:
+                if proc.is_alive():
+                    proc.terminate()
+        for proc in procs:
+            proc.join(timeout=10)
 
     def __enter__(self) -> ReportWorker:
         return self
