@@ -427,6 +427,16 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
     return {"equations": _equations(model), "sweep": sweep, "sweep_png": str(png)}
 
 
+def _lower_priority() -> None:
+    """Initializer of the helper processes: run at a lower CPU priority than the nodes (POSIX nice 10)."""
+    import os
+
+    try:
+        os.nice(10)
+    except (AttributeError, OSError):  # no nice() on this platform: run at normal priority
+        pass
+
+
 def _warm() -> bool:
     """Import what the figures and the estimator overview need (run in a fresh helper process)."""
     import xsarm_twist.analysis.analyze  # noqa: F401
@@ -469,7 +479,8 @@ class ReportWorker:
     """Two helper processes that prepare a report's recording-independent parts and draw figures.
 
     Start it before a run: one process imports sympy and derives J_s, runs the sweep and plots it,
-    the other imports matplotlib and the analysis, while the run goes. Pass it to
+    the other imports matplotlib and the analysis, while the run goes, both at a lower CPU
+    priority than the run's nodes. Pass it to
     :func:`write_report`, which hands it the figures and the estimator overview, then
     :meth:`close` it. Uses the ``spawn`` start method: no state of a running ROS process is
     inherited. Any failure in it falls back to doing the work in the calling process.
@@ -483,7 +494,9 @@ class ReportWorker:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"))
+        # niced: while the run goes, the nodes' lock-stepped clock must not wait for a CPU the helpers hold
+        self._pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_lower_priority)
         self.static: Future = self._pool.submit(static_parts, str(out_dir), model)
         self._warm = self._pool.submit(_warm)  # the second process starts now, not when the run is over
 
