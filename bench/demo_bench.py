@@ -29,7 +29,9 @@ def _one(report: bool, env: dict) -> dict:
         if not report:
             cmd.append("--no-report")
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+        # cwd elsewhere: `python -m` puts the working directory first on sys.path, which would
+        # shadow the checkout chosen with PYTHONPATH
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env, cwd=d)
         t_table = None
         assert proc.stdout is not None
         for line in proc.stdout:
