@@ -25,3 +25,18 @@ def demo_run(tmp_path_factory) -> Path:
     assert (out / "run.mcap").is_file() and (out / "summary.json").is_file()
     json.loads((out / "summary.json").read_text())
     return out
+
+
+@pytest.fixture(scope="session", autouse=True)
+def report_cache(tmp_path_factory):
+    """The report's cache of J_s and the sweep goes to a folder of this session, not ~/.cache."""
+    import os
+
+    folder = tmp_path_factory.mktemp("report-cache")
+    old = os.environ.get("XSARM_TWIST_CACHE")
+    os.environ["XSARM_TWIST_CACHE"] = str(folder)
+    yield folder
+    if old is None:
+        os.environ.pop("XSARM_TWIST_CACHE", None)
+    else:
+        os.environ["XSARM_TWIST_CACHE"] = old

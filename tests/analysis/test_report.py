@@ -151,3 +151,25 @@ def test_a_helper_closed_before_the_report_leaves_no_process(tmp_path):
     assert procs and all(p.is_alive() for p in procs)
     worker.close()
     assert not any(p.is_alive() for p in procs)
+
+
+def test_cached_parts_are_keyed_by_the_model_and_can_be_switched_off(tmp_path, monkeypatch):
+    """J_s and the sweep are cached per model and code version: another model is another entry."""
+    import dataclasses
+
+    import numpy as np
+
+    from xsarm_twist.analysis import report as R
+
+    monkeypatch.setenv("XSARM_TWIST_CACHE", str(tmp_path / "cache"))
+    model = px100_model()
+    calls = []
+    assert R._cached("part", model, lambda: calls.append(1) or {"x": [1.5, 2]}) == {"x": [1.5, 2]}
+    assert R._cached("part", model, lambda: calls.append(1) or {"x": "recomputed"}) == {"x": [1.5, 2]}
+    assert len(calls) == 1 and len(list((tmp_path / "cache").iterdir())) == 1
+    M = np.array(model.M_base_ee, dtype=float)
+    M[0, 3] += 0.01
+    other = dataclasses.replace(model, M_base_ee=M)
+    assert R._cached("part", other, lambda: {"x": "other"}) == {"x": "other"}
+    monkeypatch.setenv("XSARM_TWIST_CACHE", "off")
+    assert R._cached("part", model, lambda: {"x": "fresh"}) == {"x": "fresh"}

@@ -416,15 +416,105 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
         ``{"equations": [(heading, explanation, MathML)], "sweep": dict, "sweep_png": str}``
         (plain data: it crosses a process boundary).
     """
+    import os
+
     from xsarm_twist.analysis import plots
 
     model = model or px100_model()
     if sweep is None:
-        from xsarm_twist.analysis.sweep import run_sweep
+        sweep = _cached("sweep", model, lambda: _default_sweep(model))
+    final = Path(out_dir) / "sweep.png"
+    tmp = final.with_name(f".sweep-{os.getpid()}.png")  # a helper and this process may both draw it
+    plots.plot_sweep(sweep, tmp)
+    os.replace(tmp, final)
+    equations = [tuple(e) for e in _cached("equations", model, lambda: _equations(model))]
+    return {"equations": equations, "sweep": sweep, "sweep_png": str(final)}
 
-        sweep = run_sweep(model=model).as_dict()
-    png = plots.plot_sweep(sweep, Path(out_dir) / "sweep.png")
-    return {"equations": _equations(model), "sweep": sweep, "sweep_png": str(png)}
+
+def _default_sweep(model: RobotModel) -> dict:
+    from xsarm_twist.analysis.sweep import run_sweep
+
+    return run_sweep(model=model).as_dict()
+
+
+CACHE_ENV = "XSARM_TWIST_CACHE"
+"""Environment variable: the folder for cached report parts; ``off`` disables the cache."""
+
+
+def _cache_dir() -> Path | None:
+    import os
+
+    where = os.environ.get(CACHE_ENV, "")
+    if where.lower() in ("off", "0", "no", "none"):
+        return None
+    if where:
+        return Path(where)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "xsarm_twist"
+
+
+def _cache_key(name: str, model: RobotModel) -> str:
+    """A digest of everything a cached part depends on: the model's numbers, the package's source
+    (every .py file of xsarm_twist: any code change is a new key) and the numeric libraries' versions."""
+    import hashlib
+
+    import numpy as np
+
+    import xsarm_twist
+
+    h = hashlib.sha256(name.encode())
+    for arr in (model.S_space, model.M_base_ee):
+        h.update(np.ascontiguousarray(np.asarray(arr, dtype=float)).tobytes())
+    h.update(repr((model.name, tuple(model.joint_names))).encode())
+    root = Path(xsarm_twist.__file__).parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    try:
+        from importlib.metadata import version
+
+        h.update(repr([version(p) for p in ("numpy", "sympy", "scipy") if _has_dist(p)]).encode())
+    except Exception:  # pragma: no cover - metadata of a broken install
+        pass
+    return h.hexdigest()[:32]
+
+
+def _has_dist(name: str) -> bool:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        version(name)
+        return True
+    except PackageNotFoundError:
+        return False
+
+
+def _cached(name: str, model: RobotModel, compute):
+    """A JSON-able part of the report from the cache, else computed and stored (best effort).
+
+    The closed-form J_s (sympy, ~1.5 s) and the servo-model sweep (~0.5 s) depend only on the model
+    and the code, never on the recording: they are computed once per code version.
+    """
+    import json
+    import os
+
+    folder = _cache_dir()
+    path = folder / f"{name}-{_cache_key(name, model)}.json" if folder is not None else None
+    if path is not None and path.is_file():
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            pass
+    value = compute()
+    if path is not None:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}")
+            tmp.write_text(json.dumps(value), encoding="utf-8")
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    return value
 
 
 def _lower_priority() -> None:
@@ -530,10 +620,12 @@ class ReportWorker:
 
 
 def _result(fut: Future | None, fallback):
-    if fut is not None:
+    """The helper's result; computed here instead when the helper has not started it yet (a busy
+    machine starves the niced helpers) or failed."""
+    if fut is not None and not fut.cancel():
         try:
             return fut.result(timeout=120)
-        except Exception:  # a broken helper process: draw here instead
+        except Exception:  # a broken helper process: do it here instead
             pass
     return fallback()
 
