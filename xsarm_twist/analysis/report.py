@@ -421,11 +421,25 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
     from xsarm_twist.analysis import plots
 
     model = model or px100_model()
+    final = Path(out_dir) / "sweep.png"
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.with_name(f".sweep-{os.getpid()}.png")  # a helper and this process may both draw it
+    cached_png = None
     if sweep is None:
         sweep = _cached("sweep", model, lambda: _default_sweep(model))
-    final = Path(out_dir) / "sweep.png"
-    tmp = final.with_name(f".sweep-{os.getpid()}.png")  # a helper and this process may both draw it
-    plots.plot_sweep(sweep, tmp)
+        cached_png = _cache_path("sweep-png", model, ".png")
+    if cached_png is not None and cached_png.is_file():
+        tmp.write_bytes(cached_png.read_bytes())
+    else:
+        plots.plot_sweep(sweep, tmp)
+        if cached_png is not None:
+            try:
+                cached_png.parent.mkdir(parents=True, exist_ok=True)
+                cpy = cached_png.with_name(f".{cached_png.name}.{os.getpid()}")
+                cpy.write_bytes(tmp.read_bytes())
+                os.replace(cpy, cached_png)
+            except OSError:
+                pass
     os.replace(tmp, final)
     equations = [tuple(e) for e in _cached("equations", model, lambda: _equations(model))]
     return {"equations": equations, "sweep": sweep, "sweep_png": str(final)}
@@ -473,7 +487,7 @@ def _cache_key(name: str, model: RobotModel) -> str:
     try:
         from importlib.metadata import version
 
-        h.update(repr([version(p) for p in ("numpy", "sympy", "scipy") if _has_dist(p)]).encode())
+        h.update(repr([version(p) for p in ("numpy", "sympy", "scipy", "matplotlib") if _has_dist(p)]).encode())
     except Exception:  # pragma: no cover - metadata of a broken install
         pass
     return h.hexdigest()[:32]
@@ -489,6 +503,11 @@ def _has_dist(name: str) -> bool:
         return False
 
 
+def _cache_path(name: str, model: RobotModel, suffix: str) -> Path | None:
+    folder = _cache_dir()
+    return None if folder is None else folder / f"{name}-{_cache_key(name, model)}{suffix}"
+
+
 def _cached(name: str, model: RobotModel, compute):
     """A JSON-able part of the report from the cache, else computed and stored (best effort).
 
@@ -499,7 +518,7 @@ def _cached(name: str, model: RobotModel, compute):
     import os
 
     folder = _cache_dir()
-    path = folder / f"{name}-{_cache_key(name, model)}.json" if folder is not None else None
+    path = _cache_path(name, model, ".json")
     if path is not None and path.is_file():
         try:
             return json.loads(path.read_text(encoding="utf-8"))
@@ -552,12 +571,6 @@ def _overviews(rec, summary: dict, main: TwistSeries, model: RobotModel) -> tupl
     return ests, qs
 
 
-def _overviews_from_file(path: str, robot: str, summary: dict, main: TwistSeries, model: RobotModel | None):
-    from xsarm_twist.analysis.recording import read_recording
-
-    return _overviews(read_recording(path, robot=robot, require=()), summary, main, model or px100_model())
-
-
 def _draw(kind: str, args: tuple, kwargs: dict) -> str:
     """Draw one figure by name (runs in this process or in a :class:`ReportWorker`)."""
     from xsarm_twist.analysis import plots
@@ -571,7 +584,7 @@ class ReportWorker:
     Start it before a run: one process imports sympy and derives J_s, runs the sweep and plots it,
     the other imports matplotlib and the analysis, while the run goes, both at a lower CPU
     priority than the run's nodes. Pass it to
-    :func:`write_report`, which hands it the figures and the estimator overview, then
+    :func:`write_report`, which hands it the figures (computing the estimator overview itself), then
     :meth:`close` it. Uses the ``spawn`` start method: no state of a running ROS process is
     inherited. Any failure in it falls back to doing the work in the calling process.
 
@@ -589,11 +602,6 @@ class ReportWorker:
                                          initializer=_lower_priority)
         self.static: Future = self._pool.submit(static_parts, str(out_dir), model)
         self._warm = self._pool.submit(_warm)  # the second process starts now, not when the run is over
-
-    def overviews(self, rec_path: str | Path, robot: str, summary: dict, main: TwistSeries,
-                  model: RobotModel | None = None) -> Future:
-        """Submit the estimator and q̇-source overviews of a recording (read again in the helper)."""
-        return self._pool.submit(_overviews_from_file, str(rec_path), robot, summary, main, model)
 
     def draw(self, kind: str, *args, **kwargs) -> Future:
         """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments)."""
@@ -688,15 +696,11 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
     ]
     # the overview and the figures go to the helpers first, so that they work while this process
     # computes the rest
-    need_overview = "estimators" not in summary or "qdot_sources" not in summary
-    overview = (worker.overviews(rec.path, rec.robot, summary, main, model)
-                if worker is not None and need_overview else None)
     futures = [worker.draw(kind, *args, **kw) if worker is not None else None for kind, args, kw, _ in specs]
+    if "estimators" not in summary or "qdot_sources" not in summary:
+        summary["estimators"], summary["qdot_sources"] = _overviews(rec, summary, main, model)
     static = _result(worker.static if worker is not None and sweep is None else None,
                      lambda: static_parts(out, model, sweep))
-    if need_overview:
-        summary["estimators"], summary["qdot_sources"] = _result(overview,
-                                                                 lambda: _overviews(rec, summary, main, model))
     if not summary.get("timing"):
         from xsarm_twist.analysis.timing import stream_timing
 
