@@ -43,3 +43,24 @@ def test_still_runs_and_empty_runs():
     assert p["rms_error_angular"] == pytest.approx(1e-9)
     with pytest.raises(ValueError, match="no runs"):
         pooled_overall([])
+
+
+def test_one_pass_replay_equals_a_replay_per_estimator(demo_run):
+    """replay_many shares one TF graph between the estimators; each series must equal its own replay."""
+    from xsarm_twist.analysis.analyze import replay_many
+    from xsarm_twist.analysis.evaluate import events_from_recording, replay
+    from xsarm_twist.analysis.recording import read_recording
+    from xsarm_twist.core.estimators import ESTIMATORS
+    from xsarm_twist.core.model import px100_model
+
+    model = px100_model()
+    rec = read_recording(demo_run / "run.mcap")
+    events = events_from_recording(rec, model)
+    many = replay_many(events, model, list(ESTIMATORS), "positions")
+    assert list(many) == list(ESTIMATORS)
+    for name in ESTIMATORS:
+        one = replay(events, model, name, "positions")
+        assert len(one) == len(many[name]) > 100, name
+        np.testing.assert_array_equal(many[name].stamps_ns, one.stamps_ns)
+        np.testing.assert_array_equal(many[name].V_measured, one.V_measured)
+        np.testing.assert_array_equal(many[name].V_jacobian, one.V_jacobian)

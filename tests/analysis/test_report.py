@@ -147,7 +147,8 @@ def test_a_helper_closed_before_the_report_leaves_no_process(tmp_path):
     from xsarm_twist.analysis.report import ReportWorker
 
     worker = ReportWorker(tmp_path)
-    procs = list(worker._pool._processes.values())
+    procs = [p for pool in worker._pools for p in pool._processes.values()]
+    assert len(procs) == 2
     assert procs and all(p.is_alive() for p in procs)
     worker.close()
     assert not any(p.is_alive() for p in procs)

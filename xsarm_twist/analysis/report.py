@@ -581,12 +581,14 @@ def _draw(kind: str, args: tuple, kwargs: dict) -> str:
 class ReportWorker:
     """Two helper processes that prepare a report's recording-independent parts and draw figures.
 
-    Start it before a run: one process imports sympy and derives J_s, runs the sweep and plots it,
-    the other imports matplotlib and the analysis, while the run goes, both at a lower CPU
-    priority than the run's nodes. Pass it to
-    :func:`write_report`, which hands it the figures (computing the estimator overview itself), then
-    :meth:`close` it. Uses the ``spawn`` start method: no state of a running ROS process is
-    inherited. Any failure in it falls back to doing the work in the calling process.
+    Start it before a run. One process, at a lower CPU priority than the run's nodes (the
+    lock-stepped clock must not wait for a CPU it holds), prepares the parts that do not depend on
+    the recording (J_s in closed form, the sweep and its plot; cached after the first run); the
+    other, at normal priority, imports matplotlib and the analysis while the run goes, so that the
+    figures are drawn at once after it. Pass it to :func:`write_report`, which hands both the
+    figures (and computes the estimator overview itself), then :meth:`close` it. Uses the ``spawn``
+    start method: no state of a running ROS process is inherited. Work a helper has not started
+    when it is needed, or that fails there, is done in the calling process.
 
     Args:
         out_dir: Folder of the report.
@@ -597,22 +599,29 @@ class ReportWorker:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        # niced: while the run goes, the nodes' lock-stepped clock must not wait for a CPU the helpers hold
-        self._pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_lower_priority)
-        self.static: Future = self._pool.submit(static_parts, str(out_dir), model)
-        self._warm = self._pool.submit(_warm)  # the second process starts now, not when the run is over
+        ctx = multiprocessing.get_context("spawn")
+        self._background = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_lower_priority)
+        self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        self._pools = (self._drawing, self._background)
+        self.static: Future = self._background.submit(static_parts, str(out_dir), model)
+        self._warm = self._drawing.submit(_warm)  # starts the process and its imports now
+        self._turn = 0
 
     def draw(self, kind: str, *args, **kwargs) -> Future:
-        """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments)."""
-        return self._pool.submit(_draw, kind, args, kwargs)
+        """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments),
+        to the two processes in turn."""
+        pool = self._pools[self._turn % 2]
+        self._turn += 1
+        return pool.submit(_draw, kind, args, kwargs)
 
     def close(self) -> None:
         """Stop the processes: queued work is cancelled, and work still running (a run that ended
         early, before the report) is ended by terminating the helper processes, ours by pid."""
         busy = not (self.static.done() and self._warm.done())
-        procs = list((getattr(self._pool, "_processes", None) or {}).values())  # shutdown forgets them
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        procs = [p for pool in self._pools
+                 for p in (getattr(pool, "_processes", None) or {}).values()]  # shutdown forgets them
+        for pool in self._pools:
+            pool.shutdown(wait=False, cancel_futures=True)
         if busy:
             for proc in procs:
                 if proc.is_alive():
