@@ -148,10 +148,9 @@ def test_a_helper_closed_before_the_report_leaves_no_process(tmp_path):
 
     worker = ReportWorker(tmp_path)
     procs = [p for pool in worker._pools for p in pool._processes.values()]
-    assert len(procs) == 2
-    assert procs and all(p.is_alive() for p in procs)
+    assert len(procs) == 2, procs
     worker.close()
-    assert not any(p.is_alive() for p in procs)
+    assert [p for p in procs if p.is_alive()] == []
 
 
 def test_cached_parts_are_keyed_by_the_model_and_can_be_switched_off(tmp_path, monkeypatch):

@@ -628,6 +628,9 @@ class ReportWorker:
                     proc.terminate()
         for proc in procs:
             proc.join(timeout=10)
+            if proc.is_alive():  # did not take its exit signal in time: end it
+                proc.terminate()
+                proc.join(timeout=10)
 
     def __enter__(self) -> ReportWorker:
         return self
