@@ -70,7 +70,7 @@ def _bad_cases(tmp: Path) -> list[tuple[str, list]]:
         ("--robot", ["dance", "--robot", "a b"]),
         ("--grid", ["singularities", "--grid", "1"]),
         # wrong input files
-        ("RUN.mcap", ["analyze", tmp / "missing.mcap"]),
+        ("argument RUN", ["analyze", tmp / "missing.mcap"]),
         ("--dance", ["demo", "--dance", tmp / "missing.yaml"]),
         ("--dance", ["singularities", "--no-plot", "--dance", tmp / "missing.yaml"]),
     ]

@@ -98,7 +98,7 @@ def test_engineering_choices_quote_this_runs_numbers(report):
     assert "sensor_msgs/msg/JointState" in html and "geometry_msgs/msg/TwistStamped" in html
     assert "xsarm_twist.ros.monitor_node:main" in html  # entry points from the package metadata
     for name in ("log_midpoint", "midpoint_inverse", "central", "classroom", "classroom_timer"):
-        assert f"<td class=name>{name}</td>" in html
+        assert f"<td class=\"name\">{name}</td>" in html
     ratio = summary["improvement_over_classroom"]["angular"]
     assert f"{ratio:.3g}×" in html
 
@@ -114,8 +114,8 @@ def test_interpretation_follows_the_numbers(report):
 
 
 def test_analysis_modules_import_without_rclpy():
-    mods = ["analyze", "animation", "columns", "derive", "mathml", "plots", "report", "singularities", "sweep",
-            "timing"]
+    mods = ["analyze", "animation", "bag_metadata", "columns", "derive", "mathml", "plots", "recording", "report",
+            "singularities", "sweep", "timing"]
     code = ("import sys; sys.modules['rclpy'] = None\n"
             + "".join(f"import xsarm_twist.analysis.{m}\n" for m in mods)
             + "import xsarm_twist.commands.analyze, xsarm_twist.commands.sweep, xsarm_twist.commands.derive\n"
@@ -137,3 +137,54 @@ def test_hostile_phase_names_render_as_text_and_stay_escaped(demo_run, tmp_path)
     assert "<script" not in html.lower() and "<b>bold" not in html
     assert escape(names[1]) in html and escape(names[0]) in html
     assert len(re.findall(r"<img ", html)) == 5  # every figure drew
+
+
+def test_the_helper_processes_give_the_same_report(report, tmp_path):
+    """ReportWorker (what the demo starts before its nodes) changes where the work runs, not the result."""
+    from xsarm_twist.analysis.report import ReportWorker
+
+    _, html, rec, summary = report
+    demo = json.loads((rec.path.parent / "summary.json").read_text())
+    _, series = build_summary(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                              profile=demo["profile"])
+    with ReportWorker(tmp_path) as worker:
+        path = write_report(rec, summary, series, tmp_path, worker=worker)
+    other = path.read_text(encoding="utf-8")
+
+    def strip(text):  # the generation time differs, and so do the PNGs' bytes only if the drawing did
+        return re.sub(r"Generated [0-9T:-]+ by", "", text)
+
+    assert strip(other) == strip(html)
+
+
+def test_a_helper_closed_before_the_report_leaves_no_process(tmp_path):
+    """A run that ends early (a refused dance) closes the helpers while they still work: they are ended."""
+    from xsarm_twist.analysis.report import ReportWorker
+
+    worker = ReportWorker(tmp_path)
+    procs = [p for pool in worker._pools for p in pool._processes.values()]
+    assert len(procs) == 2, procs
+    worker.close()
+    assert [p for p in procs if p.is_alive()] == []
+
+
+def test_cached_parts_are_keyed_by_the_model_and_can_be_switched_off(tmp_path, monkeypatch):
+    """J_s and the sweep are cached per model and code version: another model is another entry."""
+    import dataclasses
+
+    import numpy as np
+
+    from xsarm_twist.analysis import report as R
+
+    monkeypatch.setenv("XSARM_TWIST_CACHE", str(tmp_path / "cache"))
+    model = px100_model()
+    calls = []
+    assert R._cached("part", model, lambda: calls.append(1) or {"x": [1.5, 2]}) == {"x": [1.5, 2]}
+    assert R._cached("part", model, lambda: calls.append(1) or {"x": "recomputed"}) == {"x": [1.5, 2]}
+    assert len(calls) == 1 and len(list((tmp_path / "cache").iterdir())) == 1
+    M = np.array(model.M_base_ee, dtype=float)
+    M[0, 3] += 0.01
+    other = dataclasses.replace(model, M_base_ee=M)
+    assert R._cached("part", other, lambda: {"x": "other"}) == {"x": "other"}
+    monkeypatch.setenv("XSARM_TWIST_CACHE", "off")
+    assert R._cached("part", model, lambda: {"x": "fresh"}) == {"x": "fresh"}

@@ -1,11 +1,12 @@
 """``xsarm-twist demo``: the whole course pipeline on the embedded PX100, end to end.
 
-Starts, in one process over real ROS 2: the arm simulator (``xs_sdk`` contract), the state
-publisher (``robot_state_publisher`` contract), the twist monitor, the dance commander and the MCAP
+Starts, in one process over real ROS 2: the arm simulator (xs_sdk contract), the state
+publisher (robot_state_publisher contract), the twist monitor, the dance commander and the MCAP
 recorder; plays the dance with a live progress line; then re-evaluates the recording with the
-monitor's estimator and with the handout's classroom method and prints both, phase by phase.
-Writes ``DIR/run.mcap`` and ``DIR/summary.json`` (and ``DIR/report.html`` where the report
-module is available).
+monitor's estimator and with classroom_timer (the handout's node: a 10 Hz timer, fixed 0.1 s)
+and prints both, phase by phase, the table first. DIR becomes a rosbag2 bag folder (run.mcap
+and metadata.yaml: ros2 bag info/play DIR opens it) and gets summary.json and report.html with
+its PNGs (twist, error, contributions, manipulability, sweep).
 """
 
 from __future__ import annotations
@@ -21,11 +22,18 @@ from xsarm_twist.commands.common import add_twist_options, input_file, local_dds
 PROFILES = ("hardware", "interbotix-sim", "ideal")
 
 
+def _description() -> str:
+    """The module docstring for --help: its summary and its whole first paragraph, unwrapped."""
+    summary, body = __doc__.split("\n\n", 2)[:2]
+    text = summary.split(": ", 1)[1] + " " + " ".join(body.split())
+    return text[:1].upper() + text[1:]
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "demo",
         help="run the handout dance on the embedded PX100 and report the twist error",
-        description=__doc__.splitlines()[0].split(": ", 1)[1] + " " + " ".join(__doc__.splitlines()[2:5]),
+        description=_description(),
     )
     p.add_argument("--profile", choices=PROFILES, default="hardware",
                    help="simulator profile: the real arm as far as known (default), the Interbotix simulator, "
@@ -60,8 +68,9 @@ def run_pipeline(args, progress=None) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mcap_path = out / "run.mcap"
-    if mcap_path.exists():
-        mcap_path.unlink()
+    for stale in (mcap_path, out / "metadata.yaml"):  # the recorder writes both anew
+        if stale.exists():
+            stale.unlink()
     profile = get_profile(args.profile)
     rate = args.rate or profile.rate_hz
     tf_rate = args.tf_rate if args.tf_rate is not None else (rate if args.profile == "ideal" else 20.0)
@@ -123,7 +132,7 @@ def format_table(summary: dict) -> str:
     """The per-phase error table, ours beside the classroom baseline."""
     base = {p["name"]: p for p in summary["baseline_classroom"]["phases"]}
     head = (f"{'phase':<12} {'t [s]':>11} {'n':>5} | {'RMS err ω':>10} {'max ω':>9} {'rel ω':>7} "
-            f"{'RMS err v':>10} {'max v':>9} {'rel v':>7} | {'classroom rel ω':>15} {'rel v':>7}")
+            f"{'RMS err v':>10} {'max v':>9} {'rel v':>7} | {'classroom_timer rel ω':>21} {'rel v':>7}")
     lines = [head, "-" * len(head)]
 
     from xsarm_twist.analysis.metrics import format_percent as pct
@@ -135,9 +144,10 @@ def format_table(summary: dict) -> str:
             f"{p['name']:<12} {p['t_start']:5.2f}–{p['t_end']:5.2f} {p['samples']:>5} | "
             f"{_fmt(p['rms_error_angular']):>10} {_fmt(p['max_error_angular']):>9} {pct(p['relative_error_angular']):>7} "
             f"{_fmt(p['rms_error_linear']):>10} {_fmt(p['max_error_linear']):>9} {pct(p['relative_error_linear']):>7} | "
-            f"{pct(b['relative_error_angular']) if b else '—':>15} {pct(b['relative_error_linear']) if b else '—':>7}"
+            f"{pct(b['relative_error_angular']) if b else '—':>21} {pct(b['relative_error_linear']) if b else '—':>7}"
         )
     lines.append("errors in rad/s (ω) and m/s (v), world frame; rel = RMS error / RMS twist")
+    lines.append("classroom_timer: the handout's node (10 Hz timer, fixed Δt = 0.1 s) on the same messages")
     rv = summary.get("with_reported_velocities")
     if rv and rv.get("relative_error_angular") is not None:
         lines.append(f"with the joint velocities the servos report instead of the position secant: rel ω "
@@ -148,14 +158,12 @@ def format_table(summary: dict) -> str:
     imp = summary.get("improvement_over_classroom") or {}
     if imp.get("angular") and imp.get("linear"):
         lines.append(f"{summary['estimator']} is {imp['angular']:.0f}× (ω) and {imp['linear']:.0f}× (v) "
-                     f"more accurate than the classroom method on the same recording")
+                     f"more accurate than classroom_timer on the same recording")
     return "\n".join(lines)
 
 
 def run(args) -> int:
     local_dds_for_demo()
-    from xsarm_twist.analysis.evaluate import build_summary
-    from xsarm_twist.analysis.recording import RecordingError, read_recording
     from xsarm_twist.core.choreography import DanceError
 
     def progress(phase, elapsed, total, n):
@@ -174,6 +182,31 @@ def run(args) -> int:
     if not args.json:
         print(f"xsarm-twist demo: profile {args.profile}, {'fast (sim clock)' if args.fast else 'real time'}, "
               f"output {args.out}", file=sys.stderr)
+    worker = _start_report_worker(args)
+    try:
+        return _run(args, progress, worker)
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _start_report_worker(args):
+    """The report's helper process, started before the nodes so it works while they run (None: no report)."""
+    if args.no_report:
+        return None
+    try:
+        from xsarm_twist.analysis.report import ReportWorker
+
+        return ReportWorker(args.out)
+    except Exception:  # no jinja2/matplotlib, or no process to spare: the report is drawn in this process
+        return None
+
+
+def _run(args, progress, worker) -> int:
+    from xsarm_twist.analysis.evaluate import build_summary
+    from xsarm_twist.analysis.recording import RecordingError, read_recording
+    from xsarm_twist.core.choreography import DanceError
+
     try:
         facts = run_pipeline(args, progress)
     except (DanceError, FileNotFoundError, ValueError) as exc:
@@ -194,6 +227,14 @@ def run(args) -> int:
     summary["run"] = facts
     out = Path(args.out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    if not args.json:  # the table first: the report takes a moment more
+        print(format_table(summary))
+        print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
+              f"{facts['live_comparisons']} live comparisons; safety filter: "
+              f"{facts['filter_flags'] or 'no interventions'}")
+        if facts["stop_events"]:
+            print(f"mechanical stops hit: {facts['stop_events']}")
+        sys.stdout.flush()
     report_path = None
     if not args.no_report:
         try:
@@ -201,14 +242,9 @@ def run(args) -> int:
         except ImportError:
             write_report = None
         if write_report is not None:
-            report_path = write_report(rec, summary, series, out)
+            report_path = write_report(rec, summary, series, out, worker=worker)
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
         return 0
-    print(format_table(summary))
-    print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
-          f"{facts['live_comparisons']} live comparisons; safety filter: {facts['filter_flags'] or 'no interventions'}")
-    if facts["stop_events"]:
-        print(f"mechanical stops hit: {facts['stop_events']}")
     print(f"wrote {out / 'run.mcap'} and {out / 'summary.json'}" + (f" and {report_path}" if report_path else ""))
     return 0
