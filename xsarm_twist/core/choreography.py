@@ -47,6 +47,7 @@ singularity than a threshold; :func:`validate_dance_or_raise` refuses such a dan
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -57,6 +58,7 @@ import numpy as np
 import yaml
 
 from xsarm_twist.core.expressions import Expression, ExpressionError, parse_expression
+from xsarm_twist.core.safety import ServoRamp
 
 __all__ = [
     "DEFAULT_MARGIN",
@@ -76,11 +78,14 @@ __all__ = [
     "check_dance",
     "check_dance_for_model",
     "check_prediction",
+    "command_schedule",
+    "command_times",
     "load_dance",
     "parse_dance",
     "parse_dance_text",
     "predict_trajectory",
     "validate_dance_for_model",
+    "validate_dance_on_arm",
     "validate_dance_or_raise",
 ]
 
@@ -98,8 +103,6 @@ DEFAULT_SINGULARITY_THRESHOLD = 0.15
 """Default refusal threshold of the singularity measure (in the measure's units). It equals the
 safety filter's default slowdown threshold: an accepted dance never enters the zone where the
 filter would slow it down and so make it deviate from its prediction."""
-RAMP_TAIL_TIME_CONSTANTS = 5.0
-"""With a servo ramp model, the prediction continues this many time constants past the end."""
 
 _TOP_KEYS = ("name", "description", "joints", "rate_hz", "segments")
 _SEGMENT_KEYS = ("name", "duration", "until", "velocity")
@@ -594,9 +597,14 @@ def _expression(value: Any, source: str, i: int, name: str, label: str) -> Expre
 
 def _probe(seg: Segment, entries: list[tuple[str, Any]], rate: float, source: str,
            i: int) -> None:
-    """Evaluate each expression at the command instants, so domain errors surface on load."""
-    n = max(2, math.ceil(seg.duration * rate) + 1)
-    t = np.linspace(seg.t_start, seg.t_end, n)
+    """Evaluate each expression at the commander's ticks in the segment (the instants
+    :func:`command_times` gives), so domain errors surface on load."""
+    k0 = math.ceil(seg.t_start * rate - 1e-9)
+    k = np.arange(k0, math.ceil(seg.t_end * rate) + 1)
+    t = k / rate
+    t = t[(t >= seg.t_start) & (t < seg.t_end)]
+    if t.size == 0:
+        return
     for (label, _), e in zip(entries, seg.expressions):
         if not e.is_constant:
             try:
@@ -638,7 +646,11 @@ class Prediction:
             (with a ramp model the prediction continues while the servos come to rest).
         lower, upper: Joint position limits [rad], shape (n,), or None.
         vmax: Joint velocity limits [rad/s], shape (n,), or None.
-        accel_time_s: The ramp model's time constant [s]; 0 for none.
+        accel_time_s: The servo ramp's duration for a step from rest to 1 rad/s [s]; 0 for none.
+        servo: The servo ramp the prediction was made with, or None (no ramp).
+        variants: Further predictions of the same dance from the same start with other servo
+            details (e.g. without the goal truncation), checked too; see
+            :func:`validate_dance_on_arm`.
     """
 
     dance: Dance
@@ -651,6 +663,8 @@ class Prediction:
     upper: np.ndarray | None = None
     vmax: np.ndarray | None = None
     accel_time_s: float = 0.0
+    servo: ServoRamp | None = None
+    variants: tuple[Prediction, ...] = ()
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -659,6 +673,22 @@ class Prediction:
     def segment_name(self, index: int) -> str:
         """Name of segment ``index``; ``"after the end"`` for -1."""
         return self.dance.segments[index].name if index >= 0 else "after the end"
+
+    def q_at(self, t: float) -> np.ndarray:
+        """Return the predicted joint positions [rad], shape (n,), at time ``t`` [s], linearly
+        interpolated (held at the ends)."""
+        return np.array([np.interp(t, self.t, self.q[:, j]) for j in range(self.q.shape[1])])
+
+    @property
+    def end_q(self) -> np.ndarray:
+        """The predicted rest pose after the dance [rad], shape (n,)."""
+        return self.q[-1].copy()
+
+    def deviation(self, t: float, q: Any) -> np.ndarray:
+        """Return |q − predicted q(t)| per joint [rad], the smallest over this prediction and its
+        variants (the arm matches one of them)."""
+        q = np.asarray(q, dtype=float)
+        return np.min([np.abs(q - p.q_at(t)) for p in (self, *self.variants)], axis=0)
 
     def _approach(self, values: np.ndarray) -> Approach:
         k = int(np.argmin(values))
@@ -723,29 +753,72 @@ def _vector(value: Any, n: int, name: str, unit: str) -> np.ndarray:
     return arr
 
 
+def command_times(dance: Dance) -> np.ndarray:
+    """Return the instants the commander sends a dance's commands [s since the dance started].
+
+    The commander's k-th tick is at exactly ``k / rate_hz`` (k = 0, 1, ...) for every
+    ``k / rate_hz < duration``; the tick at or after the end sends zeros. Both the prediction and
+    the commander evaluate the expressions at these instants and nowhere else, and each command
+    is held until the next tick (zero-order hold): a spike between two ticks is never sent, and
+    one that a tick hits is held for a whole period.
+
+    Example:
+        >>> d = parse_dance({"joints": ["a"], "rate_hz": 2, "segments": [{"duration": 1.2, "velocity": [1]}]})
+        >>> command_times(d).tolist()
+        [0.0, 0.5, 1.0]
+    """
+    rate = float(dance.rate_hz)
+    k = np.arange(int(math.ceil(dance.duration * rate)) + 1)
+    t = k / rate
+    return t[t < dance.duration]
+
+
+def command_schedule(dance: Dance) -> np.ndarray:
+    """Return the commands [rad/s] sent at :func:`command_times`, shape (K, n), evaluated exactly
+    as the commander does (:meth:`Dance.velocity_at` at each instant).
+
+    Raises:
+        DanceError: an expression cannot be evaluated at one of the instants.
+    """
+    times = command_times(dance)
+    return np.array([dance.velocity_at(float(t)).qdot for t in times]).reshape(len(times), dance.n_joints)
+
+
+def _servo_bank(dance: Dance, q0: np.ndarray, servo: ServoRamp | None, quantize: bool):
+    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+
+    if servo is None:
+        profile = get_profile("ideal", enforce_limits=False)
+    else:
+        profile = get_profile("hardware", read_latency_s=0.0, stamp_jitter_s=0.0, enforce_limits=False,
+                              quantize=quantize, clamp_velocity=servo.velocity_limit is not None)
+    names = list(dance.joints)
+    bank = ServoBank([JointSpec(n, -1.0, 1.0, 1.0, has_stops=False) for n in names], profile, q0)
+    kind, accel = (servo.profile_type, servo.profile_acceleration) if servo is not None else ("time", 0)
+    bank.set_operating_mode(names, "velocity", kind, 0, accel)
+    return bank, names
+
+
 def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = None,
-                       vmax: Any = None, dt: float = 0.002,
-                       accel_time_s: float = 0.0) -> Prediction:
+                       vmax: Any = None, dt: float = 0.002, accel_time_s: float = 0.0,
+                       servo: ServoRamp | None = None, quantize: bool | None = None) -> Prediction:
     """Predict the joint motion a dance produces from the current joint positions.
 
-    The command is integrated segment by segment on a grid of step <= ``dt`` that contains every
-    segment boundary, with the trapezoid rule: exact for velocities that are constant or linear
-    in time, and within ``T dt² max|q̈_cmd'|/12`` otherwise. Velocities are evaluated at the
-    boundaries as the segment's own left limit, so a step between segments costs no accuracy.
+    This is what the commander will send and what the servos will do with it: the commands are
+    evaluated at the commander's ticks (:func:`command_times`), limited to ``vmax`` as the
+    safety filter does, held for one period each (zero-order hold), and passed through the
+    simulator's own servo model (:class:`xsarm_twist.sim.servo.ServoBank`, ``hardware`` profile
+    without noise, stops or read latency) with the velocity ramp ``servo`` the arm reports:
+    each different Goal_Velocity ramps linearly from the present velocity, over
+    Profile_Acceleration ms in a time profile. The goal truncation of xs_sdk
+    (``servo.velocity_resolution``) applies unless ``quantize`` is False. Without a ramp
+    (``servo`` None and ``accel_time_s`` 0) the servo follows each command at once. After the
+    last tick the prediction continues, commanding zero, until every joint is at rest.
 
-    Servo ramp model (``accel_time_s`` = τ > 0): the actual velocity v follows the command u
-    with a first-order lag, dv/dt = (u − v)/τ, integrated exactly for u linear within each step,
-    and the prediction continues :data:`RAMP_TAIL_TIME_CONSTANTS`·τ past the end (command 0)
-    while the servos come to rest. This is what a Dynamixel time-based profile does when the
-    goal velocity is rewritten faster than its ramp time: each write starts a new ramp from the
-    present velocity towards the goal over τ, i.e. at rate (u − v)/τ. (For a single step held
-    for longer than τ the servo instead ramps linearly and arrives after τ; the lag arrives
-    asymptotically and lags by u·τ rather than u·τ/2.) Use the mode config's
-    ``profile_acceleration`` [ms] / 1000 as τ; 0 models no ramp. The ramp changes *when* the arm
-    is where, not how far it goes: the lagged positions are the ideal ones passed through the
-    same first-order filter, whose kernel is positive, so they never leave the range the ideal
-    motion covers up to that time. For limit checks the ideal prediction is the conservative one;
-    the ramp model is for matching measurements.
+    Samples: every tick, every ``dt`` in between, and each point where a joint turns round
+    (its velocity crosses zero), located for constant acceleration between two samples, which
+    overestimates the excursion if a ramp ended in between (conservative). So the limit check
+    sees every extreme of the motion, not only the samples.
 
     Args:
         dance: The dance.
@@ -753,21 +826,24 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         lower: Lower joint limits [rad], shape (n,), or None; kept for the prediction's
             clearance reports.
         upper: Upper joint limits [rad], shape (n,), or None; likewise.
-        vmax: Joint velocity limits [rad/s], shape (n,), or None. Given, the modelled arm
-            saturates the command at ±vmax, as the safety filter and the servos do.
-        dt: Largest integration step [s], > 0.
-        accel_time_s: Ramp time constant τ [s], >= 0.
+        vmax: Joint velocity limits [rad/s], shape (n,), or None. Given, the commands are
+            saturated at ±vmax, as the safety filter does.
+        dt: Largest sample step [s], > 0.
+        accel_time_s: Shorthand for ``servo=ServoRamp("time", round(1000 * accel_time_s))``
+            [s], >= 0.
+        servo: The servos' velocity-mode ramp (:class:`xsarm_twist.core.safety.ServoRamp`).
+        quantize: Apply the goal truncation of ``servo`` (default: if it has one).
 
     Returns:
         The :class:`Prediction`.
 
     Raises:
         ValueError: bad shapes, a non-positive ``dt``, a negative ``accel_time_s``.
-        DanceError: an expression cannot be evaluated on the grid.
+        DanceError: an expression cannot be evaluated at a command instant.
 
     Example:
         >>> d = parse_dance({"joints": ["a"], "segments": [{"duration": 2, "velocity": [0.5]}]})
-        >>> float(predict_trajectory(d, [1.0]).q[-1, 0])
+        >>> round(float(predict_trajectory(d, [1.0]).q[-1, 0]), 12)
         2.0
     """
     n = dance.n_joints
@@ -784,83 +860,69 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     tau = float(accel_time_s)
     if not (math.isfinite(tau) and tau >= 0.0):
         raise ValueError(f"accel_time_s must be >= 0 [s], got {tau}")
+    if servo is not None and tau > 0.0:
+        raise ValueError("give accel_time_s or servo, not both")
+    if servo is None and tau > 0.0:
+        servo = ServoRamp("time", max(1, round(1000.0 * tau)))
+    if servo is not None and not isinstance(servo, ServoRamp):
+        raise ValueError(f"servo must be a ServoRamp or None, got {type(servo).__name__}")
+    if quantize is None:
+        quantize = servo is not None and servo.velocity_resolution is not None
 
-    # Per segment: a grid including both ends and the command at every node (left limit at the end).
-    grids: list[np.ndarray] = []
-    commands: list[np.ndarray] = []
-    for i, seg in enumerate(dance.segments):
-        steps = max(1, math.ceil(seg.duration / dt - 1e-9))
-        ts = seg.t_start + seg.duration * np.arange(steps + 1) / steps
-        ts[-1] = seg.t_end
-        try:
-            u = seg.velocities(ts)
-        except ExpressionError as exc:
-            raise dance._runtime_error(i, exc) from None
-        grids.append(ts)
-        commands.append(u)
-    if tau > 0.0:
-        steps = max(1, math.ceil(RAMP_TAIL_TIME_CONSTANTS * tau / dt - 1e-9))
-        grids.append(dance.duration + RAMP_TAIL_TIME_CONSTANTS * tau * np.arange(steps + 1) / steps)
-        commands.append(np.zeros((steps + 1, n)))
+    times = command_times(dance)
+    u_raw = command_schedule(dance)
+    u_sent = u_raw if vmax is None else np.clip(u_raw, -vmax, vmax)
+    period = 1.0 / float(dance.rate_hz)
+    substeps = max(1, math.ceil(period / dt - 1e-9))
+    h = period / substeps
+    bank, names = _servo_bank(dance, q0, servo, bool(quantize))
 
-    t_out, q_out, v_out, u_out, seg_out = [], [], [], [], []
-    q = q0.copy()
-    v = np.zeros(n)  # the arm is at rest when a dance starts
-    for k, (ts, u_raw) in enumerate(zip(grids, commands)):
-        u = u_raw if vmax is None else np.clip(u_raw, -vmax, vmax)
-        if tau > 0.0:
-            qs, vs = _integrate_lag(q, v, ts, u, tau)
-        else:
-            qs = q + np.vstack([np.zeros((1, n)), np.cumsum(
-                0.5 * (u[:-1] + u[1:]) * np.diff(ts)[:, None], axis=0)])
-            vs = u
-        index = k if k < len(dance.segments) else -1
-        t_out.append(ts[:-1])
-        q_out.append(qs[:-1])
-        v_out.append(vs[:-1])
-        u_out.append(u_raw[:-1])
-        seg_out.append(np.full(len(ts) - 1, index))
-        q = qs[-1]
-        v = vs[-1] if tau > 0.0 else np.zeros(n)
-    # The final sample: the end of the dance, or of the ramp-down tail.
-    t_out.append(np.array([grids[-1][-1]]))
-    q_out.append(q[None, :])
-    v_out.append(v[None, :])
-    u_out.append(np.zeros((1, n)))
-    seg_out.append(np.array([-1]))
-    return Prediction(dance, np.concatenate(t_out), np.vstack(q_out), np.vstack(v_out),
-                      np.vstack(u_out), np.concatenate(seg_out).astype(int), lower, upper, vmax,
-                      tau)
+    t_out, q_out, v_out, u_out, seg_out = [0.0], [q0.copy()], [np.zeros(n)], [u_raw[0]], [0]
 
+    def sample(t: float, u: np.ndarray, index: int) -> None:
+        q, v = bank.true_positions(), bank.true_velocities()
+        q_a, v_a, t_a = q_out[-1], v_out[-1], t_out[-1]
+        turning = (v_a * v) < 0.0
+        if np.any(turning):  # add the turning point(s) between the two samples
+            acc = (v - v_a) / (t - t_a)
+            for j in np.flatnonzero(turning):
+                t_star = -v_a[j] / acc[j]
+                q_star = q_a.copy()
+                q_star[j] = q_a[j] + v_a[j] * t_star + 0.5 * acc[j] * t_star ** 2
+                for jj in range(n):  # the others: linear between the samples
+                    if jj != j:
+                        q_star[jj] = q_a[jj] + (q[jj] - q_a[jj]) * t_star / (t - t_a)
+                t_out.append(t_a + t_star)
+                q_out.append(q_star)
+                v_out.append(np.where(np.arange(n) == j, 0.0, v_a))
+                u_out.append(u)
+                seg_out.append(index)
+        t_out.append(t)
+        q_out.append(q)
+        v_out.append(v)
+        u_out.append(u)
+        seg_out.append(index)
 
-def _integrate_lag(q0: np.ndarray, v0: np.ndarray, ts: np.ndarray, u: np.ndarray,
-                   tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate dv/dt = (u − v)/τ, dq/dt = v exactly for u piecewise linear on the grid ts.
-
-    With ρ the slope of u over a step of length h and a = exp(−h/τ), the solution is
-    v(t) = u(t) − τρ + (v0 − u0 + τρ) e^(−t/τ), so
-    v(h) = u1 − τρ + (v0 − u0 + τρ) a and
-    ∫v = h (u0 + u1)/2 − τ (u1 − u0) + (v0 − u0 + τρ) τ (1 − a).
-    """
-    steps, n = len(ts) - 1, len(q0)
-    qs = np.empty((steps + 1, n))
-    vs = np.empty((steps + 1, n))
-    qs[0], vs[0] = q0, v0
-    h = np.diff(ts)
-    a = np.exp(-h / tau)
-    q_row, v_row = q0.tolist(), v0.tolist()
-    u_list = u.tolist()
-    for k in range(steps):  # plain floats: ~10x faster than numpy for n = 4
-        hk, ak = float(h[k]), float(a[k])
-        u0s, u1s = u_list[k], u_list[k + 1]
-        for j in range(n):
-            u0, u1 = u0s[j], u1s[j]
-            rho_tau = tau * (u1 - u0) / hk
-            c = v_row[j] - u0 + rho_tau
-            q_row[j] += hk * 0.5 * (u0 + u1) - tau * (u1 - u0) + c * tau * (1.0 - ak)
-            v_row[j] = u1 - rho_tau + c * ak
-        qs[k + 1], vs[k + 1] = q_row, v_row
-    return qs, vs
+    segment_of = dance.segment_indices(times) if len(times) else np.zeros(0, int)
+    for k, t_k in enumerate(times):
+        bank.command_many(names, u_sent[k])
+        for i in range(1, substeps + 1):
+            bank.step(h)
+            t = float(t_k) + i * h
+            idx = int(segment_of[k]) if i < substeps else int(dance.segment_index(t)) if t < dance.duration else -1
+            sample(t, u_raw[k] if i < substeps else (u_raw[k + 1] if k + 1 < len(times) else np.zeros(n)), idx)
+    # After the last tick: zeros until every joint is at rest.
+    bank.command_many(names, np.zeros(n))
+    t = t_out[-1]
+    tail = 0.0 if servo is None else servo.longest_ramp_s
+    limit = t + tail + 2 * period
+    while np.any(bank.true_velocities() != 0.0) and t < limit:
+        bank.step(h)
+        t += h
+        sample(t, np.zeros(n), -1)
+    return Prediction(dance, np.array(t_out), np.vstack(q_out), np.vstack(v_out), np.vstack(u_out),
+                      np.array(seg_out, dtype=int), lower, upper, vmax,
+                      0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo)
 
 
 # ----------------------------------------------------------------------------- checks
@@ -954,6 +1016,12 @@ def check_prediction(prediction: Prediction, margin: float = DEFAULT_MARGIN,
         m = _measure_all(singularity_measure, p.q)
         add("singularity", None, m, thr - m, thr, "the arm would come closer to the singularity "
             f"than the threshold {thr:g} of its measure", "")
+    if not out:
+        for variant in p.variants:
+            for v in check_prediction(variant, margin, singularity_measure, singularity_threshold):
+                out.append(Violation(v.kind, v.joint, v.t, v.t_end, v.segment_index, v.segment_name,
+                                     v.t_worst, v.value, v.bound, v.excess,
+                                     v.message + " (servo without goal truncation)"))
     out.sort(key=lambda v: (v.t, v.kind))
     return out
 
@@ -962,7 +1030,8 @@ def check_dance(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any,
                 margin: float = DEFAULT_MARGIN,
                 singularity_measure: Callable[[np.ndarray], float] | None = None,
                 singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD,
-                dt: float = 0.002, accel_time_s: float = 0.0) -> list[Violation]:
+                dt: float = 0.002, accel_time_s: float = 0.0,
+                servo: ServoRamp | None = None) -> list[Violation]:
     """Predict a dance from ``q0`` and list every rule the motion would break.
 
     Rules: each joint stays within ``[lower + margin, upper − margin]`` (a joint that starts
@@ -985,7 +1054,9 @@ def check_dance(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any,
             None to skip the check.
         singularity_threshold: Smallest accepted measure (its units).
         dt: Largest prediction step [s].
-        accel_time_s: Servo ramp time constant [s] (see :func:`predict_trajectory`).
+        accel_time_s: Servo ramp time [s] (see :func:`predict_trajectory`).
+        servo: The servos' ramp (see :func:`predict_trajectory`); with a goal truncation the
+            untruncated servo is checked too.
 
     Returns:
         The violations in time order; empty if the dance is safe.
@@ -994,8 +1065,19 @@ def check_dance(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any,
         ValueError: bad shapes or parameters.
         DanceError: an expression cannot be evaluated.
     """
-    prediction = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s)
+    prediction = _predict_all(dance, q0, lower, upper, vmax, dt, accel_time_s, servo)
     return check_prediction(prediction, margin, singularity_measure, singularity_threshold)
+
+
+def _predict_all(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any, dt: float,
+                 accel_time_s: float, servo: ServoRamp | None) -> Prediction:
+    """The prediction, with the untruncated servo as a variant when the servo truncates goals
+    (the arm may be a simulator that does not; truncation can add distance on a reversal)."""
+    main = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s, servo)
+    if main.servo is None or main.servo.velocity_resolution is None:
+        return main
+    plain = predict_trajectory(dance, q0, lower, upper, vmax, dt, 0.0, main.servo, quantize=False)
+    return dataclasses.replace(main, variants=(plain,))
 
 
 class DanceRefused(DanceError):
@@ -1017,13 +1099,14 @@ def validate_dance_or_raise(dance: Dance, q0: Any, lower: Any, upper: Any, vmax:
                             margin: float = DEFAULT_MARGIN,
                             singularity_measure: Callable[[np.ndarray], float] | None = None,
                             singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD,
-                            dt: float = 0.002, accel_time_s: float = 0.0) -> Prediction:
+                            dt: float = 0.002, accel_time_s: float = 0.0,
+                            servo: ServoRamp | None = None) -> Prediction:
     """Like :func:`check_dance`, but return the prediction of a safe dance and refuse others.
 
     Raises:
         DanceRefused: with every violation in its message and its ``violations`` attribute.
     """
-    prediction = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s)
+    prediction = _predict_all(dance, q0, lower, upper, vmax, dt, accel_time_s, servo)
     violations = check_prediction(prediction, margin, singularity_measure, singularity_threshold)
     if violations:
         q0_text = ", ".join(f"{n}={v:.4f}" for n, v in zip(dance.joints, prediction.q[0]))
@@ -1058,3 +1141,40 @@ def validate_dance_for_model(dance: Dance, model: Any, q0: Any, **kwargs: Any) -
     :func:`check_dance_for_model`); the prediction is in the model's joint order."""
     d, lower, upper, vmax = _for_model(dance, model)
     return validate_dance_or_raise(d, q0, lower, upper, vmax, **kwargs)
+
+
+def validate_dance_on_arm(dance: Dance, model: Any, q0: Any, margin: float = DEFAULT_MARGIN,
+                          servo: ServoRamp | None = None,
+                          singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD,
+                          dt: float = 0.002) -> Prediction:
+    """The one pre-flight check of a dance on a PX100-like arm, used by the commander node and
+    by ``xsarm-twist dance --check``.
+
+    Predicts the dance from ``q0`` as the commander plays it through ``servo``
+    (:func:`predict_trajectory`; with a goal truncation also without it) and refuses it if the
+    motion comes within ``margin`` of a limit, commands more than a velocity limit, or comes
+    closer to the straight-arm singularity than ``singularity_threshold``
+    (:func:`xsarm_twist.core.kinematics.straight_arm_distance`, [rad]).
+
+    Args:
+        dance: The dance; reordered to ``model.joint_names`` (missing joints command 0).
+        model: The robot model (:class:`xsarm_twist.core.model.RobotModel`).
+        q0: Joint positions at the start [rad], in ``model.joint_names`` order.
+        margin: Distance kept from every limit [rad], finite and >= 0.
+        servo: The arm's velocity-mode ramp, or None for none.
+        singularity_threshold: Smallest accepted straight-arm distance [rad].
+        dt: Largest prediction step [s].
+
+    Returns:
+        The prediction (model joint order) of an accepted dance.
+
+    Raises:
+        DanceRefused: the dance would break a rule (every violation is listed).
+        ValueError: bad arguments.
+    """
+    from xsarm_twist.core.kinematics import straight_arm_distance
+
+    return validate_dance_for_model(
+        dance, model, q0, margin=margin, servo=servo, dt=dt,
+        singularity_measure=lambda q: float(straight_arm_distance(q, model)),
+        singularity_threshold=singularity_threshold)

@@ -22,15 +22,19 @@ command therefore passes :meth:`SafetyFilter.filter`, which applies these rules 
      servo that tracked the command would not pass ``limit − m`` within one period;
    - with ``max_accel`` its speed is also capped at ``sqrt(2 max_accel (d − m))``, the speed from
      which the joint can brake at ``max_accel`` before it reaches ``limit − m``;
-   - with ``ramp_time`` (τ, the servo's velocity ramp, e.g. a Dynamixel time-based
-     Profile_Acceleration of 300 ms → 0.3 s): a servo told to stop keeps moving while it ramps
-     down, so the filter models the servo's actual velocity ``w`` as a first-order lag of its own
-     outputs, ``dw/dt = (u − w)/τ`` (the predictor's ramp model). Commanding ``u`` for one period
-     ``dt`` and zero after it moves the joint exactly ``u·dt + w·τ`` further, so the outward speed
-     is capped at ``(d − m − w·τ)/dt`` (at 0 if that is negative): the joint comes to rest before
-     ``limit − m`` even at full speed. Without ``dt`` the cap is ``(d − m)/τ``, right only once
-     the servo has caught up. Without ``ramp_time``, on hardware with a 0.3 s ramp a joint
-     stopped at the margin at π rad/s would coast on by about 0.5 rad.
+   - with a servo ramp (``servo``, a :class:`ServoRamp`: the Dynamixel velocity-mode profile
+     the arm reports, e.g. a time-based Profile_Acceleration of 300 ms): a servo told to stop
+     keeps moving while it ramps down. The filter tracks the servo's velocity with the servo's own
+     rule -- each *different* Goal_Velocity (after the driver's truncation) starts a linear ramp
+     from the present velocity to it, over Profile_Acceleration ms (time profile) or at a fixed
+     acceleration (velocity profile), an identical one changes nothing -- and caps the outward
+     speed at the largest command after which "hold it for ``dt``, then command zero" still
+     comes to rest before ``limit − m``. For a linear ramp over τ the coast after a stop from
+     speed w is w·τ/2 (not the w·τ of a first-order lag). Zero is always allowed, so the
+     invariant "a stop now ends outside the margin" carries from one period to the next. Without
+     ``dt`` the cap is ``(d − m)/τ``. ``ramp_time`` τ is the shorthand for a time profile of
+     τ·1000 ms without truncation. Without a ramp, on hardware with a 0.3 s ramp a joint stopped
+     at the margin at π rad/s would coast on by about 0.47 rad.
 5. ``singular``: with a ``singularity_measure`` below ``singularity_slowdown`` the whole command
    is scaled by ``(measure − stop)/(slowdown − stop)``, clipped to [0, 1]: linearly down to zero at
    ``singularity_stop``. The measure is whatever distance-like quantity the caller uses, 0 at the
@@ -44,8 +48,8 @@ command therefore passes :meth:`SafetyFilter.filter`, which applies these rules 
    ``max_accel·dt`` per call relative to the previous output; slowing down (towards zero) is never
    delayed, so every stop above takes effect at once.
 
-Apart from the previous output (rule 6) and the modelled servo velocity (rule 4 with
-``ramp_time``), both cleared by :meth:`SafetyFilter.reset`, the filter is a pure function of its
+Apart from the previous output (rule 6) and the modelled servo state (rule 4 with a ramp),
+both cleared by :meth:`SafetyFilter.reset`, the filter is a pure function of its
 inputs. Each rule that changes the command adds a flag and a readable reason to the
 :class:`FilterResult`.
 """
@@ -58,6 +62,8 @@ from typing import Any
 
 import numpy as np
 
+from xsarm_twist.sim import dynamixel as dxl
+
 __all__ = [
     "ACCEL",
     "CLAMPED",
@@ -68,6 +74,7 @@ __all__ = [
     "FilterResult",
     "SafetyConfig",
     "SafetyFilter",
+    "ServoRamp",
 ]
 
 NONFINITE = "nonfinite"
@@ -84,6 +91,112 @@ def _array(value: Any, name: str, n: int | None = None) -> np.ndarray:
         expected = "(n,)" if n is None else f"({n},)"
         raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
     return arr
+
+
+@dataclass(frozen=True)
+class ServoRamp:
+    """How the arm's servos change velocity in velocity mode (the Dynamixel profile).
+
+    Attributes:
+        profile_type: ``"time"`` (Profile_Acceleration is a ramp time in ms, whatever the
+            change) or ``"velocity"`` (a fixed acceleration of Profile_Acceleration x
+            214.577 rev/min²).
+        profile_acceleration: The Profile_Acceleration register, integer in [0, 32767]; 0 = no
+            ramp.
+        velocity_resolution: The Goal_Velocity step [rad/s] to which the driver truncates a
+            command toward zero (0.0239808 rad/s for xs_sdk), or None for no truncation.
+        velocity_limit: The servos' Velocity_Limit [rad/s] (goals are clamped to it), or None.
+
+    Example:
+        >>> r = ServoRamp("time", 300)
+        >>> r.ramp_duration(0.0, 1.0), r.rest_distance(1.0, 1.0, 0.0)  # coast = w tau / 2
+        (0.3, 0.15)
+    """
+
+    profile_type: str = "time"
+    profile_acceleration: int = 300
+    velocity_resolution: float | None = None
+    velocity_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "profile_type", dxl.check_profile_type(self.profile_type))
+        object.__setattr__(self, "profile_acceleration",
+                           dxl.check_profile_value("profile_acceleration", self.profile_acceleration))
+        for name in ("velocity_resolution", "velocity_limit"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(float(value)) and float(value) > 0):
+                raise ValueError(f"{name} must be > 0 [rad/s] or None, got {value}")
+
+    @classmethod
+    def xs_sdk(cls, profile_type: str = "time", profile_acceleration: int = 300) -> ServoRamp:
+        """The ramp of an XL430 behind xs_sdk: truncation to 0.0239808 rad/s, limit 131 counts."""
+        return cls(profile_type, profile_acceleration, dxl.VELOCITY_UNIT, dxl.VELOCITY_LIMIT)
+
+    @property
+    def ramps(self) -> bool:
+        """True unless Profile_Acceleration is 0 (velocity changes at once)."""
+        return self.profile_acceleration > 0
+
+    @property
+    def longest_ramp_s(self) -> float:
+        """Upper bound of one ramp's duration [s] for speeds up to the velocity limit (or π)."""
+        vmax = self.velocity_limit or math.pi
+        return self.ramp_duration(-vmax, vmax)
+
+    def goal(self, u: float) -> float:
+        """Return the Goal_Velocity [rad/s] the servo gets for a command ``u`` [rad/s]."""
+        if self.velocity_limit is not None:
+            u = max(-self.velocity_limit, min(self.velocity_limit, u))
+        if self.velocity_resolution is not None:
+            u = math.trunc(u / self.velocity_resolution) * self.velocity_resolution
+        return float(u) + 0.0
+
+    def ramp_duration(self, v_from: float, v_to: float) -> float:
+        """Return how long the servo takes from ``v_from`` to ``v_to`` [rad/s], in s."""
+        unit = dxl.VELOCITY_UNIT
+        return dxl.velocity_ramp_time(self.profile_type, self.profile_acceleration, v_to / unit,
+                                      v_from / unit)
+
+    def command(self, w: float, g: float, a: float, u: float) -> tuple[float, float]:
+        """Return the new (goal, acceleration) after a command ``u`` to a servo at velocity ``w``
+        with goal ``g`` and acceleration ``a``: a different goal restarts the ramp."""
+        goal = self.goal(u)
+        if goal == g:
+            return g, a
+        d = self.ramp_duration(w, goal)
+        return goal, (goal - w) / d if d > 0.0 else math.inf * (goal - w)
+
+    @staticmethod
+    def advance(w: float, g: float, a: float, h: float) -> tuple[float, float, float]:
+        """Advance a servo at velocity ``w`` ramping at ``a`` towards ``g`` by ``h`` seconds.
+
+        Returns:
+            (distance [rad], new velocity [rad/s], new acceleration [rad/s²]).
+        """
+        if a == 0.0 or w == g:
+            return g * h if w == g else w * h, w, 0.0 if w == g else a
+        if math.isinf(a):  # no ramp: the goal applies at once
+            return g * h, g, 0.0
+        t_reach = (g - w) / a
+        if h >= t_reach:
+            return w * t_reach + 0.5 * a * t_reach ** 2 + g * (h - t_reach), g, 0.0
+        return w * h + 0.5 * a * h * h, w + a * h, a
+
+    def rest_distance(self, w: float, g: float, a: float) -> float:
+        """Return the distance [rad] a servo in state (w, g, a) covers after a zero command."""
+        g0, a0 = self.command(w, g, a, 0.0)
+        if w == 0.0 or g0 != 0.0:
+            return 0.0 if w == 0.0 else math.inf
+        if math.isinf(a0):
+            return 0.0
+        return 0.5 * w * (-w / a0)  # a linear ramp to rest: the mean speed w/2 for w/|a| s
+
+    def reach(self, w: float, g: float, a: float, u: float, h: float) -> float:
+        """Return the signed distance [rad] covered when ``u`` is commanded now, held for ``h``
+        seconds, and zero is commanded then, until the servo is at rest."""
+        g1, a1 = self.command(w, g, a, u)
+        dist, w1, a1 = self.advance(w, g1, a1, h)
+        return dist + self.rest_distance(w1, g1, a1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,8 +216,9 @@ class SafetyConfig:
         max_accel: Acceleration the arm can be relied on to achieve [rad/s²], a number or shape
             (n,), or None: rate-limits speeding up and sets the braking distance before a limit.
         ramp_time: The servos' velocity ramp time [s] (time-based profile acceleration), or None:
-            caps outward speed near a limit so that the coast after a stop stays outside the
-            margin.
+            shorthand for ``servo=ServoRamp("time", round(1000 * ramp_time))``.
+        servo: The servos' velocity ramp (:class:`ServoRamp`), or None: caps outward speed near
+            a limit so that the coast after a stop stays outside the margin (rule 4).
         joint_names: Names used in the reasons; default ``joint0``, ``joint1``, ...
     """
 
@@ -118,6 +232,7 @@ class SafetyConfig:
     max_accel: float | np.ndarray | None = None
     ramp_time: float | None = None
     joint_names: tuple[str, ...] = field(default=())
+    servo: ServoRamp | None = None
 
     def __post_init__(self) -> None:
         lower = _array(self.lower, "lower")
@@ -160,13 +275,26 @@ class SafetyConfig:
         ramp = None if self.ramp_time is None else float(self.ramp_time)
         if ramp is not None and not (math.isfinite(ramp) and ramp > 0):
             raise ValueError(f"ramp_time must be > 0 [s] or None, got {self.ramp_time}")
+        servo = self.servo
+        if servo is not None and not isinstance(servo, ServoRamp):
+            raise ValueError(f"servo must be a ServoRamp or None, got {type(servo).__name__}")
+        if ramp is not None:
+            if servo is not None:
+                raise ValueError("give ramp_time or servo, not both")
+            servo = ServoRamp("time", max(1, round(1000.0 * ramp)))
+        if servo is not None and not servo.ramps:
+            ramp = None
+        elif servo is not None:
+            ramp = servo.longest_ramp_s if servo.profile_type == "velocity" else \
+                servo.profile_acceleration / 1000.0
         names = tuple(self.joint_names) or tuple(f"joint{j}" for j in range(n))
         if len(names) != n:
             raise ValueError(f"joint_names must have {n} entries, got {len(names)}")
         for attr, value in (("lower", lower), ("upper", upper), ("vmax", vmax),
                             ("position_margin", margin), ("stale_timeout", timeout),
                             ("singularity_slowdown", slow), ("singularity_stop", stop),
-                            ("max_accel", accel), ("ramp_time", ramp), ("joint_names", names)):
+                            ("max_accel", accel), ("ramp_time", ramp), ("joint_names", names),
+                            ("servo", servo)):
             object.__setattr__(self, attr, value)
 
     @property
@@ -219,13 +347,28 @@ class SafetyFilter:
 
     def __init__(self, config: SafetyConfig) -> None:
         self.config = config
-        self._previous = np.zeros(config.n_joints)
-        self._servo_velocity = np.zeros(config.n_joints)  # modelled, with ramp_time
+        self.reset()
 
     def reset(self) -> None:
         """Forget the previous output and assume the arm at rest, e.g. before a new dance."""
-        self._previous = np.zeros(self.config.n_joints)
-        self._servo_velocity = np.zeros(self.config.n_joints)
+        n = self.config.n_joints
+        self._previous = np.zeros(n)
+        # The modelled servo per joint: velocity [rad/s], goal [rad/s], ramp acceleration [rad/s²].
+        self._w = [0.0] * n
+        self._g = [0.0] * n
+        self._a = [0.0] * n
+
+    @property
+    def servo_velocity(self) -> np.ndarray:
+        """The modelled servo velocities [rad/s], shape (n,) (zeros without a ramp model)."""
+        return np.array(self._w)
+
+    def stopping_distance(self) -> np.ndarray:
+        """How far [rad] each joint would still move (signed) if zero were commanded now."""
+        servo = self.config.servo
+        if servo is None:
+            return np.zeros(self.config.n_joints)
+        return np.array([servo.rest_distance(w, g, a) for w, g, a in zip(self._w, self._g, self._a)])
 
     def filter(self, qdot_cmd: Any, q: Any, state_age: float | None,
                singularity_measure: float | None = None, dt: float | None = None,
@@ -321,17 +464,24 @@ class SafetyFilter:
                 cap = min(cap, room / dt)
             if cfg.max_accel is not None:
                 cap = min(cap, math.sqrt(2.0 * float(cfg.max_accel[j]) * room))
-            if cfg.ramp_time is not None:
-                if dt is None:
-                    cap = min(cap, room / cfg.ramp_time)
-                else:
-                    coast = math.copysign(1.0, v) * self._servo_velocity[j] * cfg.ramp_time
-                    cap = min(cap, max(0.0, (room - coast) / dt))
+            if cfg.servo is not None and cfg.servo.ramps and dt is None:
+                cap = min(cap, room / cfg.ramp_time)
             if cap < speed:
                 out[j] = math.copysign(cap, v)
                 reasons.append(f"{names[j]}: {d:.3f} rad from {side} limit: slowed from "
                                f"{speed:.3f} to {cap:.3f} rad/s")
                 flags.add(LIMIT)
+
+        # 4b. The servo's coast: with a ramp model, hold-for-dt-then-stop must end outside the
+        # margin on both sides (a reversal restarts the ramp and can lengthen a stop).
+        if cfg.servo is not None and cfg.servo.ramps and dt is not None:
+            for j in range(n):
+                scale = self._coast_scale(j, float(out[j]), float(q[j]), dt)
+                if scale < 1.0:
+                    reasons.append(f"{names[j]}: coasting servo ({self._w[j]:+.3f} rad/s) would "
+                                   f"reach the margin: {out[j]:+.3f} -> {out[j] * scale:+.3f} rad/s")
+                    out[j] *= scale
+                    flags.add(LIMIT)
 
         # 5. Singularity.
         if singularity_measure is not None:
@@ -360,13 +510,42 @@ class SafetyFilter:
         self._advance(out, dt)
         return FilterResult(out, tuple(reasons), frozenset(flags))
 
+    def _coast_scale(self, j: int, u: float, q: float, dt: float) -> float:
+        """Largest x in [0, 1] such that commanding x·u for ``dt`` and then zero ends no nearer
+        a limit than ``limit − margin`` (or, if the arm is already past that, than a zero
+        command now would): zero always qualifies, so the rule never traps a stopping arm."""
+        cfg, servo = self.config, self.config.servo
+        w, g, a = self._w[j], self._g[j], self._a[j]
+        m = cfg.position_margin
+        r0 = servo.reach(w, g, a, 0.0, dt)
+        hi_bound = max(cfg.upper[j] - m - q, r0)   # reach may not exceed this (upward)
+        lo_bound = min(cfg.lower[j] + m - q, r0)   # nor go below this (downward)
+
+        def ok(x: float) -> bool:
+            r = servo.reach(w, g, a, x * u, dt)
+            return lo_bound <= r <= hi_bound
+
+        if u == 0.0 or ok(1.0):
+            return 1.0
+        lo, hi = 0.0, 1.0  # reach is monotonic in the command away from x = 0: bisect
+        while hi - lo > 1e-9:
+            mid = 0.5 * (lo + hi)
+            if ok(mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
     def _advance(self, out: np.ndarray, dt: float | None) -> None:
         """Remember this output and advance the servo model over the period it is held."""
         self._previous = out.copy()
-        tau = self.config.ramp_time
-        if tau is not None and dt is not None:  # without a time base the model cannot advance
-            a = math.exp(-dt / tau)
-            self._servo_velocity = out + (self._servo_velocity - out) * a
+        servo = self.config.servo
+        if servo is None or dt is None:  # without a time base the model cannot advance
+            return
+        for j, u in enumerate(out.tolist()):
+            g, a = servo.command(self._w[j], self._g[j], self._a[j], u)
+            _, self._w[j], self._a[j] = servo.advance(self._w[j], g, a, dt)
+            self._g[j] = g
 
     def _zeros(self, flag: str, reason: str, dt: float | None) -> FilterResult:
         out = np.zeros(self.config.n_joints)
