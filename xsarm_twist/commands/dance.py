@@ -22,6 +22,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--margin", type=float, default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
     p.add_argument("--robot", default="px100", help="robot name / namespace (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
+    p.add_argument("--profile-acceleration", type=int, default=300, metavar="MS",
+                   help="with --check: the arm's time-profile Profile_Acceleration [ms] (default 300)")
     p.add_argument("--check", action="store_true",
                    help="only validate the file and predict from the sleep pose; no ROS, no motion")
     p.set_defaults(run=run)
@@ -31,18 +33,27 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import sys
 
-    from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_or_raise
+    import math
+
+    from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_on_arm
     from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+    from xsarm_twist.core.safety import ServoRamp
     from xsarm_twist.resources import data_path
 
     path = args.file or str(data_path("dances", "handout.yaml"))
+    if not (math.isfinite(args.margin) and args.margin >= 0):
+        print(f"xsarm-twist dance: --margin must be a finite number >= 0 [rad], got {args.margin}", file=sys.stderr)
+        return 2
     try:
         dance = load_dance(path)
         if args.check:
             m = px100_model()
-            validate_dance_or_raise(dance, SLEEP_POSITIONS, m.lower, m.upper, m.velocity_limits, margin=args.margin)
+            # the node's own check: same prediction, servo ramp (xs_sdk default: time profile,
+            # 300 ms, as in config/modes_velocity.yaml) and singularity measure
+            servo = ServoRamp.xs_sdk("time", int(args.profile_acceleration))
+            validate_dance_on_arm(dance, m, SLEEP_POSITIONS, margin=args.margin, servo=servo)
             print(f"{path}: '{dance.name}', {dance.duration:.2f} s, {len(dance.segments)} segments: "
-                  "safe from the sleep pose")
+                  f"safe from the sleep pose (time profile, Profile_Acceleration {servo.profile_acceleration} ms)")
             return 0
     except DanceError as exc:
         print(f"xsarm-twist dance: {exc}", file=sys.stderr)
@@ -64,6 +75,6 @@ def run(args) -> int:
 
     code = run_node(make, args=[], on_exit=_on_exit)
     node = holder.get("node")
-    if node is not None and node.state == "refused":
-        return 1
-    return code
+    if node is None:
+        return code or 1
+    return code or node.exit_code

@@ -1,19 +1,32 @@
 """The dance commander: plays a choreography in velocity mode, safely, and always stops the arm.
 
-Sequence: wait for joint states → load and validate the dance file → predict the joint trajectory
-from the *current* state and refuse the dance, before any motion, if it would cross a joint limit
-minus a margin or exceed a velocity limit → optionally switch the ``arm`` group to velocity mode
-(``set_operating_modes``) → play at the dance's rate through the safety filter → zeros → optionally
-back to position mode.
+Sequence: wait for joint states (and, on sim time, for ``/clock``) → ask the arm for its
+``arm`` group's mode and profile (``get_robot_info``, then ``get_motor_registers``
+Profile_Acceleration; the mode file ``mode_config`` only as a fallback, with a warning) →
+predict the dance from the *current* state through that servo ramp and refuse it, before any
+motion, if it would come within the margin of a joint limit, exceed a velocity limit or come too
+close to the straight arm (:func:`xsarm_twist.core.choreography.validate_dance_on_arm`, the same
+check as ``xsarm-twist dance --check``) → optionally switch the group to velocity mode → play the
+precomputed command schedule (the instants and values the prediction used) through the safety
+filter → zeros, confirmed by the joint states showing the arm at rest → only then, optionally,
+back to the original mode. After that switch nothing more is sent: in position mode a zero
+would be a goal of 0 rad.
 
-Safety filter at every tick (:mod:`xsarm_twist.core.safety`): clamp to velocity limits, stop a joint
-that nears a limit moving outward, scale down near the straight-arm singularity, and command zeros
-when the joint states are older than ``stale_timeout_s`` or not finite.
+Honest endings: the result is ``done`` only if the dance ran as predicted. Commands zeroed for
+stale joint states, joint states rejected as implausible, the arm more than
+``prediction_tolerance_rad`` away from the prediction along the way or at the end, a clock that
+jumps (e.g. a lock-stepped ``sim --fast`` clock racing ahead of this process), an arm that
+restarted mid-dance: each ends as ``incomplete`` or ``aborted`` with figures, and ``main``
+returns 1.
 
-Zero velocity on every way out — end of the dance, Ctrl-C, SIGTERM, an exception, shutdown: the
-Interbotix driver and its simulator keep a velocity goal forever (pitfall 11). rclpy's default
-signal handler would shut the context down before that last publish, so the entry point installs
-its own (:func:`xsarm_twist.ros.node_utils.run_node`).
+Command stream: a command is sent when it changes, and repeated every ``keepalive_s`` (0.2 s)
+otherwise, so that a supervisor with a 0.5 s command timeout never zeroes a live dance.
+
+Stale check on its own fast timer (``state_check_period_s``, steady clock): at any dance rate
+the zeros follow ``stale_timeout_s`` + one check period after the joint states stop.
+
+Every way out (end, refusal, SIGINT, SIGTERM, SIGHUP, SIGQUIT, an exception, the context shut
+down) commands zero velocity first (:func:`xsarm_twist.ros.node_utils.run_node`).
 
 Publishes ``/<robot>/commands/joint_group`` (``interbotix_xs_msgs/JointGroupCommand``, group
 ``arm``) and the current segment name on ``/<robot>/dance/phase`` (``std_msgs/String``).
@@ -21,19 +34,29 @@ Publishes ``/<robot>/commands/joint_group`` (``interbotix_xs_msgs/JointGroupComm
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import numpy as np
+import yaml
 from interbotix_xs_msgs.msg import JointGroupCommand
-from interbotix_xs_msgs.srv import OperatingModes
-from rclpy.duration import Duration
+from interbotix_xs_msgs.srv import OperatingModes, RegisterValues, RobotInfo
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_or_raise
+from xsarm_twist.core.choreography import (
+    DanceError,
+    command_schedule,
+    command_times,
+    load_dance,
+    validate_dance_on_arm,
+)
 from xsarm_twist.core.kinematics import elbow_singular_angle, straight_arm_distance
 from xsarm_twist.core.model import RobotModel, px100_model
-from xsarm_twist.core.safety import SafetyConfig, SafetyFilter
+from xsarm_twist.core.safety import STALE, SafetyConfig, SafetyFilter, ServoRamp
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import MessageError, joint_sample
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, run_node
@@ -41,8 +64,17 @@ from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, declare, run_node
 PHASE_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 #: How many zero commands are sent on the way out (a lost message must not leave the arm moving).
 ZERO_REPEATS = 3
-#: How long the way out waits for the arm to acknowledge the zero command [s].
-ACK_TIMEOUT_S = 1.0
+#: How long the way out waits for proof that the arm stopped [s]. Fast DDS acknowledges a
+#: reliable sample only at the writer's next periodic heartbeat (3 s by default), which is why
+#: acknowledgements took 1.7-3.0 s; joint states that show the arm at rest come within a few
+#: of its periods, and either proves the zeros arrived.
+STOP_CONFIRM_TIMEOUT_S = 4.0
+#: A joint is at rest when it moved less than this between two joint states [rad] (2 encoder ticks).
+REST_TOLERANCE_RAD = 0.0031
+#: ... for at least this long [s], after the zeros.
+REST_WINDOW_S = 0.15
+#: A joint-state stamp this far ahead of the node clock is rejected [s].
+FUTURE_STAMP_TOLERANCE_S = 0.5
 
 
 class DanceCommanderNode(Node):
@@ -54,27 +86,30 @@ class DanceCommanderNode(Node):
         self.group = declare(self, "group", "arm")
         self.dance_file = declare(self, "dance_file", "") or str(data_path("dances", "handout.yaml"))
         self.switch_modes = bool(declare(self, "switch_modes", False))
-        self.profile_acceleration = int(declare(self, "profile_acceleration", 300))
+        self.mode_config = declare(self, "mode_config", "") or str(data_path("config", "modes_velocity.yaml"))
         self.margin = float(declare(self, "limit_margin", 0.05))
         self.stale_timeout = float(declare(self, "stale_timeout_s", 0.2))
         self.start_delay = float(declare(self, "start_delay_s", 0.0))
         self.wait_timeout = float(declare(self, "wait_for_state_s", 10.0))
+        self.keepalive = float(declare(self, "keepalive_s", 0.2))
+        self.tolerance = float(declare(self, "prediction_tolerance_rad", 0.1))
+        self.check_period = float(declare(self, "state_check_period_s", 0.02))
+        self.max_lag_periods = float(declare(self, "max_tick_lag_periods", 3.0))
+        self.probe_timeout = float(declare(self, "probe_timeout_s", 2.0))
+        for name, value in (("limit_margin", self.margin), ("stale_timeout_s", self.stale_timeout),
+                            ("keepalive_s", self.keepalive), ("prediction_tolerance_rad", self.tolerance),
+                            ("state_check_period_s", self.check_period), ("wait_for_state_s", self.wait_timeout)):
+            if not (np.isfinite(value) and value > 0) and not (name == "limit_margin" and value == 0):
+                raise DanceError(f"parameter {name} must be a positive number, got {value}")
         self.model = model or px100_model()
         self.joint_names = list(self.model.joint_names)
 
-        self.dance = load_dance(self.dance_file)  # DanceError (a ValueError) names the file and field
+        self.dance = load_dance(self.dance_file, joint_names=self.joint_names)
         if list(self.dance.joints) != self.joint_names:
-            raise DanceError(f"{self.dance_file}: joints {list(self.dance.joints)} must be {self.joint_names}")
-        # ramp_time: the servo's profile acceleration makes the arm coast after a stop command;
-        # the filter caps outward speed so that even the coast ends before limit − margin.
-        self.safety = SafetyFilter(
-            SafetyConfig.from_model(
-                self.model,
-                position_margin=self.margin,
-                stale_timeout=self.stale_timeout,
-                ramp_time=self.profile_acceleration / 1000.0 if self.profile_acceleration > 0 else None,
-            )
-        )
+            self.dance = self.dance.reordered(self.joint_names)
+        # The exact instants and values the prediction uses; the ticks send these and nothing else.
+        self._times = command_times(self.dance)
+        self._schedule = command_schedule(self.dance)
         self._q3_singular = elbow_singular_angle(self.model)
         self._elbow = self.model.index_of("elbow")
         ns = f"/{self.robot}"
@@ -82,21 +117,50 @@ class DanceCommanderNode(Node):
         self.phase_pub = self.create_publisher(String, f"{ns}/dance/phase", PHASE_QOS)
         self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
         self.modes_client = self.create_client(OperatingModes, f"{ns}/set_operating_modes")
+        self.info_client = self.create_client(RobotInfo, f"{ns}/get_robot_info")
+        self.registers_client = self.create_client(RegisterValues, f"{ns}/get_motor_registers")
         self._throttle = Throttle(self)
 
-        self.state = "waiting"  # waiting → (switching) → running → done | refused | stopped
+        # waiting → probing → (switching) → running → stopping → (restoring) → finished
+        self.state = "waiting"
+        self.outcome: str | None = None  # done | incomplete | aborted | refused | stopped
         self.finished = False
         self.refusal: str | None = None
+        self.problems: list[str] = []
         self.phase: str | None = None
         self.filter_flags: dict[str, int] = {}
         self.commands_sent = 0
+        self.rejected_states = 0
+        self.max_deviation = 0.0
+        self.servo: ServoRamp | None = None
+        self.servo_source = ""
+        self.prediction = None
+        self.safety: SafetyFilter | None = None
+        self._group_mode: str | None = None  # as the arm reports it; None = not known
+        self._original_mode: tuple | None = None  # (mode, profile_type, PV, PA) to restore
+        self._switched = False
         self._q: np.ndarray | None = None
         self._q_stamp_ns: int | None = None
-        self._t_created_ns: int | None = None  # first tick: the clock may be switched to sim time after construction
+        self._q_seen_wall = 0.0
+        self._rest_votes = 0
+        self._rest_ref = None
+        self._t_created_wall = time.monotonic()
+        self._t_created_ns: int | None = None
         self._t_start_ns: int | None = None
-        self._mode_future = None
+        self._tick = 0
+        self._last_sent: np.ndarray | None = None
+        self._last_sent_wall = 0.0
+        self._stale_zeroed = 0
+        self._futures: dict[str, object] = {}
+        self._probe_started: float | None = None
+        self._probe_started_ns: int | None = None
+        self._stop_started: float | None = None
+        self._stop_sent_ns = 0
+        self._deviation_at: tuple[float, str, float] | None = None
         self._period = 1.0 / float(self.dance.rate_hz)
         self.timer = self.create_timer(self._period, self._on_tick)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watchdog = self.create_timer(self.check_period, self._on_watchdog, clock=steady)
         self.get_logger().info(
             f"dance '{self.dance.name}' ({self.dance.duration:.1f} s, {len(self.dance.segments)} segments) "
             f"from {self.dance_file}; commands at {self.dance.rate_hz:g} Hz"
@@ -109,8 +173,94 @@ class DanceCommanderNode(Node):
         except MessageError as exc:
             self._throttle.warn("js", f"joint_states ignored: {exc}")
             return
-        if self._q_stamp_ns is None or s.stamp_ns > self._q_stamp_ns:
-            self._q, self._q_stamp_ns = s.q, s.stamp_ns
+        now = self.get_clock().now().nanoseconds
+        clock_running = now > 0
+        if clock_running and (s.stamp_ns - now) * 1e-9 > FUTURE_STAMP_TOLERANCE_S:
+            self.rejected_states += 1
+            self._throttle.warn("future", f"joint state stamped {(s.stamp_ns - now) * 1e-9:.3f} s in the future "
+                                f"of this node's clock rejected ({self.rejected_states} so far)")
+            return
+        if self._q_stamp_ns is not None and s.stamp_ns <= self._q_stamp_ns:
+            back = (self._q_stamp_ns - s.stamp_ns) * 1e-9
+            if self.state == "running" and back > 1.0:
+                self._abort(f"joint-state stamps went back by {back:.3f} s: the arm (or its simulator) restarted")
+            return
+        if self._q is not None and self._q_stamp_ns is not None:
+            gap = (s.stamp_ns - self._q_stamp_ns) * 1e-9
+            jump = np.abs(s.q - self._q)
+            reach = np.asarray(self.model.velocity_limits) * min(gap, 1.0) * 1.5 + 0.05
+            if self.state == "running" and np.any(jump > reach):
+                j = int(np.argmax(jump - reach))
+                self._abort(f"{self.joint_names[j]} jumped by {jump[j]:.3f} rad in {gap:.3f} s: the arm "
+                            "(or its simulator) restarted or was moved; the dance is not continued")
+            if self.state == "stopping" and s.stamp_ns > self._stop_sent_ns:
+                self._update_rest(s)
+        self._q, self._q_stamp_ns = s.q, s.stamp_ns
+        self._q_seen_wall = time.monotonic()
+        if self.state == "running" and self.prediction is not None and self._t_start_ns is not None:
+            self._track(s.stamp_ns, s.q)
+
+    def _update_rest(self, s) -> None:
+        """At rest: within REST_TOLERANCE_RAD for REST_WINDOW_S (and reported velocities ~0)."""
+        moving = s.qdot is not None and np.any(np.abs(s.qdot) > 0.012)
+        if self._rest_ref is None or moving or np.any(np.abs(s.q - self._rest_ref[1]) > REST_TOLERANCE_RAD):
+            self._rest_ref = (s.stamp_ns, s.q.copy())
+            self._rest_votes = 0
+        elif (s.stamp_ns - self._rest_ref[0]) * 1e-9 >= REST_WINDOW_S:
+            self._rest_votes = 2
+
+    def _track(self, stamp_ns: int, q: np.ndarray) -> None:
+        t = (stamp_ns - self._t_start_ns) * 1e-9
+        if t < 0:
+            return
+        dev = self.prediction.deviation(t, q)
+        # along the way the ramp may lag the prediction by up to v·τ/2 on an arm without a ramp
+        allow = self.tolerance + (self.servo.ramp_duration(0.0, 1.0) if self.servo else 0.0) * \
+            float(np.max(np.abs(self._schedule))) if len(self._schedule) else self.tolerance
+        j = int(np.argmax(dev))
+        if dev[j] > self.max_deviation:
+            self.max_deviation = float(dev[j])
+            self._deviation_at = (t, self.joint_names[j], float(dev[j]))
+        if dev[j] > allow:
+            self._throttle.warn("behind", f"{self.joint_names[j]} is {dev[j]:.3f} rad from its predicted "
+                                f"position at t={t:.2f} s (tolerance {allow:.3f} rad)")
+
+    # ------------------------------------------------------------------ watchdog (steady clock)
+    def _on_watchdog(self) -> None:
+        wall = time.monotonic()
+        if self.state == "waiting" and wall - self._t_created_wall > self.wait_timeout + 1.0:
+            if self.get_clock().now().nanoseconds == 0:
+                self._refuse("use_sim_time is set but no /clock arrived within "
+                             f"{self.wait_timeout:g} s: is the simulator running (xsarm-twist sim --fast)?")
+            elif self._q is None:
+                self._refuse(f"no joint states on /{self.robot}/joint_states within {self.wait_timeout:g} s")
+        elif self.state == "running":
+            # Stale states: zero at once, whatever the dance rate.
+            if self._last_sent is not None and np.any(self._last_sent != 0.0) and self._state_age() is not None \
+                    and self._state_age() > self.stale_timeout:
+                self._stale_zeroed += 1
+                self.filter_flags[STALE] = self.filter_flags.get(STALE, 0) + 1
+                self._throttle.warn("stale", f"joint states {self._state_age():.3f} s old (timeout "
+                                    f"{self.stale_timeout:g} s): commanding zero")
+                self._send(np.zeros(len(self.joint_names)), force=True)
+            elif self._last_sent is not None and wall - self._last_sent_wall >= self.keepalive:
+                self._send(self._last_sent, force=True)
+        elif self.state == "stopping":
+            self._progress_stop(wall)
+        elif self.state == "restoring":
+            fut = self._futures.get("restore")
+            if fut is not None and fut.done() or wall - self._stop_started > STOP_CONFIRM_TIMEOUT_S + 5.0:
+                if fut is None or not fut.done():
+                    self.problems.append("the switch back to the original mode was not answered")
+                self._complete()
+        elif self.state in ("probing", "switching"):
+            self._on_tick()
+
+    def _state_age(self) -> float | None:
+        if self._q_stamp_ns is None:
+            return None
+        now = self.get_clock().now().nanoseconds
+        return (now - self._q_stamp_ns) * 1e-9
 
     # ------------------------------------------------------------------ state machine
     def _on_tick(self) -> None:
@@ -119,125 +269,349 @@ class DanceCommanderNode(Node):
             self._t_created_ns = now
         if self.state == "waiting":
             self._wait(now)
+        elif self.state == "probing":
+            self._probe()
         elif self.state == "switching":
-            if self._mode_future is not None and self._mode_future.done():
+            fut = self._futures.get("switch")
+            if fut is not None and fut.done():
+                self._switched = True
+                self._group_mode = "velocity"
                 self._begin(now)
-            elif (now - self._t_created_ns) * 1e-9 > self.wait_timeout + 5.0:
+            elif time.monotonic() - self._probe_started > self.probe_timeout + 5.0:
                 self._refuse("set_operating_modes did not answer")
         elif self.state == "running":
             self._run(now)
 
     def _wait(self, now: int) -> None:
-        if self._q is None:
-            if (now - self._t_created_ns) * 1e-9 > self.wait_timeout:
-                self._refuse(f"no joint states on /{self.robot}/joint_states within {self.wait_timeout:g} s")
+        if self._q is None or now == 0:
             return
         if (now - self._t_created_ns) * 1e-9 < self.start_delay:
             return
+        self.state = "probing"
+        self._probe_started = time.monotonic()
+        self._probe()
+
+    def _probe(self) -> None:
+        """Read the group's mode, profile type and Profile_Acceleration from the arm."""
+        # node-clock time (a fast sim clock answers quickly) or wall time (a stalled clock)
+        now = self.get_clock().now().nanoseconds
+        if self._probe_started_ns is None:
+            self._probe_started_ns = now
+        waited = max((now - self._probe_started_ns) * 1e-9, (time.monotonic() - self._probe_started) / 3.0)
+        if "info" not in self._futures and self.info_client.service_is_ready():
+            self._futures["info"] = self.info_client.call_async(RobotInfo.Request(cmd_type="group", name=self.group))
+        if "regs" not in self._futures and self.registers_client.service_is_ready():
+            self._futures["regs"] = self.registers_client.call_async(
+                RegisterValues.Request(cmd_type="group", name=self.group, reg="Profile_Acceleration"))
+        if "pv" not in self._futures and self.registers_client.service_is_ready():
+            self._futures["pv"] = self.registers_client.call_async(
+                RegisterValues.Request(cmd_type="group", name=self.group, reg="Profile_Velocity"))
+        info, regs = self._futures.get("info"), self._futures.get("regs")
+        pending = [f for f in (info, regs) if f is not None and not f.done()]
+        if pending and waited < self.probe_timeout:
+            return
+        if (info is None or regs is None) and waited < self.probe_timeout:
+            return
+        mode = ptype = None
+        if info is not None and info.done() and info.result() is not None and info.result().mode:
+            mode, ptype = info.result().mode, info.result().profile_type or "velocity"
+        pa = None
+        if regs is not None and regs.done() and regs.result() is not None and len(regs.result().values):
+            values = set(int(v) for v in regs.result().values)
+            pa = max(values)  # the slowest ramp of the group coasts furthest
+        fallback = self._mode_file_profile()
+        if mode is None:
+            self.get_logger().warning(f"/{self.robot}/get_robot_info did not answer: the group's mode is not known")
+        if pa is None or ptype is None:
+            ptype = ptype or fallback[0]
+            pa = fallback[1] if pa is None else pa
+            self.get_logger().warning(
+                f"the arm did not report Profile_Acceleration (get_motor_registers): assuming "
+                f"{ptype} profile {pa} from {self.mode_config}")
+            self.servo_source = f"mode file {self.mode_config}"
+        else:
+            self.servo_source = "the arm's registers"
+        self._group_mode = mode
+        self.servo = ServoRamp.xs_sdk(ptype, pa)
+        pv, fut = fallback[2], self._futures.get("pv")
+        if fut is not None and fut.done() and fut.result() is not None and len(fut.result().values):
+            pv = int(fut.result().values[0])
+        self._original_mode = (mode, ptype, pv, pa)
+        self._validate_and_start()
+
+    def _mode_file_profile(self) -> tuple[str, int, int]:
         try:
-            validate_dance_or_raise(
-                self.dance, self._q, self.model.lower, self.model.upper, self.model.velocity_limits,
-                margin=self.margin, singularity_measure=lambda q: straight_arm_distance(q, self.model),
-            )
+            data = yaml.safe_load(Path(self.mode_config).read_text())
+            g = (data.get("groups") or {}).get(self.group) or {}
+            return (str(g.get("profile_type", "velocity")), int(g.get("profile_acceleration", 0)),
+                    int(g.get("profile_velocity", 0)))
+        except Exception as exc:  # a missing or bad file: the xs_sdk default, said out loud
+            self.get_logger().warning(f"mode file {self.mode_config} unreadable ({exc}): assuming "
+                                      "time profile 300 ms")
+            return ("time", 300, 2000)
+
+    def _validate_and_start(self) -> None:
+        if self._group_mode not in (None, "velocity") and not self.switch_modes:
+            self._refuse(f"group '{self.group}' is in {self._group_mode} mode: velocity commands would be "
+                         "position goals; start the arm with a velocity mode file or pass --switch-modes")
+            return
+        try:
+            self.prediction = validate_dance_on_arm(self.dance, self.model, self._q, margin=self.margin,
+                                                    servo=self.servo)
         except DanceError as exc:
             self._refuse(str(exc))
             return
-        if self.switch_modes:
+        self.safety = SafetyFilter(SafetyConfig.from_model(
+            self.model, position_margin=self.margin, stale_timeout=self.stale_timeout, servo=self.servo))
+        self.get_logger().info(
+            f"servo ramp: {self.servo.profile_type} profile, Profile_Acceleration {self.servo.profile_acceleration} "
+            f"(from {self.servo_source}); predicted end pose "
+            + ", ".join(f"{n}={v:.3f}" for n, v in zip(self.joint_names, self.prediction.end_q)) + " rad")
+        if self.switch_modes and self._group_mode != "velocity":
             if not self.modes_client.service_is_ready():
-                self._throttle.warn("modes", f"waiting for /{self.robot}/set_operating_modes")
-                if (now - self._t_created_ns) * 1e-9 > self.wait_timeout:
-                    self._refuse("set_operating_modes service not available")
+                self._refuse(f"/{self.robot}/set_operating_modes is not available for --switch-modes")
                 return
-            self._mode_future = self.modes_client.call_async(
-                OperatingModes.Request(cmd_type="group", name=self.group, mode="velocity",
-                                       profile_type="time", profile_velocity=0,
-                                       profile_acceleration=self.profile_acceleration)
-            )
+            _, ptype, pv, pa = self._original_mode
+            self._futures["switch"] = self.modes_client.call_async(OperatingModes.Request(
+                cmd_type="group", name=self.group, mode="velocity", profile_type=ptype,
+                profile_velocity=pv, profile_acceleration=pa))
             self.state = "switching"
             return
-        self._begin(now)
+        self._begin(self.get_clock().now().nanoseconds)
 
     def _begin(self, now: int) -> None:
         self.state = "running"
         self._t_start_ns = now
+        self._tick = 0
+        self.timer.reset()  # ticks at exactly start + k·period
         self.get_logger().info(f"dance '{self.dance.name}' starts")
         self._run(now)
 
     def _run(self, now: int) -> None:
-        t = (now - self._t_start_ns) * 1e-9
-        if t >= self.dance.duration:
-            self._finish("done")
+        expected = self._tick * self._period
+        elapsed = (now - self._t_start_ns) * 1e-9
+        if elapsed - expected > self.max_lag_periods * self._period or elapsed < expected - self._period:
+            self._abort(f"the clock advanced {elapsed:.3f} s in {self._tick} ticks of {self._period:g} s: this "
+                        "process cannot follow it (a lock-stepped --fast clock runs ahead of a separate "
+                        "commander); the dance would be distorted, so it is stopped. Run it in real time, "
+                        "or with xsarm-twist demo --fast")
             return
-        segment, qdot = self.dance.velocity_at(t)
+        k = self._tick
+        self._tick += 1
+        if k >= len(self._times):
+            self._end_of_dance()
+            return
+        t = float(self._times[k])
+        i = self.dance.segment_index(t)
+        segment = self.dance.segments[i].name
         if segment != self.phase:
             self.phase = segment
             self.phase_pub.publish(String(data=segment))
-        age = None if self._q_stamp_ns is None else (now - self._q_stamp_ns) * 1e-9
-        # the measure's gradient lets motion away from the straight arm through unscaled
+        age = self._state_age()
         gradient = np.zeros(len(self.joint_names))
         gradient[self._elbow] = 1.0 if self._q[self._elbow] >= self._q3_singular else -1.0
         result = self.safety.filter(
-            qdot, self._q, age, singularity_measure=straight_arm_distance(self._q, self.model), dt=self._period,
-            singularity_gradient=gradient,
-        )
+            self._schedule[k], self._q, age, singularity_measure=straight_arm_distance(self._q, self.model),
+            dt=self._period, singularity_gradient=gradient)
         for flag in result.flags:
             self.filter_flags[flag] = self.filter_flags.get(flag, 0) + 1
         for reason in result.reasons:
-            self._throttle.warn(f"safety_{reason.split(':')[0]}", f"safety: {reason}")
+            # one key per rule and joint, never a changing number
+            key = reason.split(":")[0] if ":" in reason else reason.split(" ")[0]
+            self._throttle.warn(f"safety_{sorted(result.flags)}_{key}", f"safety: {reason}")
+        if STALE in result.flags:
+            self._stale_zeroed += 1
         self._send(result.qdot)
 
-    def _send(self, qdot) -> None:
+    def _send(self, qdot, force: bool = False) -> None:
+        qdot = np.asarray(qdot, dtype=float)
+        if not force and self._last_sent is not None and np.array_equal(qdot, self._last_sent) and \
+                time.monotonic() - self._last_sent_wall < self.keepalive:
+            return
         self.cmd_pub.publish(JointGroupCommand(name=self.group, cmd=[float(v) for v in qdot]))
         self.commands_sent += 1
+        self._last_sent = qdot.copy()
+        self._last_sent_wall = time.monotonic()
 
+    # ------------------------------------------------------------------ endings
     def _refuse(self, why: str) -> None:
         self.refusal = why
         self.get_logger().error(f"dance refused before any motion: {why}")
-        self.state = "refused"
-        self.stop_arm()
-        self.finished = True
+        self.outcome = "refused"
+        self._start_stop()
 
-    def _finish(self, state: str) -> None:
-        self.state = state
-        self.stop_arm()
-        if self.phase != "done":
+    def _abort(self, why: str) -> None:
+        if self.state not in ("running", "switching"):
+            return
+        self.problems.append(why)
+        self.get_logger().error(f"dance aborted: {why}")
+        self.outcome = "aborted"
+        self._start_stop()
+
+    def _end_of_dance(self) -> None:
+        self.outcome = "done"
+        self._start_stop()
+
+    def request_stop(self, why: str = "interrupted") -> None:
+        """Stop now (a signal, an exception): zeros at once, then the normal stop sequence."""
+        if self.state in ("stopping", "restoring") or self.finished:
+            self._send_zeros()
+            return
+        if self.outcome is None:
+            self.outcome = "stopped"
+            self.get_logger().warning(f"dance {why}: stopping the arm")
+        self._start_stop()
+
+    def _start_stop(self) -> None:
+        was_running = self.state in ("running", "switching")
+        self.state = "stopping"
+        self.timer.cancel()
+        self._send_zeros()
+        self._stop_started = time.monotonic()
+        self._stop_sent_ns = self.get_clock().now().nanoseconds
+        self._rest_votes = 0
+        self._rest_ref = None
+        if self.phase not in (None, "done") or was_running:
             self.phase = "done"
             self.phase_pub.publish(String(data="done"))
-        if self.switch_modes and state == "done" and self.modes_client.service_is_ready():
-            self.modes_client.call_async(
-                OperatingModes.Request(cmd_type="group", name=self.group, mode="position",
-                                       profile_type="time", profile_velocity=2000, profile_acceleration=300)
-            )
-        self.timer.cancel()
-        self.finished = True
-        self.get_logger().info(f"dance '{self.dance.name}' {state}; arm commanded to zero")
+        if not was_running and not self._switched:
+            self._complete()  # nothing moved: no need to wait for the arm
 
-    # ------------------------------------------------------------------ ways out
-    def stop_arm(self) -> None:
-        """Command zero velocity to the whole group (repeated; safe to call any number of times)."""
+    def _send_zeros(self) -> None:
+        """Command zero velocity, only while the group is (or may be) in velocity mode."""
+        if self._group_mode not in (None, "velocity"):
+            return  # in position mode a zero is a goal of 0 rad: send nothing
         for _ in range(ZERO_REPEATS):
             try:
-                self._send(np.zeros(len(self.joint_names)))
+                self.cmd_pub.publish(JointGroupCommand(name=self.group, cmd=[0.0] * len(self.joint_names)))
+                self.commands_sent += 1
             except Exception as exc:  # context already gone: nothing more can be sent
                 self.get_logger().error(f"could not command zero velocity: {exc}")
                 return
+        self._last_sent = np.zeros(len(self.joint_names))
+        self._last_sent_wall = time.monotonic()
+
+    def _progress_stop(self, wall: float) -> None:
+        acked = False
+        try:
+            acked = self.cmd_pub.wait_for_all_acked(timeout_sec=0.0) if hasattr(self.cmd_pub, "wait_for_all_acked") else False
+        except Exception:
+            acked = False
+        at_rest = self._rest_votes >= 2
+        if wall - self._stop_started < STOP_CONFIRM_TIMEOUT_S and not at_rest:
+            if wall - self._last_sent_wall >= self.keepalive:
+                self._send_zeros()
+            return
+        if not at_rest:
+            if self._q_seen_wall < self._stop_started:
+                self.problems.append(f"no joint states after the zero command within {STOP_CONFIRM_TIMEOUT_S:g} s "
+                                     f"({'acknowledged' if acked else 'not acknowledged'} by the arm): check the arm")
+            else:
+                self.problems.append(f"the joint states still show motion {STOP_CONFIRM_TIMEOUT_S:g} s after the "
+                                     "zero command: check the arm")
+            self.get_logger().error(self.problems[-1])
+        if self.outcome == "done":
+            self._final_check()
+        if self._switched and self._original_mode and self._original_mode[0] not in (None, "velocity"):
+            mode, ptype, pv, pa = self._original_mode
+            if self.modes_client.service_is_ready():
+                self._futures["restore"] = self.modes_client.call_async(OperatingModes.Request(
+                    cmd_type="group", name=self.group, mode=mode, profile_type=ptype,
+                    profile_velocity=pv, profile_acceleration=pa))
+            self._group_mode = mode  # from now on nothing is sent
+            self.state = "restoring"
+            self._stop_started = wall
+            return
+        self._complete()
+
+    def _final_check(self) -> None:
+        if self._stale_zeroed:
+            self.problems.append(f"{self._stale_zeroed} command(s) zeroed for stale joint states")
+        if self.rejected_states:
+            self.problems.append(f"{self.rejected_states} joint state(s) rejected as stamped in the future")
+        if self._q is not None and self.prediction is not None:
+            dev = np.min([np.abs(self._q - p.end_q) for p in (self.prediction, *self.prediction.variants)], axis=0)
+            j = int(np.argmax(dev))
+            if dev[j] > self.tolerance:
+                self.problems.append(
+                    f"the arm ended {dev[j]:.3f} rad from the predicted end pose at {self.joint_names[j]} "
+                    f"(measured {self._q[j]:.3f}, predicted {self.prediction.end_q[j]:.3f} rad; tolerance "
+                    f"{self.tolerance:g} rad)")
+        flags = {k: v for k, v in self.filter_flags.items() if k not in (STALE,)}
+        if flags.get("limit") or flags.get("singular"):
+            self.problems.append(f"the safety filter changed commands: {flags}")
+        if self.problems:
+            self.outcome = "incomplete"
+
+    def _complete(self) -> None:
+        if self.finished:
+            return
+        self.state = self.outcome or "stopped"
+        self.finished = True
+        for t in (self.timer, self.watchdog):
+            t.cancel()
+        if self.outcome == "done":
+            self.get_logger().info(f"dance '{self.dance.name}' done as predicted (largest deviation "
+                                   f"{self.max_deviation:.3f} rad); arm at rest")
+        elif self.outcome == "incomplete":
+            self.get_logger().error(f"dance '{self.dance.name}' NOT executed as predicted: " + "; ".join(self.problems))
+        elif self.outcome in ("aborted", "stopped"):
+            extra = f": {'; '.join(self.problems)}" if self.problems else ""
+            self.get_logger().info(f"dance '{self.dance.name}' {self.outcome}; arm commanded to zero{extra}")
+
+    @property
+    def exit_code(self) -> int:
+        """0 for ``done`` (or a clean stop on request), 1 otherwise."""
+        if self.outcome == "done" or (self.outcome == "stopped" and not self.problems):
+            return 0
+        return 1
+
+    # ------------------------------------------------------------------ ways out
+    def stop_arm(self) -> None:
+        """Command zero velocity to the whole group if it is in velocity mode (safe to repeat)."""
+        self._send_zeros()
 
     def on_shutdown(self) -> None:
-        """Called by the runner and the entry point before the node is destroyed.
+        """Last call before the node is destroyed: zeros if the stop sequence did not finish.
 
-        The zeros are reliable, but a process that exits right after publishing can take them with
-        it before the arm's reader has them: wait until every matched reader acknowledged them.
+        If the node's context is already shut down, the zeros go out through a fresh context of
+        their own (:func:`emergency_zero`).
         """
-        if self.state == "running":
-            self.state = "stopped"
-        self.stop_arm()
-        try:
-            if not self.cmd_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)):
-                self.get_logger().error(
-                    f"zero velocity not acknowledged by every subscriber within {ACK_TIMEOUT_S} s: check the arm"
-                )
-        except Exception as exc:  # an rclpy without the call, or a context already gone
-            self.get_logger().warning(f"could not wait for the zero command to be acknowledged: {exc}")
+        if self.finished:
+            return
+        if self.context.ok():
+            self._send_zeros()
+        elif self._group_mode in (None, "velocity"):
+            sent = emergency_zero(f"/{self.robot}/commands/joint_group", self.group, len(self.joint_names))
+            print(f"dance_commander: context shut down mid-dance; zero velocity "
+                  f"{'sent through a fresh context' if sent else 'could NOT be sent: check the arm'}")
+
+
+def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0) -> bool:
+    """Publish zero velocity on ``topic`` from a new rclpy context (the node's is gone).
+
+    Waits up to ``timeout_s`` for a subscriber to match; True if one did and the zeros went out.
+    """
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    try:
+        node = rclpy.create_node("dance_commander_emergency", context=ctx)
+        pub = node.create_publisher(JointGroupCommand, topic, STATE_QOS)
+        deadline = time.monotonic() + timeout_s
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if pub.get_subscription_count() == 0:
+            return False
+        for _ in range(ZERO_REPEATS):
+            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
+        time.sleep(0.2)  # let the reliable writer deliver before the participant goes away
+        node.destroy_node()
+        return True
+    finally:
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
 
 
 def _on_exit(node: DanceCommanderNode) -> None:
@@ -246,7 +620,15 @@ def _on_exit(node: DanceCommanderNode) -> None:
 
 def main(args=None) -> int:
     """Entry point ``dance_node``: ``ros2 run xsarm_twist dance_node --ros-args -p dance_file:=...``."""
-    return run_node(DanceCommanderNode, args=args, on_exit=_on_exit)
+    holder = {}
+
+    def make():
+        holder["node"] = DanceCommanderNode()
+        return holder["node"]
+
+    code = run_node(make, args=args, on_exit=_on_exit)
+    node = holder.get("node")
+    return code or (node.exit_code if node is not None else 1)
 
 
 if __name__ == "__main__":

@@ -79,21 +79,39 @@ class Throttle:
             self._node.get_logger().warning(f"{message}{suffix}")
 
 
-def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None) -> int:
-    """Spin one node until Ctrl-C or SIGTERM, then run ``on_exit(node)`` while ROS is still up.
+#: The signals that end a node cleanly: Ctrl-C, kill, the terminal closed, Ctrl-\\.
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+                     if hasattr(signal, name))
+#: How long run_node keeps spinning for a node's own stop sequence after a signal [s].
+STOP_SEQUENCE_TIMEOUT_S = 15.0
 
-    rclpy's own signal handler would shut the context down before a final message could be
-    published (pitfall 11), so it is replaced by ours: the signal only ends the spin loop.
+
+def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None) -> int:
+    """Spin one node until it is ``finished``, a stop signal, an exception or the context ends.
+
+    Stop signals are SIGINT, SIGTERM, SIGHUP (also: the terminal closed) and SIGQUIT. rclpy's
+    own signal handler would shut the context down before a final message could be published
+    (pitfall 11), so it is replaced by ours: the signal only ends the spin loop. A node with a
+    ``request_stop(why)`` method (the dance commander) is then asked to stop and spun on until it
+    is ``finished`` (at most :data:`STOP_SEQUENCE_TIMEOUT_S`; a second signal cuts that short),
+    so its stop sequence (zeros, proof the arm is at rest, mode switch back) runs with the
+    executor spinning. An exception in a callback does the same (exit code 1). Finally
+    ``on_exit(node)`` runs while ROS is still up, if it still is.
     """
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"flag": False}
+    signals: list[int] = []
 
     def _handler(signum, frame):
-        stop["flag"] = True
+        signals.append(signum)
 
-    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {}
+    for s in STOP_SIGNALS:
+        try:
+            old[s] = signal.signal(s, _handler)
+        except (ValueError, OSError):  # not the main thread, or not settable here
+            pass
     node = None
     code = 0
     try:
@@ -102,8 +120,36 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
 
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop["flag"] and rclpy.ok() and not getattr(node, "finished", False):
-            executor.spin_once(timeout_sec=0.05)
+        stopping_since = None
+        errors = 0
+        while rclpy.ok() and not getattr(node, "finished", False):
+            if signals and stopping_since is None:
+                stopping_since = time.monotonic()
+                n_signals = len(signals)
+                name = signal.Signals(signals[0]).name
+                if hasattr(node, "request_stop"):
+                    node.request_stop(f"interrupted by {name}")
+                else:
+                    break
+            if stopping_since is not None and (len(signals) > n_signals or
+                                               time.monotonic() - stopping_since > STOP_SEQUENCE_TIMEOUT_S):
+                break
+            try:
+                executor.spin_once(timeout_sec=0.02)
+            except Exception as exc:  # keep the way out (zero command) even after a bug
+                print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+                code = 1
+                errors += 1
+                if hasattr(node, "request_stop") and stopping_since is None:
+                    stopping_since = time.monotonic()
+                    n_signals = len(signals)
+                    try:
+                        node.request_stop(f"ended by an error ({type(exc).__name__})")
+                    except Exception as exc2:
+                        print(f"error while stopping: {exc2}", file=sys.stderr)
+                        break
+                elif errors > 100 or not hasattr(node, "request_stop"):
+                    break
     except Exception as exc:  # keep the way out (zero command) even after a bug
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1
@@ -114,7 +160,10 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
             except Exception as exc:
                 print(f"error during shutdown: {exc}", file=sys.stderr)
         if node is not None:
-            node.destroy_node()
+            try:
+                node.destroy_node()
+            except Exception:
+                pass
         if rclpy.ok():
             rclpy.shutdown()
         for s, h in old.items():
