@@ -13,12 +13,15 @@ import pytest
 import yaml
 
 from xsarm_twist.core import choreography
+from xsarm_twist.core.safety import ServoRamp
 from xsarm_twist.core.choreography import (
     MAX_DURATION_S,
     DanceError,
     DanceRefused,
     check_dance,
     check_dance_for_model,
+    command_schedule,
+    command_times,
     load_dance,
     parse_dance,
     parse_dance_text,
@@ -229,34 +232,56 @@ def test_prediction_of_constant_velocities_is_exact():
     np.testing.assert_array_equal(p.qdot_cmd[p.t < 1.3], np.tile(v, (np.sum(p.t < 1.3), 1)))
 
 
-def test_prediction_of_a_sine_matches_its_integral():
-    dt = 0.002
+def test_prediction_of_a_sine_is_the_zero_order_hold_of_the_commander_ticks():
     d = dance_from([{"duration": 2.5, "velocity": [0, 0, "sin(2*pi*t)", "0.4*s"]}])
-    p = predict_trajectory(d, SLEEP, dt=dt)
-    t = p.t
-    exact_elbow = SLEEP[2] + (1 - np.cos(2 * np.pi * t)) / (2 * np.pi)
-    # Trapezoid rule: |error| <= T dt^2 max|u''| / 12 with u'' = (2 pi)^2 sin.
-    bound = 2.5 * dt**2 * (2 * np.pi) ** 2 / 12
-    assert np.max(np.abs(p.q[:, 2] - exact_elbow)) <= bound
-    np.testing.assert_allclose(p.q[:, 3], SLEEP[3] + 0.2 * t**2, atol=1e-12)  # linear: exact
+    p = predict_trajectory(d, SLEEP, dt=0.002)
+    # Oracle: the command at t_k = k/50 held for 1/50 s, summed by hand (no servo ramp).
+    tk = np.arange(125) / 50.0
+    held = np.concatenate([[0.0], np.cumsum(np.sin(2 * np.pi * tk) / 50.0)])
+    t_end = np.arange(126) / 50.0
+    q_elbow = np.array([p.q_at(t)[2] for t in t_end])
+    np.testing.assert_allclose(q_elbow, SLEEP[2] + held, atol=1e-12)
+    np.testing.assert_allclose(command_times(d), tk, atol=0)
 
 
-def test_ramp_model_matches_the_first_order_lag_closed_form():
+def test_an_aliasing_factor_is_predicted_as_the_commander_samples_it():
+    # ~0 at every tick of a 50 Hz commander, 1 in between: what is sent is ~0, so is the motion.
+    d = dance_from([{"duration": 2.0, "velocity": ["3*clip(1e6*abs(sin(500*pi*t)), 0, 1)", 0, 0, 0]}])
+    p = predict_trajectory(d, SLEEP, dt=0.002)
+    sent = command_schedule(d)[:, 0]
+    assert np.max(np.abs(sent)) < 1e-3
+    assert abs(p.end_q[0] - SLEEP[0]) == pytest.approx(float(np.sum(sent)) / 50.0, abs=1e-12)
+
+
+def test_a_spike_hit_by_a_slow_tick_is_held_for_the_whole_period_and_refused():
+    d = dance_from([{"duration": 1.0, "velocity": [0, 0, 0, 0]},
+                    {"name": "spike", "duration": 0.01, "velocity": [3.0, 0, 0, 0]},
+                    {"duration": 2.0, "velocity": [0, 0, 0, 0]}], rate_hz=1)
+    p = predict_trajectory(d, np.zeros(4))
+    assert p.end_q[0] == pytest.approx(3.0)  # held for 1 s, not 10 ms
+    assert [v.kind for v in check_dance(d, np.array([2.0, 0, 0, 0]), LOWER, UPPER, VMAX)] == ["upper"]
+
+
+def test_linear_servo_ramp_matches_its_closed_form():
     tau, u, T = 0.3, 0.8, 2.0
     d = dance_from([{"duration": T, "velocity": [u, 0, 0, 0]}])
     p = predict_trajectory(d, SLEEP, dt=0.005, accel_time_s=tau)
     t = p.t
-    during = t <= T
-    np.testing.assert_allclose(p.qdot[during, 0], u * (1 - np.exp(-t[during] / tau)), atol=1e-12)
-    np.testing.assert_allclose(p.q[during, 0], u * (t[during] - tau * (1 - np.exp(-t[during] / tau))),
-                               atol=1e-12)
-    # After the end the command is 0 and the servo coasts to rest over 5 tau.
-    v_end = u * (1 - math.exp(-T / tau))
-    q_end = u * (T - tau * (1 - math.exp(-T / tau)))
-    after = t > T
-    np.testing.assert_allclose(p.q[after, 0], q_end + v_end * tau * (1 - np.exp(-(t[after] - T) / tau)),
-                               atol=1e-12)
-    assert t[-1] == pytest.approx(T + 5 * tau) and np.all(p.segment[after] == -1)
+    ramp, cruise = t <= tau, (t > tau) & (t <= T)
+    np.testing.assert_allclose(p.qdot[ramp, 0], u * t[ramp] / tau, atol=1e-9)
+    np.testing.assert_allclose(p.q[ramp, 0], SLEEP[0] + u * t[ramp] ** 2 / (2 * tau), atol=1e-9)
+    np.testing.assert_allclose(p.q[cruise, 0], SLEEP[0] + u * (t[cruise] - tau / 2), atol=1e-9)
+    # After the end the servo ramps down over tau: a linear ramp coasts u·tau/2, ending at u·T.
+    assert p.end_q[0] == pytest.approx(SLEEP[0] + u * T, abs=1e-9)
+    assert t[-1] == pytest.approx(T + tau, abs=0.006) and p.segment[-1] == -1
+
+
+def test_goal_truncation_is_predicted_and_the_untruncated_servo_checked_too():
+    d = dance_from([{"duration": 2.0, "velocity": [1.0, 0, 0, 0]}])
+    servo = ServoRamp.xs_sdk("time", 300)
+    p = validate_dance_or_raise(d, np.zeros(4), LOWER, UPPER, VMAX, servo=servo)
+    assert p.end_q[0] == pytest.approx(2.0 * 41 * 0.0239808, abs=1e-9)  # trunc(1/0.0239808) = 41
+    assert p.variants[0].end_q[0] == pytest.approx(2.0, abs=1e-9)
 
 
 def test_prediction_saturates_at_vmax_but_keeps_the_command():
@@ -272,7 +297,7 @@ def test_prediction_describe_lists_every_joint_and_the_singularity():
     assert text.startswith("dance 'wave': 15 s")
     for name in NAMES:
         assert f"  {name}" in text
-    assert "singularity measure min 0.2341 at t=9.750 s (hello)" in text
+    assert "singularity measure min 0.2342 at t=8.261 s (hello)" in text
     with pytest.raises(ValueError, match="needs a prediction made with lower and upper"):
         predict_trajectory(load_dance(DANCES / "wave.yaml"), SLEEP).limit_clearance()
 
@@ -314,7 +339,7 @@ def test_too_fast_commands_are_refused():
     d = dance_from([{"name": "zoom", "duration": 1, "velocity": ["4*s", 0, 0, 0]}])
     (v,) = check_dance(d, np.zeros(4), LOWER, UPPER, VMAX)
     assert (v.kind, v.joint) == ("velocity", "waist")
-    assert v.t == pytest.approx(VMAX[0] / 4, abs=0.002)
+    assert v.t == pytest.approx(0.8)  # the first 50 Hz tick past vmax/4 = 0.785 s
     assert "waist would be commanded faster than its velocity limit 3.1415 rad/s" in v.message
     # Exactly the limit is allowed.
     d = dance_from([{"duration": 0.1, "velocity": [VMAX[0], 0, 0, 0]}])
@@ -347,11 +372,9 @@ def test_several_episodes_and_the_ramp_down_tail_are_reported():
     assert (v.kind, v.segment_name) == ("upper", "push") and 0.9 - 1e-9 <= v.t <= 0.9 + 0.002 + 1e-9
     (v,) = check_dance(d, q0, LOWER, UPPER, VMAX, accel_time_s=0.3)
     assert v.kind == "upper" and v.segment_index == -1 and "after the end" in v.message
-    # The ramp shifts the motion in time, it does not add to it: at rest (after 5 tau) the elbow is
-    # where the ideal prediction ends, less the e^-5 that is still to come.
-    v_end = 1.0 - math.exp(-1.0 / 0.3)
-    at_rest = q0[2] + (1.0 - 0.3 * v_end) + v_end * 0.3 * (1 - math.exp(-5))
-    assert v.value == pytest.approx(at_rest, abs=1e-12) and q0[2] + 1.0 - at_rest < 0.002
+    # A linear ramp up over tau and down over tau after the end covers exactly u·T: at rest the
+    # elbow is where the ideal prediction ends.
+    assert v.value == pytest.approx(q0[2] + 1.0, abs=1e-9)
 
 
 def test_a_start_inside_the_margin_may_stay_or_move_inward_but_not_further_out():
@@ -398,9 +421,11 @@ def test_documented_closest_approaches_are_what_the_predictor_computes(path):
     clearance = p.limit_clearance()
     assert set(table) == set(NAMES)
     for name, (lo, hi) in table.items():
-        assert clearance[name][0].distance == pytest.approx(lo, abs=5e-5)
-        assert clearance[name][1].distance == pytest.approx(hi, abs=5e-5)
-    assert p.measure_approach(elbow_distance).distance == pytest.approx(closest, abs=5e-5)
+        # The headers were computed from the continuous integral; the zero-order hold at 50 Hz
+        # moves an extreme by up to max|u'|·T²/8 per period (~1e-4 rad here).
+        assert clearance[name][0].distance == pytest.approx(lo, abs=3e-4)
+        assert clearance[name][1].distance == pytest.approx(hi, abs=3e-4)
+    assert p.measure_approach(elbow_distance).distance == pytest.approx(closest, abs=3e-4)
 
 
 @pytest.mark.parametrize("path", OUR_OWN, ids=[p.stem for p in OUR_OWN])
@@ -413,7 +438,7 @@ def test_our_dances_exercise_every_joint_near_but_not_through_the_singularity(pa
     closest = p.measure_approach(elbow_distance).distance
     assert 0.15 <= closest <= 0.3
     assert np.all(p.q[:, 2] > Q3_STRAIGHT)  # always on the bent side: never crosses
-    np.testing.assert_allclose(p.q[-1], SLEEP, atol=1e-5)  # ends where it started
+    np.testing.assert_allclose(p.q[-1], SLEEP, atol=1e-4)  # ends where it started (to the hold's error)
 
 
 @pytest.mark.parametrize("path", OUR_OWN, ids=[p.stem for p in OUR_OWN])
