@@ -111,6 +111,8 @@ class ServoRamp:
         >>> r = ServoRamp("time", 300)
         >>> r.ramp_duration(0.0, 1.0), r.rest_distance(1.0, 1.0, 0.0)  # coast = w tau / 2
         (0.3, 0.15)
+        >>> r.reach(1.0, 1.0, 0.0, -1.0, 0.3)  # reverse: turns round 0.075 rad out, ends 0.15 in
+        (-0.15, 0.075)
     """
 
     profile_type: str = "time"
@@ -191,13 +193,22 @@ class ServoRamp:
             return 0.0
         return 0.5 * w * (-w / a0)  # a linear ramp to rest: the mean speed w/2 for w/|a| s
 
-    def reach(self, w: float, g: float, a: float, u: float, h: float) -> float:
-        """Return the signed distance [rad] covered when ``u`` is commanded now, held for ``h``
-        seconds, and zero is commanded then, until the servo is at rest."""
-        g1, a1 = self.command(w, g, a, u)
-        dist, w1, a1 = self.advance(w, g1, a1, h)
-        return dist + self.rest_distance(w1, g1, a1)
+    def reach(self, w: float, g: float, a: float, u: float, h: float) -> tuple[float, float]:
+        """Return the (lowest, highest) displacement [rad] reached when ``u`` is commanded now,
+        held for ``h`` seconds, and zero is commanded then, until the servo is at rest.
 
+        A reversal turns round inside the period: its turning point counts, not only where the
+        period ends."""
+        g1, a1 = self.command(w, g, a, u)
+        points = [0.0]
+        if a1 != 0.0 and not math.isinf(a1) and w * g1 < 0.0:  # the velocity crosses zero
+            t0 = -w / a1
+            if t0 < h:
+                points.append(w * t0 + 0.5 * a1 * t0 * t0)
+        dist, w1, a2 = self.advance(w, g1, a1, h)
+        points.append(dist)
+        points.append(dist + self.rest_distance(w1, g1, a2))
+        return min(points), max(points)
 
 @dataclass(frozen=True, eq=False)
 class SafetyConfig:
@@ -353,22 +364,33 @@ class SafetyFilter:
         """Forget the previous output and assume the arm at rest, e.g. before a new dance."""
         n = self.config.n_joints
         self._previous = np.zeros(n)
-        # The modelled servo per joint: velocity [rad/s], goal [rad/s], ramp acceleration [rad/s²].
-        self._w = [0.0] * n
-        self._g = [0.0] * n
-        self._a = [0.0] * n
+        # The modelled servos: one model per variant (with a goal truncation also one without,
+        # since the arm may be a simulator that does not truncate; a command must be safe for
+        # both). Per variant and joint: [velocity rad/s, goal rad/s, ramp acceleration rad/s²].
+        servo = self.config.servo
+        self._variants: list[ServoRamp] = []
+        if servo is not None:
+            self._variants.append(servo)
+            if servo.velocity_resolution is not None:
+                self._variants.append(ServoRamp(servo.profile_type, servo.profile_acceleration, None,
+                                                servo.velocity_limit))
+        self._states = [[[0.0, 0.0, 0.0] for _ in range(n)] for _ in self._variants]
 
     @property
     def servo_velocity(self) -> np.ndarray:
         """The modelled servo velocities [rad/s], shape (n,) (zeros without a ramp model)."""
-        return np.array(self._w)
+        if not self._states:
+            return np.zeros(self.config.n_joints)
+        return np.array([st[0] for st in self._states[0]])
 
     def stopping_distance(self) -> np.ndarray:
-        """How far [rad] each joint would still move (signed) if zero were commanded now."""
-        servo = self.config.servo
-        if servo is None:
-            return np.zeros(self.config.n_joints)
-        return np.array([servo.rest_distance(w, g, a) for w, g, a in zip(self._w, self._g, self._a)])
+        """How far [rad] each joint would still move (signed) if zero were commanded now; the
+        larger of the servo variants."""
+        out = np.zeros(self.config.n_joints)
+        for servo, states in zip(self._variants, self._states):
+            d = np.array([servo.rest_distance(*st) for st in states])
+            out = np.where(np.abs(d) > np.abs(out), d, out)
+        return out
 
     def filter(self, qdot_cmd: Any, q: Any, state_age: float | None,
                singularity_measure: float | None = None, dt: float | None = None,
@@ -478,7 +500,7 @@ class SafetyFilter:
             for j in range(n):
                 scale = self._coast_scale(j, float(out[j]), float(q[j]), dt)
                 if scale < 1.0:
-                    reasons.append(f"{names[j]}: coasting servo ({self._w[j]:+.3f} rad/s) would "
+                    reasons.append(f"{names[j]}: coasting servo ({self.servo_velocity[j]:+.3f} rad/s) would "
                                    f"reach the margin: {out[j]:+.3f} -> {out[j] * scale:+.3f} rad/s")
                     out[j] *= scale
                     flags.add(LIMIT)
@@ -514,16 +536,21 @@ class SafetyFilter:
         """Largest x in [0, 1] such that commanding x·u for ``dt`` and then zero ends no nearer
         a limit than ``limit − margin`` (or, if the arm is already past that, than a zero
         command now would): zero always qualifies, so the rule never traps a stopping arm."""
-        cfg, servo = self.config, self.config.servo
-        w, g, a = self._w[j], self._g[j], self._a[j]
+        cfg = self.config
         m = cfg.position_margin
-        r0 = servo.reach(w, g, a, 0.0, dt)
-        hi_bound = max(cfg.upper[j] - m - q, r0)   # reach may not exceed this (upward)
-        lo_bound = min(cfg.lower[j] + m - q, r0)   # nor go below this (downward)
+        checks = []
+        for servo, states in zip(self._variants, self._states):
+            w, g, a = states[j]
+            lo0, hi0 = servo.reach(w, g, a, 0.0, dt)
+            # reach may not go past these (down, up), or past what a zero now would do anyway
+            checks.append((servo, w, g, a, min(cfg.lower[j] + m - q, lo0), max(cfg.upper[j] - m - q, hi0)))
 
         def ok(x: float) -> bool:
-            r = servo.reach(w, g, a, x * u, dt)
-            return lo_bound <= r <= hi_bound
+            for servo, w, g, a, lo_bound, hi_bound in checks:
+                lo, hi = servo.reach(w, g, a, x * u, dt)
+                if lo < lo_bound or hi > hi_bound:
+                    return False
+            return True
 
         if u == 0.0 or ok(1.0):
             return 1.0
@@ -539,13 +566,14 @@ class SafetyFilter:
     def _advance(self, out: np.ndarray, dt: float | None) -> None:
         """Remember this output and advance the servo model over the period it is held."""
         self._previous = out.copy()
-        servo = self.config.servo
-        if servo is None or dt is None:  # without a time base the model cannot advance
+        if not self._variants or dt is None:  # without a time base the model cannot advance
             return
-        for j, u in enumerate(out.tolist()):
-            g, a = servo.command(self._w[j], self._g[j], self._a[j], u)
-            _, self._w[j], self._a[j] = servo.advance(self._w[j], g, a, dt)
-            self._g[j] = g
+        for servo, states in zip(self._variants, self._states):
+            for j, u in enumerate(out.tolist()):
+                w, g, a = states[j]
+                g, a = servo.command(w, g, a, u)
+                _, w, a = servo.advance(w, g, a, dt)
+                states[j] = [w, g, a]
 
     def _zeros(self, flag: str, reason: str, dt: float | None) -> FilterResult:
         out = np.zeros(self.config.n_joints)
