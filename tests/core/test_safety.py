@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from xsarm_twist.core import safety
-from xsarm_twist.core.safety import FilterResult, SafetyConfig, SafetyFilter
+from xsarm_twist.core.safety import FilterResult, SafetyConfig, SafetyFilter, ServoRamp
 
 # PX100 (Interbotix URDF; velocity limit = servo Velocity_Limit 131 x 0.0239808 rad/s).
 NAMES = ("waist", "shoulder", "elbow", "wrist_angle")
@@ -149,29 +149,69 @@ def test_braking_cap_from_max_accel():
     assert r.qdot[ELBOW] == pytest.approx(math.sqrt(2 * 2.0 * 0.15))
 
 
-def servo_lag_run(filt: SafetyFilter, tau: float, steps: int = 400, dt: float = 0.02) -> float:
-    """Command the elbow outward at full speed through ``filt`` into a servo with a first-order
-    velocity lag of ``tau`` (integrated exactly per period); return its furthest position."""
-    q, w = MID.copy(), np.zeros(4)
-    q[ELBOW] = 0.0
+def servo_run(filt: SafetyFilter, ramp_ms: int, commands, dt: float = 0.02, q0: float = 0.0,
+              quantize: bool = False) -> float:
+    """Play elbow commands through ``filt`` into the simulator's servo model (time profile,
+    ``ramp_ms``; an independent oracle of the ramp) and return the elbow's furthest position,
+    sampled every 1 ms."""
+    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+
+    bank = ServoBank([JointSpec(n, -10, 10, 3.14, has_stops=False) for n in NAMES],
+                     get_profile("hardware", read_latency_s=0, stamp_jitter_s=0, enforce_limits=False,
+                                 quantize=quantize), np.where(np.arange(4) == ELBOW, q0, MID))
+    bank.set_operating_mode(list(NAMES), "velocity", "time", 0, ramp_ms)
     furthest = -math.inf
-    a = math.exp(-dt / tau)
-    for _ in range(steps):
-        u = run(filt, elbow_cmd(VMAX[ELBOW]), q=q, dt=dt).qdot
-        q = q + u * dt + (w - u) * tau * (1 - a)
-        w = u + (w - u) * a
-        furthest = max(furthest, q[ELBOW])
+    for u in commands:
+        out = run(filt, elbow_cmd(u), q=bank.true_positions(), dt=dt).qdot
+        bank.command_many(list(NAMES), out)
+        for _ in range(20):
+            bank.step(dt / 20)
+            furthest = max(furthest, bank.true_positions()[ELBOW])
     return furthest
 
 
-def test_ramp_time_keeps_a_lagging_servo_out_of_the_margin():
-    tau = 0.3
+def test_ramp_keeps_a_linearly_ramping_servo_out_of_the_margin():
     limit = UPPER[ELBOW] - 0.05
-    assert servo_lag_run(make(), tau) > UPPER[ELBOW] + 0.3  # without: it coasts far past the limit
-    furthest = servo_lag_run(make(ramp_time=tau), tau)
+    full = [VMAX[ELBOW]] * 400
+    assert servo_run(make(), 300, full) > UPPER[ELBOW] + 0.3  # without: it coasts far past the limit
+    furthest = servo_run(make(ramp_time=0.3), 300, full)
     assert limit - 0.02 < furthest <= limit + 1e-9  # with: it comes to rest just inside
     # A servo faster than modelled is stopped earlier still (the model is conservative).
-    assert servo_lag_run(make(ramp_time=tau), 0.05) <= limit + 1e-9
+    assert servo_run(make(ramp_time=0.3), 50, full) <= limit + 1e-9
+
+
+@pytest.mark.parametrize("ramp_ms", [300, 1000])
+def test_inward_then_outward_at_full_speed_does_not_reach_the_stop(ramp_ms):
+    """The issue's attack: 0.3 s inward, then outward at pi rad/s. A first-order-lag model
+    credits the wrong coast here; the linear-ramp model does not."""
+    commands = [-math.pi] * 15 + [math.pi] * 200
+    for quantize in (False, True):
+        servo = ServoRamp.xs_sdk("time", ramp_ms) if quantize else ServoRamp("time", ramp_ms)
+        f = make(servo=servo)
+        assert servo_run(f, ramp_ms, commands, q0=0.5, quantize=quantize) <= UPPER[ELBOW] - 0.05 + 1e-9
+
+
+def test_linear_ramp_coast_is_half_of_speed_times_ramp_time():
+    r = ServoRamp("time", 300)
+    assert r.rest_distance(2.0, 2.0, 0.0) == pytest.approx(2.0 * 0.3 / 2)
+    # mid-ramp towards zero (an earlier stop): the remaining ramp, not a new one
+    assert r.rest_distance(1.0, 0.0, -2.0 / 0.3) == pytest.approx(1.0 ** 2 / (2 * 2.0 / 0.3))
+    # velocity profile: constant acceleration, coast w^2 / 2a
+    v = ServoRamp("velocity", 15)
+    accel = 1.0 / v.ramp_duration(0.0, 1.0)
+    assert v.rest_distance(1.0, 1.0, 0.0) == pytest.approx(1.0 / (2 * accel))
+    assert ServoRamp("time", 0).rest_distance(1.0, 1.0, 0.0) == 0.0
+
+
+def test_servo_ramp_truncates_and_clamps_like_xs_sdk():
+    r = ServoRamp.xs_sdk()
+    assert r.goal(1.0) == pytest.approx(41 * 0.0239808)
+    assert r.goal(-1.0) == pytest.approx(-41 * 0.0239808)
+    assert r.goal(10.0) == pytest.approx(131 * 0.0239808)
+    with pytest.raises(ValueError, match="profile_acceleration"):
+        ServoRamp("time", -1)
+    with pytest.raises(ValueError, match="velocity_resolution must be > 0"):
+        ServoRamp("time", 300, 0.0)
 
 
 def test_ramp_time_without_dt_caps_at_room_over_tau():
@@ -259,6 +299,8 @@ def test_bad_filter_arguments_raise(kwargs, match):
     ({"max_accel": 0.0}, r"max_accel must be > 0"),
     ({"joint_names": ("a", "b")}, r"joint_names must have 4 entries"),
     ({"ramp_time": 0.0}, r"ramp_time must be > 0"),
+    ({"ramp_time": 0.3, "servo": ServoRamp()}, r"give ramp_time or servo, not both"),
+    ({"servo": 0.3}, r"servo must be a ServoRamp"),
 ])
 def test_bad_config_raises(kwargs, match):
     args = {"lower": LOWER, "upper": UPPER, "vmax": VMAX} | kwargs
