@@ -307,7 +307,9 @@ class DanceCommanderNode(Node):
             self._futures["pv"] = self.registers_client.call_async(
                 RegisterValues.Request(cmd_type="group", name=self.group, reg="Profile_Velocity"))
         info, regs = self._futures.get("info"), self._futures.get("regs")
-        pending = [f for f in (info, regs) if f is not None and not f.done()]
+        if regs is None and info is not None and info.done() and not self._arm_has_registers_service():
+            regs = "absent"  # the arm answered but serves no get_motor_registers: do not wait for it
+        pending = [f for f in (info, regs) if f is not None and f != "absent" and not f.done()]
         if pending and waited < self.probe_timeout:
             return
         if (info is None or regs is None) and waited < self.probe_timeout:
@@ -316,7 +318,7 @@ class DanceCommanderNode(Node):
         if info is not None and info.done() and info.result() is not None and info.result().mode:
             mode, ptype = info.result().mode, info.result().profile_type or "velocity"
         pa = None
-        if regs is not None and regs.done() and regs.result() is not None and len(regs.result().values):
+        if regs not in (None, "absent") and regs.done() and regs.result() is not None and len(regs.result().values):
             values = set(int(v) for v in regs.result().values)
             pa = max(values)  # the slowest ramp of the group coasts furthest
         fallback = self._mode_file_profile()
@@ -338,6 +340,21 @@ class DanceCommanderNode(Node):
             pv = int(fut.result().values[0])
         self._original_mode = (mode, ptype, pv, pa)
         self._validate_and_start()
+
+    def _arm_has_registers_service(self) -> bool:
+        """True unless the node that serves get_robot_info serves no get_motor_registers (the
+        graph's plain service list also names services that only have clients, like ours)."""
+        info, regs = self.info_client.srv_name, self.registers_client.srv_name
+        try:
+            for name, ns in self.get_node_names_and_namespaces():
+                if name == self.get_name() and ns == self.get_namespace():
+                    continue
+                served = {s for s, _ in self.get_service_names_and_types_by_node(name, ns)}
+                if info in served:
+                    return regs in served
+        except Exception:  # a node that left meanwhile: keep waiting for the timeout
+            return True
+        return True
 
     def _mode_file_profile(self) -> tuple[str, int, int]:
         try:
