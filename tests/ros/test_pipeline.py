@@ -311,14 +311,16 @@ def test_stale_joint_states_trigger_zero_commands(tmp_path):
 
         probe.create_timer(0.01, feed)
         cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
-        assert run_sim_until(runner, lambda: cmd.state == "running", 1.0)
+        assert run_sim_until(runner, lambda: cmd.state == "running", 3.0)  # no arm: the probe times out (2 s)
         run_sim_until(runner, lambda: False, 0.5)
         assert probe.received["/px100/commands/joint_group"][-1].cmd[0] == pytest.approx(0.2)
         feeding["on"] = False
         t_stop = runner.now_ns
         run_sim_until(runner, lambda: False, 0.5)
-        late = [m for m in probe.received["/px100/commands/joint_group"]][-5:]
-        assert all(not any(m.cmd) for m in late)
+        # commands go out on change (plus a 0.2 s keep-alive): after the stale zero only zeros
+        msgs = probe.received["/px100/commands/joint_group"]
+        first_zero = next(i for i, m in enumerate(msgs) if not any(m.cmd) and i > 0)
+        assert all(not any(m.cmd) for m in msgs[first_zero:]) and len(msgs) - first_zero >= 2
         assert cmd.filter_flags.get("stale", 0) > 0
         assert runner.now_ns - t_stop >= 4e8
 

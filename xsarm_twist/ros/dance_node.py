@@ -149,18 +149,23 @@ class DanceCommanderNode(Node):
         self._t_start_ns: int | None = None
         self._tick = 0
         self._last_sent: np.ndarray | None = None
-        self._last_sent_wall = 0.0
+        self._last_sent_s = 0.0
+        self._q_seen_s = 0.0
         self._stale_zeroed = 0
         self._futures: dict[str, object] = {}
-        self._probe_started: float | None = None
-        self._probe_started_ns: int | None = None
+        self._probe_started = 0.0
         self._stop_started: float | None = None
         self._stop_sent_ns = 0
         self._deviation_at: tuple[float, str, float] | None = None
         self._period = 1.0 / float(self.dance.rate_hz)
         self.timer = self.create_timer(self._period, self._on_tick)
+        # The fast timer (node clock, so a lock-stepped run stays deterministic): stale check,
+        # keep-alive, probe and stop sequence, whatever the dance rate.
+        self.fast_timer = self.create_timer(self.check_period, self._on_fast)
+        # The watchdog (steady clock): a sim clock that never starts or stops advancing.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.watchdog = self.create_timer(self.check_period, self._on_watchdog, clock=steady)
+        self.watchdog = self.create_timer(0.1, self._on_watchdog, clock=steady)
+        self._clock_seen = (0, time.monotonic())  # (node clock ns, wall s when it last advanced)
         self.get_logger().info(
             f"dance '{self.dance.name}' ({self.dance.duration:.1f} s, {len(self.dance.segments)} segments) "
             f"from {self.dance_file}; commands at {self.dance.rate_hz:g} Hz"
@@ -196,6 +201,7 @@ class DanceCommanderNode(Node):
             if self.state == "stopping" and s.stamp_ns > self._stop_sent_ns:
                 self._update_rest(s)
         self._q, self._q_stamp_ns = s.q, s.stamp_ns
+        self._q_seen_s = self._now_s()
         self._q_seen_wall = time.monotonic()
         if self.state == "running" and self.prediction is not None and self._t_start_ns is not None:
             self._track(s.stamp_ns, s.q)
@@ -225,36 +231,60 @@ class DanceCommanderNode(Node):
             self._throttle.warn("behind", f"{self.joint_names[j]} is {dev[j]:.3f} rad from its predicted "
                                 f"position at t={t:.2f} s (tolerance {allow:.3f} rad)")
 
-    # ------------------------------------------------------------------ watchdog (steady clock)
-    def _on_watchdog(self) -> None:
-        wall = time.monotonic()
-        if self.state == "waiting" and wall - self._t_created_wall > self.wait_timeout + 1.0:
-            if self.get_clock().now().nanoseconds == 0:
-                self._refuse("use_sim_time is set but no /clock arrived within "
-                             f"{self.wait_timeout:g} s: is the simulator running (xsarm-twist sim --fast)?")
-            elif self._q is None:
-                self._refuse(f"no joint states on /{self.robot}/joint_states within {self.wait_timeout:g} s")
-        elif self.state == "running":
-            # Stale states: zero at once, whatever the dance rate.
-            if self._last_sent is not None and np.any(self._last_sent != 0.0) and self._state_age() is not None \
-                    and self._state_age() > self.stale_timeout:
-                self._stale_zeroed += 1
-                self.filter_flags[STALE] = self.filter_flags.get(STALE, 0) + 1
-                self._throttle.warn("stale", f"joint states {self._state_age():.3f} s old (timeout "
-                                    f"{self.stale_timeout:g} s): commanding zero")
-                self._send(np.zeros(len(self.joint_names)), force=True)
-            elif self._last_sent is not None and wall - self._last_sent_wall >= self.keepalive:
+    # ------------------------------------------------------------------ timers
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_fast(self) -> None:
+        now = self._now_s()
+        if self.state == "running":
+            age = self._state_age()
+            if self._last_sent is not None and np.any(self._last_sent != 0.0) and age is not None \
+                    and age > self.stale_timeout:
+                self._zero_for_stale(f"joint states {age:.3f} s old (timeout {self.stale_timeout:g} s)")
+            elif self._last_sent is not None and now - self._last_sent_s >= self.keepalive - 1e-9:
                 self._send(self._last_sent, force=True)
         elif self.state == "stopping":
-            self._progress_stop(wall)
+            self._progress_stop(now)
         elif self.state == "restoring":
             fut = self._futures.get("restore")
-            if fut is not None and fut.done() or wall - self._stop_started > STOP_CONFIRM_TIMEOUT_S + 5.0:
-                if fut is None or not fut.done():
+            if fut is None or fut.done() or now - self._stop_started > STOP_CONFIRM_TIMEOUT_S + 5.0:
+                if fut is not None and not fut.done():
                     self.problems.append("the switch back to the original mode was not answered")
                 self._complete()
         elif self.state in ("probing", "switching"):
             self._on_tick()
+
+    def _zero_for_stale(self, why: str) -> None:
+        self._stale_zeroed += 1
+        self.filter_flags[STALE] = self.filter_flags.get(STALE, 0) + 1
+        self._throttle.warn("stale", f"{why}: commanding zero")
+        self._send(np.zeros(len(self.joint_names)), force=True)
+
+    def _on_watchdog(self) -> None:
+        wall = time.monotonic()
+        ns = self.get_clock().now().nanoseconds
+        if ns != self._clock_seen[0]:
+            self._clock_seen = (ns, wall)
+        stalled = wall - self._clock_seen[1]
+        if self.state == "waiting" and wall - self._t_created_wall > self.wait_timeout + 1.0:
+            if ns == 0:
+                self._refuse("use_sim_time is set but no /clock arrived within "
+                             f"{self.wait_timeout:g} s: is the simulator running (xsarm-twist sim --fast)?")
+            elif self._q is None:
+                self._refuse(f"no joint states on /{self.robot}/joint_states within {self.wait_timeout:g} s")
+        elif stalled > 1.0 and self.state == "running":
+            # the node clock stopped (sim time without /clock): its timers stop too
+            if self._last_sent is not None and np.any(self._last_sent != 0.0) and \
+                    wall - self._q_seen_wall > self.stale_timeout:
+                self._zero_for_stale(f"the clock stopped and no joint state for {wall - self._q_seen_wall:.3f} s")
+            self._abort(f"the clock stopped advancing ({stalled:.1f} s): is /clock still published?")
+        elif stalled > STOP_CONFIRM_TIMEOUT_S and self.state in ("stopping", "restoring", "probing", "switching"):
+            self.problems.append(f"the clock stopped advancing for {stalled:.1f} s")
+            if self.state in ("probing", "switching"):
+                self._refuse("the clock stopped advancing before the dance could start")
+            else:
+                self._complete()
 
     def _state_age(self) -> float | None:
         if self._q_stamp_ns is None:
@@ -277,7 +307,7 @@ class DanceCommanderNode(Node):
                 self._switched = True
                 self._group_mode = "velocity"
                 self._begin(now)
-            elif time.monotonic() - self._probe_started > self.probe_timeout + 5.0:
+            elif self._now_s() - self._probe_started > self.probe_timeout + 5.0:
                 self._refuse("set_operating_modes did not answer")
         elif self.state == "running":
             self._run(now)
@@ -288,16 +318,12 @@ class DanceCommanderNode(Node):
         if (now - self._t_created_ns) * 1e-9 < self.start_delay:
             return
         self.state = "probing"
-        self._probe_started = time.monotonic()
+        self._probe_started = self._now_s()
         self._probe()
 
     def _probe(self) -> None:
         """Read the group's mode, profile type and Profile_Acceleration from the arm."""
-        # node-clock time (a fast sim clock answers quickly) or wall time (a stalled clock)
-        now = self.get_clock().now().nanoseconds
-        if self._probe_started_ns is None:
-            self._probe_started_ns = now
-        waited = max((now - self._probe_started_ns) * 1e-9, (time.monotonic() - self._probe_started) / 3.0)
+        waited = self._now_s() - self._probe_started
         if "info" not in self._futures and self.info_client.service_is_ready():
             self._futures["info"] = self.info_client.call_async(RobotInfo.Request(cmd_type="group", name=self.group))
         if "regs" not in self._futures and self.registers_client.service_is_ready():
@@ -433,9 +459,10 @@ class DanceCommanderNode(Node):
         for flag in result.flags:
             self.filter_flags[flag] = self.filter_flags.get(flag, 0) + 1
         for reason in result.reasons:
-            # one key per rule and joint, never a changing number
-            key = reason.split(":")[0] if ":" in reason else reason.split(" ")[0]
-            self._throttle.warn(f"safety_{sorted(result.flags)}_{key}", f"safety: {reason}")
+            # one key per rule and joint, never a changing number (each reason names its joint first)
+            head = reason.split(":")[0]
+            joint = head if head in self.joint_names else "all"
+            self._throttle.warn(f"safety_{'+'.join(sorted(result.flags))}_{joint}", f"safety: {reason}")
         if STALE in result.flags:
             self._stale_zeroed += 1
         self._send(result.qdot)
@@ -443,12 +470,12 @@ class DanceCommanderNode(Node):
     def _send(self, qdot, force: bool = False) -> None:
         qdot = np.asarray(qdot, dtype=float)
         if not force and self._last_sent is not None and np.array_equal(qdot, self._last_sent) and \
-                time.monotonic() - self._last_sent_wall < self.keepalive:
+                self._now_s() - self._last_sent_s < self.keepalive - 1e-9:
             return
         self.cmd_pub.publish(JointGroupCommand(name=self.group, cmd=[float(v) for v in qdot]))
         self.commands_sent += 1
         self._last_sent = qdot.copy()
-        self._last_sent_wall = time.monotonic()
+        self._last_sent_s = self._now_s()
 
     # ------------------------------------------------------------------ endings
     def _refuse(self, why: str) -> None:
@@ -484,7 +511,7 @@ class DanceCommanderNode(Node):
         self.state = "stopping"
         self.timer.cancel()
         self._send_zeros()
-        self._stop_started = time.monotonic()
+        self._stop_started = self._now_s()
         self._stop_sent_ns = self.get_clock().now().nanoseconds
         self._rest_votes = 0
         self._rest_ref = None
@@ -506,21 +533,21 @@ class DanceCommanderNode(Node):
                 self.get_logger().error(f"could not command zero velocity: {exc}")
                 return
         self._last_sent = np.zeros(len(self.joint_names))
-        self._last_sent_wall = time.monotonic()
+        self._last_sent_s = self._now_s()
 
-    def _progress_stop(self, wall: float) -> None:
+    def _progress_stop(self, now: float) -> None:
         acked = False
         try:
             acked = self.cmd_pub.wait_for_all_acked(timeout_sec=0.0) if hasattr(self.cmd_pub, "wait_for_all_acked") else False
         except Exception:
             acked = False
         at_rest = self._rest_votes >= 2
-        if wall - self._stop_started < STOP_CONFIRM_TIMEOUT_S and not at_rest:
-            if wall - self._last_sent_wall >= self.keepalive:
+        if now - self._stop_started < STOP_CONFIRM_TIMEOUT_S and not at_rest:
+            if now - self._last_sent_s >= self.keepalive - 1e-9:
                 self._send_zeros()
             return
         if not at_rest:
-            if self._q_seen_wall < self._stop_started:
+            if self._q_seen_s < self._stop_started:
                 self.problems.append(f"no joint states after the zero command within {STOP_CONFIRM_TIMEOUT_S:g} s "
                                      f"({'acknowledged' if acked else 'not acknowledged'} by the arm): check the arm")
             else:
@@ -537,7 +564,7 @@ class DanceCommanderNode(Node):
                     profile_velocity=pv, profile_acceleration=pa))
             self._group_mode = mode  # from now on nothing is sent
             self.state = "restoring"
-            self._stop_started = wall
+            self._stop_started = now
             return
         self._complete()
 
@@ -565,7 +592,7 @@ class DanceCommanderNode(Node):
             return
         self.state = self.outcome or "stopped"
         self.finished = True
-        for t in (self.timer, self.watchdog):
+        for t in (self.timer, self.fast_timer, self.watchdog):
             t.cancel()
         if self.outcome == "done":
             self.get_logger().info(f"dance '{self.dance.name}' done as predicted (largest deviation "
