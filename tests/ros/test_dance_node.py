@@ -121,3 +121,122 @@ def test_a_separate_commander_on_a_fast_clock_is_stopped_not_distorted(tmp_path)
             out = dancer.stdout.read()
     assert dancer.returncode == 1, out
     assert "clock advanced" in out or "refused" in out, out
+
+
+# ----------------------------------------------------------------------------- lock-stepped (sim time)
+from tests.ros.helpers import Probe, fast_runner, run_sim_until  # noqa: E402
+from xsarm_twist.core.model import SLEEP_POSITIONS  # noqa: E402
+from xsarm_twist.ros.arm_node import ArmSimNode  # noqa: E402
+from xsarm_twist.ros.dance_node import DanceCommanderNode  # noqa: E402
+
+ARM = ["waist", "shoulder", "elbow", "wrist_angle"]
+
+
+class Feeder:
+    """Publishes joint states from a test-controlled pose and stamp offset, every 10 ms."""
+
+    def __init__(self, probe, q=SLEEP_POSITIONS):
+        self.q = np.array(q, dtype=float)
+        self.on = True
+        self.stamp_offset_ns = 0
+        self.probe = probe
+        self.pub = probe.create_publisher(JointState, "/px100/joint_states", 10)
+        probe.create_timer(0.01, self.feed)
+
+    def feed(self):
+        if self.on:
+            m = JointState(name=ARM, position=self.q.tolist())
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(
+                self.probe.get_clock().now().nanoseconds + self.stamp_offset_ns, 10**9)
+            self.pub.publish(m)
+
+
+def _commands(probe):
+    return probe.received["/px100/commands/joint_group"]
+
+
+@pytest.mark.timeout(60)
+def test_at_1_hz_the_zeros_follow_the_stale_timeout_plus_one_check_period(tmp_path):
+    path = _write(tmp_path, "name: slow\njoints: [waist, shoulder, elbow, wrist_angle]\nrate_hz: 1\nsegments:\n"
+                            "  - {name: turn, duration: 6.0, velocity: [0.2, 0, 0, 0]}\n")
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        probe = runner.add(Probe(**runner.node_kwargs()))
+        stamps = []
+        probe.create_subscription(JointGroupCommand, "/px100/commands/joint_group",
+                                  lambda m: stamps.append((probe.get_clock().now().nanoseconds, list(m.cmd))), 10)
+        probe.received["/px100/commands/joint_group"] = []
+        feeder = Feeder(probe)
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
+        assert run_sim_until(runner, lambda: cmd.state == "running", 5.0)
+        run_sim_until(runner, lambda: False, 1.3)
+        assert stamps and stamps[-1][1][0] == pytest.approx(0.2)
+        # keep-alive: an unchanged command is repeated every 0.2 s, not only at the 1 Hz ticks
+        gaps = np.diff([t for t, c in stamps if c[0] != 0]) * 1e-9
+        assert gaps.max() <= 0.2 + 0.011
+        feeder.on = False
+        t_stop = probe.get_clock().now().nanoseconds
+        run_sim_until(runner, lambda: any(not any(c) for t, c in stamps if t > t_stop), 1.0)
+        t_zero = next(t for t, c in stamps if t > t_stop and not any(c))
+        assert (t_zero - t_stop) * 1e-9 <= 0.2 + 0.02 + 0.011  # timeout + one check period (+ one feed period)
+        run_sim_until(runner, lambda: cmd.finished, 10.0)
+        assert cmd.outcome == "incomplete" and cmd.exit_code == 1
+        assert any("zeroed for stale joint states" in p for p in cmd.problems)
+        # one warning per cause: the stale warning was throttled, not logged per check
+        assert cmd._throttle.counts["stale"] >= 1
+
+
+@pytest.mark.timeout(60)
+def test_a_joint_state_from_the_future_is_rejected_and_reported_not_obeyed(tmp_path):
+    path = _write(tmp_path, SHORT)
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        probe = runner.add(Probe(**runner.node_kwargs()))
+        probe.watch(JointGroupCommand, "/px100/commands/joint_group")
+        feeder = Feeder(probe)
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
+        assert run_sim_until(runner, lambda: cmd.state == "running", 5.0)
+        feeder.stamp_offset_ns = 3600 * 10**9
+        run_sim_until(runner, lambda: False, 0.05)
+        feeder.stamp_offset_ns = 0
+        feeder.q = np.array(SLEEP_POSITIONS)  # the fake arm does not move: behind the prediction
+        run_sim_until(runner, lambda: cmd.finished, 10.0)
+        assert cmd.rejected_states >= 1
+        # the good states after it were used: not a single command zeroed for staleness
+        assert cmd._stale_zeroed == 0
+        assert cmd.outcome == "incomplete" and cmd.exit_code == 1
+        assert any("stamped in the future" in p for p in cmd.problems)
+        assert any("predicted end pose" in p for p in cmd.problems)
+
+
+@pytest.mark.timeout(60)
+def test_an_arm_that_restarts_mid_dance_stops_the_dance(tmp_path):
+    path = _write(tmp_path, LONG)
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        arm = runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile="ideal")))
+        probe = runner.add(Probe(**runner.node_kwargs()))
+        probe.watch(JointGroupCommand, "/px100/commands/joint_group")
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
+        assert run_sim_until(runner, lambda: cmd.state == "running", 5.0)
+        run_sim_until(runner, lambda: False, 1.0)
+        # the "restart": the arm is back at its start pose at once
+        from xsarm_twist.sim.servo import ServoBank
+        arm.bank = ServoBank([arm.bank._joints[n].spec for n in arm.bank.joint_names], arm.bank.profile,
+                             [SLEEP_POSITIONS[i] if i < 4 else 0.0 for i in range(len(arm.bank.joint_names))])
+        arm.bank.set_operating_mode(ARM, "velocity", "time", 0, 0)
+        run_sim_until(runner, lambda: cmd.finished, 10.0)
+        assert cmd.outcome == "aborted" and cmd.exit_code == 1
+        assert any("restarted" in p for p in cmd.problems)
+        assert not any(_commands(probe)[-1].cmd)
+
+
+@pytest.mark.timeout(60)
+def test_an_arm_in_position_mode_is_refused_without_switch_modes(tmp_path):
+    path = _write(tmp_path, SHORT)
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(
+            profile="ideal", mode_configs="config/modes_position.yaml")))
+        probe = runner.add(Probe(**runner.node_kwargs()))
+        probe.watch(JointGroupCommand, "/px100/commands/joint_group")
+        cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
+        assert run_sim_until(runner, lambda: cmd.finished, 5.0)
+        assert cmd.outcome == "refused" and "position mode" in cmd.refusal
+        assert _commands(probe) == []  # not even a zero: it would be a position goal of 0 rad

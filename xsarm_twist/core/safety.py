@@ -532,6 +532,21 @@ class SafetyFilter:
         self._advance(out, dt)
         return FilterResult(out, tuple(reasons), frozenset(flags))
 
+    def hold(self, seconds: float) -> None:
+        """Advance the servo model by ``seconds`` more of the last output (a command that was
+        held longer than its period, e.g. a late tick), so that it keeps matching the servo.
+
+        Raises:
+            ValueError: ``seconds`` is negative or not finite.
+        """
+        seconds = float(seconds)
+        if not (math.isfinite(seconds) and seconds >= 0.0):
+            raise ValueError(f"seconds must be finite and >= 0, got {seconds}")
+        for servo, states in zip(self._variants, self._states):
+            for j, (w, g, a) in enumerate(states):
+                _, w, a = servo.advance(w, g, a, seconds)
+                states[j] = [w, g, a]
+
     def _coast_scale(self, j: int, u: float, q: float, dt: float) -> float:
         """Largest x in [0, 1] such that commanding x·u for ``dt`` and then zero ends no nearer
         a limit than ``limit − margin`` (or, if the arm is already past that, than a zero

@@ -71,6 +71,8 @@ ZERO_REPEATS = 3
 STOP_CONFIRM_TIMEOUT_S = 4.0
 #: A joint is at rest when it moved less than this between two joint states [rad] (2 encoder ticks).
 REST_TOLERANCE_RAD = 0.0031
+#: In real time, a commander this late [s] stops the dance (something is badly wrong).
+MAX_REAL_TIME_LAG_S = 1.0
 #: ... for at least this long [s], after the zeros.
 REST_WINDOW_S = 0.15
 #: A joint-state stamp this far ahead of the node clock is rejected [s].
@@ -148,6 +150,9 @@ class DanceCommanderNode(Node):
         self._t_created_ns: int | None = None
         self._t_start_ns: int | None = None
         self._tick = 0
+        self._last_tick_ns: int | None = None
+        self.late_ticks = 0
+        self.max_lag_s = 0.0
         self._last_sent: np.ndarray | None = None
         self._last_sent_s = 0.0
         self._q_seen_s = 0.0
@@ -426,6 +431,7 @@ class DanceCommanderNode(Node):
         self.state = "running"
         self._t_start_ns = now
         self._tick = 0
+        self._last_tick_ns = None
         self.timer.reset()  # ticks at exactly start + k·period
         self.get_logger().info(f"dance '{self.dance.name}' starts")
         self._run(now)
@@ -433,12 +439,27 @@ class DanceCommanderNode(Node):
     def _run(self, now: int) -> None:
         expected = self._tick * self._period
         elapsed = (now - self._t_start_ns) * 1e-9
-        if elapsed - expected > self.max_lag_periods * self._period or elapsed < expected - self._period:
+        lag = elapsed - expected
+        sim_time = bool(self.get_parameter("use_sim_time").value)
+        if (sim_time and lag > self.max_lag_periods * self._period) or lag > MAX_REAL_TIME_LAG_S \
+                or lag < -self._period:
             self._abort(f"the clock advanced {elapsed:.3f} s in {self._tick} ticks of {self._period:g} s: this "
                         "process cannot follow it (a lock-stepped --fast clock runs ahead of a separate "
                         "commander); the dance would be distorted, so it is stopped. Run it in real time, "
                         "or with xsarm-twist demo --fast")
             return
+        if self._last_tick_ns is not None and self.safety is not None:
+            held = (now - self._last_tick_ns) * 1e-9 - self._period
+            if held > 0.0:  # the last command was held longer than a period: so does the model
+                self.safety.hold(held)
+        self._last_tick_ns = now
+        if lag >= self._period:  # real time, late (a busy machine): catch up, keep the phases on time
+            skipped = int(lag / self._period)
+            self._tick += skipped
+            self.late_ticks += skipped
+            self.max_lag_s = max(self.max_lag_s, lag)
+            self._throttle.warn("late", f"commander {lag * 1e3:.0f} ms late: {skipped} tick(s) skipped to "
+                                "stay on time")
         k = self._tick
         self._tick += 1
         if k >= len(self._times):
@@ -594,9 +615,11 @@ class DanceCommanderNode(Node):
         self.finished = True
         for t in (self.timer, self.fast_timer, self.watchdog):
             t.cancel()
+        late = (f"; {self.late_ticks} tick(s) skipped, up to {self.max_lag_s * 1e3:.0f} ms late"
+                if self.late_ticks else "")
         if self.outcome == "done":
             self.get_logger().info(f"dance '{self.dance.name}' done as predicted (largest deviation "
-                                   f"{self.max_deviation:.3f} rad); arm at rest")
+                                   f"{self.max_deviation:.3f} rad{late}); arm at rest")
         elif self.outcome == "incomplete":
             self.get_logger().error(f"dance '{self.dance.name}' NOT executed as predicted: " + "; ".join(self.problems))
         elif self.outcome in ("aborted", "stopped"):
