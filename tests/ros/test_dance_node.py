@@ -240,3 +240,78 @@ def test_an_arm_in_position_mode_is_refused_without_switch_modes(tmp_path):
         assert run_sim_until(runner, lambda: cmd.finished, 5.0)
         assert cmd.outcome == "refused" and "position mode" in cmd.refusal
         assert _commands(probe) == []  # not even a zero: it would be a position goal of 0 rad
+
+
+# ----------------------------------------------------------------------------- in-process ways out
+def _in_process_way_out(tmp_path, sabotage):
+    """Run the commander through run_node in this process against a simulator process; after
+    0.5 s of dance ``sabotage(node)`` breaks it. Returns (exit code, commands seen, states)."""
+    import rclpy
+
+    from xsarm_twist.ros.dance_node import DanceCommanderNode as Commander
+    from xsarm_twist.ros.dance_node import _on_exit
+    from xsarm_twist.ros.node_utils import run_node
+
+    dance = _write(tmp_path, LONG)
+    env = local_dds_env()
+    seen, states = [], []
+    with process(cli("sim", "--profile", "ideal"), env), ros_context() as ctx, \
+            spinning(ctx, "observer") as node:
+        _observe(node, seen, states)
+        assert _wait(lambda: states, 20), "simulator did not come up"
+        holder = {}
+
+        def make():
+            from rclpy.parameter import Parameter
+
+            n = Commander(parameter_overrides=[Parameter("dance_file", value=dance)])
+            holder["node"] = n
+            original = n._run
+
+            def run(now):
+                if any(c[0] != 0 for _, c in seen):  # the observer (and the arm) see the dance
+                    holder.setdefault("t", time.monotonic())
+                if "t" in holder and time.monotonic() - holder["t"] > 0.5 and "broken" not in holder:
+                    holder["broken"] = time.monotonic()
+                    sabotage(n)
+                original(now)
+
+            n._run = run
+            return n
+
+        code = run_node(make, args=[], on_exit=_on_exit)
+        assert not rclpy.ok()  # run_node shut its context down
+        time.sleep(1.0)
+        moved = _held_after(states, time.monotonic() - 0.5, 0.5)
+        return code, holder, seen, moved
+
+
+@pytest.mark.timeout(60)
+def test_an_uncaught_exception_stops_the_arm(tmp_path):
+    def boom(node):
+        raise RuntimeError("injected bug")
+
+    code, holder, seen, moved = _in_process_way_out(tmp_path, boom)
+    assert code == 1
+    t_bug = holder["broken"]
+    zeros = [t for t, c in seen if t >= t_bug and not any(c)]
+    assert any(c[0] != 0 for t, c in seen if t < t_bug), "the dance did not start"
+    assert zeros and zeros[0] - t_bug < 0.1
+    assert moved <= 1e-9, f"the arm is still moving: {[(round(t - t_shut, 3), c) for t, c in seen][-8:]}"
+
+
+@pytest.mark.timeout(60)
+def test_the_context_shut_down_mid_dance_still_stops_the_arm(tmp_path):
+    import rclpy
+
+    def shut(node):
+        rclpy.shutdown()
+
+    code, holder, seen, moved = _in_process_way_out(tmp_path, shut)
+    t_shut = holder["broken"]
+    assert any(c[0] != 0 for t, c in seen if t < t_shut), f"the dance did not start: {[(round(t - t_shut, 3), c) for t, c in seen]}"
+    zeros = [t for t, c in seen if t >= t_shut and not any(c)]
+    assert zeros, "no zero command after the context was shut down"
+    # a fresh context must discover the arm first: bounded, but slower than 100 ms
+    assert zeros[0] - t_shut < 3.0
+    assert moved <= 1e-9, f"the arm is still moving: {[(round(t - t_shut, 3), c) for t, c in seen][-8:]}"

@@ -671,9 +671,18 @@ def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0) -> bo
             time.sleep(0.01)
         if pub.get_subscription_count() == 0:
             return False
+        # the arm matched; send now, then again once other readers (a supervisor, a recorder)
+        # had time to match too
         for _ in range(ZERO_REPEATS):
             pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
-        time.sleep(0.2)  # let the reliable writer deliver before the participant goes away
+        count, stable_since = pub.get_subscription_count(), time.monotonic()
+        while time.monotonic() - stable_since < 0.5 and time.monotonic() < deadline + 1.0:
+            time.sleep(0.02)
+            if pub.get_subscription_count() != count:
+                count, stable_since = pub.get_subscription_count(), time.monotonic()
+        for _ in range(ZERO_REPEATS):
+            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
+        time.sleep(0.3)  # let the reliable writer deliver before the participant goes away
         node.destroy_node()
         return True
     finally:
