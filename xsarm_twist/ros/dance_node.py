@@ -159,6 +159,7 @@ class DanceCommanderNode(Node):
         self._stale_zeroed = 0
         self._futures: dict[str, object] = {}
         self._probe_started = 0.0
+        self._ready_since = 0.0
         self._stop_started: float | None = None
         self._stop_sent_ns = 0
         self._deviation_at: tuple[float, str, float] | None = None
@@ -257,7 +258,7 @@ class DanceCommanderNode(Node):
                 if fut is not None and not fut.done():
                     self.problems.append("the switch back to the original mode was not answered")
                 self._complete()
-        elif self.state in ("probing", "switching"):
+        elif self.state in ("probing", "switching", "ready"):
             self._on_tick()
 
     def _zero_for_stale(self, why: str) -> None:
@@ -284,9 +285,10 @@ class DanceCommanderNode(Node):
                     wall - self._q_seen_wall > self.stale_timeout:
                 self._zero_for_stale(f"the clock stopped and no joint state for {wall - self._q_seen_wall:.3f} s")
             self._abort(f"the clock stopped advancing ({stalled:.1f} s): is /clock still published?")
-        elif stalled > STOP_CONFIRM_TIMEOUT_S and self.state in ("stopping", "restoring", "probing", "switching"):
+        elif stalled > STOP_CONFIRM_TIMEOUT_S and self.state in ("stopping", "restoring", "probing", "switching",
+                                                                 "ready"):
             self.problems.append(f"the clock stopped advancing for {stalled:.1f} s")
-            if self.state in ("probing", "switching"):
+            if self.state in ("probing", "switching", "ready"):
                 self._refuse("the clock stopped advancing before the dance could start")
             else:
                 self._complete()
@@ -311,9 +313,15 @@ class DanceCommanderNode(Node):
             if fut is not None and fut.done():
                 self._switched = True
                 self._group_mode = "velocity"
-                self._begin(now)
+                self._ready()
             elif self._now_s() - self._probe_started > self.probe_timeout + 5.0:
                 self._refuse("set_operating_modes did not answer")
+        elif self.state == "ready":
+            age = self._state_age()
+            if age is not None and age <= self.stale_timeout / 2:
+                self._begin(now)
+            elif self._now_s() - self._ready_since > self.wait_timeout:
+                self._refuse(f"no fresh joint state within {self.wait_timeout:g} s after the check")
         elif self.state == "running":
             self._run(now)
 
@@ -425,7 +433,13 @@ class DanceCommanderNode(Node):
                 profile_velocity=pv, profile_acceleration=pa))
             self.state = "switching"
             return
-        self._begin(self.get_clock().now().nanoseconds)
+        self._ready()
+
+    def _ready(self) -> None:
+        """Start at the next tick with a fresh joint state (the prediction took a while, and no
+        callback ran meanwhile)."""
+        self.state = "ready"
+        self._ready_since = self._now_s()
 
     def _begin(self, now: int) -> None:
         self.state = "running"
@@ -506,7 +520,7 @@ class DanceCommanderNode(Node):
         self._start_stop()
 
     def _abort(self, why: str) -> None:
-        if self.state not in ("running", "switching"):
+        if self.state not in ("running", "switching", "ready"):
             return
         self.problems.append(why)
         self.get_logger().error(f"dance aborted: {why}")
@@ -528,7 +542,7 @@ class DanceCommanderNode(Node):
         self._start_stop()
 
     def _start_stop(self) -> None:
-        was_running = self.state in ("running", "switching")
+        was_running = self.state in ("running", "switching", "ready")
         self.state = "stopping"
         self.timer.cancel()
         self._send_zeros()
