@@ -13,7 +13,6 @@ import pytest
 import yaml
 
 from xsarm_twist.core import choreography
-from xsarm_twist.core.safety import ServoRamp
 from xsarm_twist.core.choreography import (
     MAX_DURATION_S,
     DanceError,
@@ -29,6 +28,7 @@ from xsarm_twist.core.choreography import (
     validate_dance_for_model,
     validate_dance_or_raise,
 )
+from xsarm_twist.core.safety import ServoRamp
 
 DANCES = Path(__file__).resolve().parents[2] / "dances"
 SHIPPED = sorted(DANCES.glob("*.yaml"))

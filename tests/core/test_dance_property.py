@@ -17,7 +17,13 @@ import math
 import numpy as np
 import pytest
 
-from xsarm_twist.core.choreography import DanceError, check_dance, command_schedule, command_times, parse_dance
+from xsarm_twist.core.choreography import (
+    DanceError,
+    check_dance,
+    command_schedule,
+    command_times,
+    parse_dance,
+)
 from xsarm_twist.core.model import px100_model
 from xsarm_twist.core.safety import SafetyConfig, SafetyFilter, ServoRamp
 from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile

@@ -297,7 +297,7 @@ def test_an_uncaught_exception_stops_the_arm(tmp_path):
     zeros = [t for t, c in seen if t >= t_bug and not any(c)]
     assert any(c[0] != 0 for t, c in seen if t < t_bug), "the dance did not start"
     assert zeros and zeros[0] - t_bug < 0.1
-    assert moved <= 1e-9, f"the arm is still moving: {[(round(t - t_shut, 3), c) for t, c in seen][-8:]}"
+    assert moved <= 1e-9, f"the arm is still moving: {[(round(t - t_bug, 3), c) for t, c in seen][-8:]}"
 
 
 @pytest.mark.timeout(60)

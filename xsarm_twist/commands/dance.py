@@ -31,9 +31,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    import sys
-
     import math
+    import sys
 
     from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_on_arm
     from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model

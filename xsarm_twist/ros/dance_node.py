@@ -42,6 +42,7 @@ import yaml
 from interbotix_xs_msgs.msg import JointGroupCommand
 from interbotix_xs_msgs.srv import OperatingModes, RegisterValues, RobotInfo
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -163,6 +164,7 @@ class DanceCommanderNode(Node):
         self._stop_started: float | None = None
         self._stop_sent_ns = 0
         self._deviation_at: tuple[float, str, float] | None = None
+        self._behind: tuple[float, str, float, float] | None = None
         self._period = 1.0 / float(self.dance.rate_hz)
         self.timer = self.create_timer(self._period, self._on_tick)
         # The fast timer (node clock, so a lock-stepped run stays deterministic): stale check,
@@ -234,6 +236,8 @@ class DanceCommanderNode(Node):
             self.max_deviation = float(dev[j])
             self._deviation_at = (t, self.joint_names[j], float(dev[j]))
         if dev[j] > allow:
+            if self._behind is None or dev[j] - allow > self._behind[2] - self._behind[3]:
+                self._behind = (t, self.joint_names[j], float(dev[j]), allow)
             self._throttle.warn("behind", f"{self.joint_names[j]} is {dev[j]:.3f} rad from its predicted "
                                 f"position at t={t:.2f} s (tolerance {allow:.3f} rad)")
 
@@ -573,7 +577,7 @@ class DanceCommanderNode(Node):
     def _progress_stop(self, now: float) -> None:
         acked = False
         try:
-            acked = self.cmd_pub.wait_for_all_acked(timeout_sec=0.0) if hasattr(self.cmd_pub, "wait_for_all_acked") else False
+            acked = bool(self.cmd_pub.wait_for_all_acked(Duration(seconds=0)))  # a look, never a wait
         except Exception:
             acked = False
         at_rest = self._rest_votes >= 2
@@ -616,9 +620,13 @@ class DanceCommanderNode(Node):
                     f"the arm ended {dev[j]:.3f} rad from the predicted end pose at {self.joint_names[j]} "
                     f"(measured {self._q[j]:.3f}, predicted {self.prediction.end_q[j]:.3f} rad; tolerance "
                     f"{self.tolerance:g} rad)")
-        flags = {k: v for k, v in self.filter_flags.items() if k not in (STALE,)}
-        if flags.get("limit") or flags.get("singular"):
-            self.problems.append(f"the safety filter changed commands: {flags}")
+        if self._behind is not None:
+            t, joint, dev, allow = self._behind
+            self.problems.append(f"the arm fell behind its prediction: {joint} {dev:.3f} rad off at t={t:.2f} s "
+                                 f"(tolerance {allow:.3f} rad)")
+        flags = {k: v for k, v in self.filter_flags.items() if k != STALE}
+        if flags:  # a note: what counts is whether the motion still matched the prediction
+            self.get_logger().info(f"the safety filter changed commands (ticks per rule): {flags}")
         if self.problems:
             self.outcome = "incomplete"
 
