@@ -53,7 +53,8 @@ def test_dance_passes_match_the_dance_files_own_predictions(model):
     # the numbers the dance files quote (predicted from the sleep pose, dt = 2 ms)
     assert p["handout"].min_distance == pytest.approx(1.7341, abs=1e-4) and p["handout"].t == pytest.approx(1.0)
     assert p["figure_eight"].min_distance == pytest.approx(0.1941, abs=1e-4)
-    assert p["figure_eight"].t == pytest.approx(17.086, abs=2e-3) and p["figure_eight"].segment == "exit"
+    # the prediction holds each 50 Hz command for its period: the flat minimum moves by < 1 period
+    assert p["figure_eight"].t == pytest.approx(17.086, abs=0.02) and p["figure_eight"].segment == "exit"
     assert p["wave"].min_distance == pytest.approx(0.2341, abs=1e-4) and p["wave"].segment == "hello"
     for d in p.values():
         assert abs(abs(d.q[2] - Q3_SINGULAR) - d.min_distance) < 1e-12
