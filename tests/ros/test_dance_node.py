@@ -70,7 +70,8 @@ def test_switch_modes_leaves_a_position_mode_arm_where_it_stopped(interrupt, tmp
         moved = _held_after(states, t_exit)
         assert moved <= HOLD_RAD, f"the arm moved {moved:.4f} rad after the commander exited\n{out}"
         assert dancer.returncode == 0, out
-        assert any(c[1][0] != 0 for c in seen), "the dance never moved the arm"
+        travel = abs(states[-1][1][0] - states[0][1][0])
+        assert travel > 0.2, f"the dance never moved the arm (waist moved {travel:.3f} rad)\n{out}"
         # after the last zero nothing more was sent (no position goals of 0 rad)
         assert not any(c for _, c in seen if any(c) and _ > t_exit - 0.0)
 
