@@ -165,6 +165,7 @@ class DanceCommanderNode(Node):
         self._stop_sent_ns = 0
         self._deviation_at: tuple[float, str, float] | None = None
         self._behind: tuple[float, str, float, float] | None = None
+        self._readers = 0  # most readers of our commands seen (the arm, a supervisor, ...)
         self._period = 1.0 / float(self.dance.rate_hz)
         self.timer = self.create_timer(self._period, self._on_tick)
         # The fast timer (node clock, so a lock-stepped run stays deterministic): stale check,
@@ -513,6 +514,7 @@ class DanceCommanderNode(Node):
             return
         self.cmd_pub.publish(JointGroupCommand(name=self.group, cmd=[float(v) for v in qdot]))
         self.commands_sent += 1
+        self._readers = max(self._readers, self.cmd_pub.get_subscription_count())
         self._last_sent = qdot.copy()
         self._last_sent_s = self._now_s()
 
@@ -671,15 +673,17 @@ class DanceCommanderNode(Node):
         if self.context.ok():
             self._send_zeros()
         elif self._group_mode in (None, "velocity"):
-            sent = emergency_zero(f"/{self.robot}/commands/joint_group", self.group, len(self.joint_names))
+            sent = emergency_zero(f"/{self.robot}/commands/joint_group", self.group, len(self.joint_names),
+                                  readers=self._readers)
             print(f"dance_commander: context shut down mid-dance; zero velocity "
                   f"{'sent through a fresh context' if sent else 'could NOT be sent: check the arm'}")
 
 
-def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0) -> bool:
+def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0, readers: int = 1) -> bool:
     """Publish zero velocity on ``topic`` from a new rclpy context (the node's is gone).
 
-    Waits up to ``timeout_s`` for a subscriber to match; True if one did and the zeros went out.
+    Sends as soon as one reader matched, and again once ``readers`` (as many as the node's own
+    publisher had) matched or ``timeout_s`` passed; True if any reader matched.
     """
     import rclpy
 
@@ -698,7 +702,8 @@ def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0) -> bo
         for _ in range(ZERO_REPEATS):
             pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
         count, stable_since = pub.get_subscription_count(), time.monotonic()
-        while time.monotonic() - stable_since < 0.5 and time.monotonic() < deadline + 1.0:
+        while time.monotonic() < deadline and (pub.get_subscription_count() < readers
+                                               or time.monotonic() - stable_since < 0.3):
             time.sleep(0.02)
             if pub.get_subscription_count() != count:
                 count, stable_since = pub.get_subscription_count(), time.monotonic()
