@@ -52,7 +52,9 @@ def test_reproduces_the_demos_summary(demo_run, analyzed):
     demo = json.loads((demo_run / "summary.json").read_text())
     for key in CONTRACT_KEYS + ("improvement_over_classroom", "qdot_source"):
         assert_same_numbers(summary[key], demo[key], key)
-    assert [p["name"] for p in summary["phases"]] == ["stretch", "freeze", "dance", "freeze_end", "after"]
+    # "before": the monitor compares from the first joint states, while the commander still reads the
+    # arm's mode and registers (a few tens of ms) before its first command
+    assert [p["name"] for p in summary["phases"]] == ["before", "stretch", "freeze", "dance", "freeze_end", "after"]
     assert json.loads((out / "summary.json").read_text())["overall"] == summary["overall"]
 
 

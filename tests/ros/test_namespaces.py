@@ -104,7 +104,7 @@ def test_root_namespace_nodes_use_the_handout_names_and_slash_px100():
                     "/px100/twist/measured", "/px100/twist/jacobian", "/px100/twist/error"} <= mon
             assert all(n in ("/end_eff_vel", "/vel_err", "/tf", "/tf_static") or n.startswith("/px100/") for n in mon)
             assert dance == {"/px100/commands/joint_group", "/px100/dance/phase", "/px100/joint_states",
-                             "/px100/set_operating_modes"}
+                             "/px100/set_operating_modes", "/px100/get_robot_info", "/px100/get_motor_registers"}
         finally:
             for n in nodes.values():
                 n.destroy_node()

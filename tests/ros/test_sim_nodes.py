@@ -14,7 +14,7 @@ from tf2_msgs.msg import TFMessage
 from tests.ros.helpers import Probe, call_service, fast_runner, ros_context, run_sim_until
 from xsarm_twist.core.kinematics import fk_space
 from xsarm_twist.core.model import px100_model
-from xsarm_twist.resources import data_path
+from xsarm_twist.resources import data_path, px100_description
 from xsarm_twist.ros.arm_node import ArmSimNode
 from xsarm_twist.ros.conversions import joint_sample, stamp_to_ns, tf_message_items
 from xsarm_twist.ros.node_utils import TF_STATIC_QOS
@@ -230,7 +230,7 @@ def test_robot_description_is_latched_and_static_tf_is_stamped_on_the_sim_clock(
         assert run_sim_until(runner, lambda: late.received["/px100/robot_description"] and late.received["/tf"],
                              1.0, wall_s=10)
         text = late.received["/px100/robot_description"][-1].data
-        assert text == data_path("urdf", "px100.urdf").read_text(encoding="utf-8")
+        assert text == px100_description("px100")  # the shipped URDF, its links named px100/...
         # the last static message carries a stamp of the simulated clock, the time base of /tf
         static_ns = stamp_to_ns(late.received["/tf_static"][-1].transforms[0].header.stamp)
         tf_ns = stamp_to_ns(late.received["/tf"][-1].transforms[0].header.stamp)

@@ -13,12 +13,10 @@ A recording that received no message at all ends with exit status 1 and says so.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import datetime
 import importlib
 import json
 import os
-import signal
 import sys
 import time
 
@@ -108,31 +106,6 @@ def format_counts(counts: dict[str, int]) -> str:
     return "\n".join(lines)
 
 
-#: Signals that end a recording cleanly (summary and footer), besides SIGINT and SIGTERM, which
-#: run_node handles itself. Their default action would end the process without a footer.
-EXTRA_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGHUP", "SIGQUIT") if hasattr(signal, name))
-
-
-@contextlib.contextmanager
-def _stop_on_extra_signals(state: dict):
-    """While active, SIGHUP and SIGQUIT end the spin loop as SIGINT does (the node's ``finished``).
-
-    A signal before the node exists sets ``state["stop"]``, which ``make_node`` honours.
-    """
-
-    def handler(signum, frame):
-        state["stop"] = True
-        if state["recorder"] is not None:
-            state["recorder"].finished = True
-
-    old = {s: signal.signal(s, handler) for s in EXTRA_STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 def run(args) -> int:
     import rclpy
     from rclpy.clock import Clock, ClockType
@@ -150,7 +123,7 @@ def run(args) -> int:
         print(f"xsarm-twist record: error: --duration must be > 0, got {args.duration}", file=sys.stderr)
         return 2
     out = args.out or f"runs/record-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}.mcap"
-    state = {"recorder": None, "error": None, "stop": False}
+    state = {"recorder": None, "error": None}
 
     def make_node():
         # the probe learns the namespace the ROS arguments give (-r __ns:=/arm1): the default topics
@@ -180,15 +153,13 @@ def run(args) -> int:
         if args.duration is not None:
             # Wall clock: --duration means seconds of recording, also when stamps follow /clock.
             node.create_timer(args.duration, lambda: setattr(node, "finished", True), clock=wall)
-        if state["stop"]:  # SIGHUP or SIGQUIT while the node was being made
-            node.finished = True
         return node
 
     if not args.json:
         print(f"xsarm-twist record: writing {out}"
               + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
-    with _stop_on_extra_signals(state):
-        code = run_node(make_node, args=args.ros_args, on_exit=lambda node: node.close())
+    # every stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) ends the spin; close() writes the footer
+    code = run_node(make_node, args=args.ros_args, on_exit=lambda node: node.close())
     recorder = state["recorder"]
     if recorder is None:
         if state["error"] is not None and code:
