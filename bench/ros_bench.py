@@ -31,7 +31,7 @@ def monitor_cost(n: int = 3000) -> dict:
     from xsarm_twist.core.kinematics import fk_space
     from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
     from xsarm_twist.core.model import px100_model
-    from xsarm_twist.ros.tf_graph import TfGraph, TransformItem
+    from xsarm_twist.core.tf_graph import TfGraph, TransformItem
 
     model = px100_model()
     dt_ns = 10_000_000

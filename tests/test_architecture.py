@@ -183,13 +183,7 @@ def test_no_import_cycle():
     [
         "core",
         "sim",
-        pytest.param(
-            "analysis",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="analysis/evaluate.py and analysis/recording.py import ros/tf_graph.py; issue 10 moves it",
-            ),
-        ),
+        "analysis",
     ],
 )
 def test_pure_layers_reach_neither_ros_nor_commands(layer):

@@ -11,8 +11,8 @@ Layers, with imports pointing one way (docs/architecture.md):
 ``core``, ``sim`` and ``analysis`` never import ``ros`` or ``commands``, and run without ROS.
 ``resources`` locates the shipped data files for every layer.
 
-Two exceptions remain for now. ``analysis`` imports the ROS-free ``ros.tf_graph``, and some
-``commands`` import rclpy. ``tests/test_architecture.py`` checks all of this.
+One exception remains for now: some ``commands`` import rclpy. ``tests/test_architecture.py``
+checks all of this.
 """
 
 __version__ = "0.1.0"

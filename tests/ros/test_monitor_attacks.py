@@ -29,7 +29,7 @@ from xsarm_twist.ros.conversions import (
 from xsarm_twist.ros.monitor_node import TwistMonitorNode, arm_chain_parents
 from xsarm_twist.ros.node_utils import TF_QOS, TF_STATIC_QOS
 from xsarm_twist.ros.state_publisher import StatePublisherNode
-from xsarm_twist.ros.tf_graph import MAX_FRAMES
+from xsarm_twist.core.tf_graph import MAX_FRAMES
 
 pytestmark = pytest.mark.timeout(120)
 SEC = 1_000_000_000

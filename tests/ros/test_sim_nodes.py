@@ -20,7 +20,7 @@ from xsarm_twist.ros.conversions import joint_sample, stamp_to_ns, tf_message_it
 from xsarm_twist.ros.node_utils import TF_STATIC_QOS
 from xsarm_twist.ros.runner import SIM_START_NS
 from xsarm_twist.ros.state_publisher import StatePublisherNode
-from xsarm_twist.ros.tf_graph import TfGraph
+from xsarm_twist.core.tf_graph import TfGraph
 
 pytestmark = pytest.mark.timeout(90)
 ARM = ["waist", "shoulder", "elbow", "wrist_angle"]

@@ -1,7 +1,7 @@
 """Re-evaluate a recording: replay joint states and TF through the monitor's own computation.
 
 The live twist monitor and this replay share :class:`~xsarm_twist.core.comparison.TwistComparator`
-and :class:`~xsarm_twist.ros.tf_graph.TfGraph` (pure Python), and the replay feeds messages in the
+and :class:`~xsarm_twist.core.tf_graph.TfGraph` (pure Python), and the replay feeds messages in the
 order they were logged, so the offline numbers equal the live ones. Any estimator can be applied to
 the same data, including the handout's classroom method (10 Hz timer on the log clock, latest
 transform, fixed 0.1 s).
@@ -17,7 +17,7 @@ import numpy as np
 from xsarm_twist.analysis.metrics import TwistSeries, summarize
 from xsarm_twist.core.comparison import ClassroomComparator, TwistComparator
 from xsarm_twist.core.model import RobotModel, px100_model
-from xsarm_twist.ros.tf_graph import TfError, TfGraph
+from xsarm_twist.core.tf_graph import TfError, TfGraph
 
 
 @dataclass(frozen=True)

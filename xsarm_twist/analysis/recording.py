@@ -33,7 +33,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from xsarm_twist.ros.tf_graph import TransformItem, stamp_to_ns, tf_message_items
+from xsarm_twist.core.tf_graph import TransformItem, stamp_to_ns, tf_message_items
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: The recorder's metadata record (see :mod:`xsarm_twist.ros.recorder`).

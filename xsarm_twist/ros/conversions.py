@@ -20,7 +20,7 @@ from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped
 
 from xsarm_twist.core.comparison import joint_values_problem
 from xsarm_twist.core.lie import ANG, LIN, quaternion_xyzw_from_rotation
-from xsarm_twist.ros.tf_graph import stamp_to_ns, tf_message_items  # noqa: F401 - re-exported for the nodes
+from xsarm_twist.core.tf_graph import stamp_to_ns, tf_message_items  # noqa: F401 - re-exported for the nodes
 
 
 class MessageError(ValueError):

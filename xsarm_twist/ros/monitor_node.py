@@ -62,7 +62,7 @@ from xsarm_twist.ros.node_utils import (
     quiet_publisher,
     run_node,
 )
-from xsarm_twist.ros.tf_graph import TfError, TfGraph
+from xsarm_twist.core.tf_graph import TfError, TfGraph
 
 #: A joint state older than this when a pose arrives means the data is stale [s].
 STALE_S = 0.5

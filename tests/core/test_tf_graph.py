@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from xsarm_twist.ros.tf_graph import (
+from xsarm_twist.core.tf_graph import (
     MAX_STAMP_NS,
     MAX_TRANSLATION_M,
     ConnectivityError,
