@@ -15,15 +15,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from xsarm_twist.analysis.metrics import TwistSeries, summarize
-from xsarm_twist.core.comparison import ClassroomComparator, TwistComparator
+from xsarm_twist.core.comparison import Comparison
 from xsarm_twist.core.model import RobotModel, px100_model
-from xsarm_twist.core.tf_graph import TfError, TfGraph
+from xsarm_twist.core.monitor import (
+    CLASSROOM_PERIOD_S,
+    DEFAULT_ESTIMATOR,
+    WORLD_FRAME,
+    JointSample,
+    TwistMonitor,
+    base_frame_of,
+    ee_frame_of,
+)
+
+#: The event kinds, in the order they go at equal log times (a state publisher's TF is computed
+#: from the joint state logged with it; /tf_static goes before everything, see below).
+JOINT_STATE, TF_STATIC, TF = "js", "tf_static", "tf"
 
 
 @dataclass(frozen=True)
 class Event:
-    """One logged message: ``kind`` is ``js`` (payload (stamp_ns, q, qdot)), ``tf`` or ``tf_static``
-    (payload: list of TransformItem)."""
+    """One logged message: ``kind`` is ``js`` (payload a :class:`~xsarm_twist.core.monitor.JointSample`
+    in the model's joint order), ``tf`` or ``tf_static`` (payload: list of TransformItem)."""
 
     log_ns: int
     kind: str
@@ -51,53 +63,69 @@ def events_from_recording(rec, model: RobotModel) -> list[Event]:
         if not np.all(np.isfinite(q)) or (qdot is not None and not np.all(np.isfinite(qdot))):
             continue
         log = int(js.log_ns[k])
-        events.append((log, 0, Event(log, "js", (int(js.stamps_ns[k]), q, qdot))))
+        events.append((log, 0, Event(log, JOINT_STATE, JointSample(int(js.stamps_ns[k]), q, qdot))))
     for log, items in rec.tf_static:
-        events.append((-1, 1, Event(int(log), "tf_static", list(items))))
+        events.append((-1, 1, Event(int(log), TF_STATIC, list(items))))
     for log, items in rec.tf:
-        events.append((int(log), 2, Event(int(log), "tf", list(items))))
+        events.append((int(log), 2, Event(int(log), TF, list(items))))
     events.sort(key=lambda e: (e[0], e[1]))
     return [e for _, _, e in events]
 
 
-def _add_static(tf: TfGraph, items, comp, world_frame: str, base_frame: str) -> None:
-    """Store static transforms and give the comparator the world → base pose once it is known."""
-    tf.set_transforms(items, static=True)
-    try:
-        comp.set_world_base(tf.lookup(world_frame, base_frame))
-    except TfError:
-        pass
+def feed(monitor: TwistMonitor, ev: Event) -> list[Comparison]:
+    """Give one logged message to the monitor, with its log time as the receiver's clock."""
+    if ev.kind == JOINT_STATE:
+        step = monitor.add_joint_state(ev.payload, ev.log_ns)
+    elif ev.kind in (TF, TF_STATIC):
+        step = monitor.add_tf(ev.payload, ev.log_ns, static=ev.kind == TF_STATIC)
+    else:
+        raise ValueError(f"unknown event kind {ev.kind!r}")
+    return step.comparisons
+
+
+def run_monitor(monitor: TwistMonitor, events: Sequence[Event]) -> list[Comparison]:
+    """Every comparison of ``monitor`` over logged messages, in the order they were completed.
+
+    In classroom mode a timer of the monitor's period runs on the log clock: it first fires at the
+    first ``/tf`` message's log time, fires before every message logged after its time, and stops
+    after one more tick past the last message, at most one period after the last ``/tf`` message.
+    """
+    out: list[Comparison] = []
+    if not monitor.classroom:
+        for ev in events:
+            out.extend(feed(monitor, ev))
+        return out
+    tf_logs = [e.log_ns for e in events if e.kind == TF]
+    if not tf_logs:
+        return out
+    period_ns = int(round(monitor.comparator.period_s * 1e9))
+    tick = tf_logs[0]
+    for ev in events:
+        while ev.log_ns > tick:
+            out.extend(monitor.tick(tick).comparisons)
+            tick += period_ns
+        out.extend(feed(monitor, ev))
+    while True:  # after the last message: at least one tick, then up to one period past the last /tf
+        out.extend(monitor.tick(tick).comparisons)
+        tick += period_ns
+        if tick > tf_logs[-1] + period_ns:
+            return out
 
 
 def replay(
     events: Iterable[Event],
     model: RobotModel | None = None,
-    estimator: str = "log_midpoint",
+    estimator: str = DEFAULT_ESTIMATOR,
     qdot_source: str = "positions",
-    world_frame: str = "world",
-    ee_frame: str = "px100/ee_gripper_link",
-    base_frame: str = "px100/base_link",
+    world_frame: str = WORLD_FRAME,
+    ee_frame: str = ee_frame_of(),
+    base_frame: str = base_frame_of(),
 ) -> TwistSeries:
-    """Run the event-driven monitor over logged messages; return its comparisons."""
+    """Run the event-driven monitor over logged messages; return its comparisons by stamp."""
     model = model or px100_model()
-    tf = TfGraph(cache_time_s=3600.0)
-    comp = TwistComparator(model, estimator, qdot_source, history_s=3600.0)
-    out = []
-
-    def on_pose(stamp_ns: int, T: np.ndarray) -> None:
-        c = comp.add_pose(stamp_ns, T)
-        if c is not None:
-            out.append(c)
-
-    tf.watch(world_frame, ee_frame, on_pose)
-    for ev in events:
-        if ev.kind == "js":
-            stamp, q, qdot = ev.payload
-            out.extend(comp.add_joint_state(stamp, q, qdot))
-        elif ev.kind == "tf_static":
-            _add_static(tf, ev.payload, comp, world_frame, base_frame)
-        else:
-            tf.set_transforms(ev.payload)
+    monitor = TwistMonitor(model, estimator, qdot_source, world_frame=world_frame, ee_frame=ee_frame,
+                           base_frame=base_frame)
+    out = run_monitor(monitor, list(events))
     out.sort(key=lambda c: c.stamp_ns)
     return TwistSeries.from_comparisons(out, estimator=estimator, qdot_source=qdot_source)
 
@@ -105,54 +133,25 @@ def replay(
 def replay_classroom(
     events: Sequence[Event],
     model: RobotModel | None = None,
-    period_s: float = 0.1,
-    world_frame: str = "world",
-    ee_frame: str = "px100/ee_gripper_link",
-    base_frame: str = "px100/base_link",
+    period_s: float = CLASSROOM_PERIOD_S,
+    world_frame: str = WORLD_FRAME,
+    ee_frame: str = ee_frame_of(),
+    base_frame: str = base_frame_of(),
 ) -> TwistSeries:
     """The handout's method on the same messages: a timer every ``period_s`` of log time takes the
     latest transform and the latest joint state, differences against the previous tick with a fixed
     dt and multiplies by ``T_k⁻¹``; the Jacobian uses the latest joint state (its velocities, or the
     secant of its last two positions when it has none)."""
     model = model or px100_model()
-    events = list(events)
-    tf = TfGraph(cache_time_s=3600.0)
-    comp = ClassroomComparator(model, period_s)
-    period_ns = int(round(period_s * 1e9))
-    tf_logs = [e.log_ns for e in events if e.kind == "tf"]
-    if not tf_logs:
+    monitor = TwistMonitor(model, "classroom", world_frame=world_frame, ee_frame=ee_frame,
+                           base_frame=base_frame, classroom_period_s=period_s)
+    out = run_monitor(monitor, list(events))
+    if not out:
         return TwistSeries.empty(model.n, "classroom")
-    tick = tf_logs[0]
-    latest = previous = None
-    out = []
-    for ev in events + [Event(2**62, "end", None)]:
-        while ev.log_ns > tick:
-            if latest is not None:
-                try:
-                    T = tf.lookup(world_frame, ee_frame)
-                except TfError:
-                    T = None
-                if T is not None:
-                    stamp, q, qdot = latest
-                    if qdot is None and previous is not None:
-                        qdot = (q - previous[1]) / ((stamp - previous[0]) * 1e-9)
-                    c = comp.tick(T, q, qdot, tick)
-                    if c is not None:
-                        out.append(c)
-            tick += period_ns
-            if ev.kind == "end" and tick > tf_logs[-1] + period_ns:
-                break
-        if ev.kind == "js":
-            if latest is None or ev.payload[0] > latest[0]:
-                previous, latest = latest, ev.payload
-        elif ev.kind == "tf_static":
-            _add_static(tf, ev.payload, comp, world_frame, base_frame)
-        elif ev.kind == "tf":
-            tf.set_transforms(ev.payload)
     return TwistSeries.from_comparisons(out, estimator="classroom", qdot_source="measured")
 
 
-def build_summary(rec, estimator: str = "log_midpoint", qdot_source: str = "positions", profile: str | None = None,
+def build_summary(rec, estimator: str = DEFAULT_ESTIMATOR, qdot_source: str = "positions", profile: str | None = None,
                   model: RobotModel | None = None) -> tuple[dict, dict[str, TwistSeries]]:
     """The ``summary.json`` contract for a recording, and the series behind it.
 

@@ -25,6 +25,7 @@ that float64 seconds keep sub-nanosecond resolution even for wall-clock epochs.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -51,6 +52,65 @@ MAX_ABS_JOINT_VELOCITY = 100.0
 #: A published twist component beyond this magnitude [rad/s or m/s] is no arm's motion: the
 #: comparison is dropped with a reason instead of being published.
 MAX_ABS_TWIST = 1e3
+
+
+class Skip(enum.Enum):
+    """Why an input gave no comparison (the kind of :class:`NoComparison`)."""
+
+    JOINT_REFUSED = "joint state refused"
+    """A joint state with implausible values or a negative stamp."""
+    JOINT_HELD = "joint state held back"
+    """A joint state stamped far from the stream (:mod:`xsarm_twist.core.stamps`)."""
+    JOINT_LATE = "joint state late"
+    """A joint state stamped not after the newest one."""
+    POSE_INVALID = "pose invalid"
+    """A pose that is not a finite 4×4 matrix."""
+    POSE_LATE = "pose late"
+    """A pose stamped not after the previous one."""
+    POSE_HELD = "pose held back"
+    """A pose stamped far from the pose stream."""
+    FIRST_POSE = "first pose"
+    """The first pose of a stream: no interval yet (normal at start-up)."""
+    WAITING = "waiting for joint states"
+    """The estimate waits for the joint state of its instant (normal when TF arrives first)."""
+    NO_JOINT_STATES = "no joint states around the instant"
+    """No joint states cover the estimate's instant and none will."""
+    NO_VELOCITIES = "no velocities"
+    """``qdot_source`` is ``measured`` but the joint states carry no velocities."""
+    IMPLAUSIBLE = "implausible output"
+    """An output twist would not be finite or plausible (:data:`MAX_ABS_TWIST`)."""
+    STALE_JOINTS = "stale joint states"
+    """The monitor's joint states are much older than the pose (:mod:`xsarm_twist.core.monitor`)."""
+    NO_JOINT_STATE = "no joint state yet"
+    """A classroom tick before any joint state."""
+    NO_TRANSFORM = "no transform"
+    """A classroom tick without a transform of the watched chain."""
+    FIRST_TICK = "first tick"
+    """The first classroom tick: no previous pose yet."""
+    ERROR = "error"
+    """The computation raised (a bug, or data no check foresaw); the detail names the exception."""
+
+
+#: Kinds that are part of normal operation (start-up, TF before joint states): nothing to report.
+ROUTINE_SKIPS = frozenset({Skip.FIRST_POSE, Skip.WAITING, Skip.FIRST_TICK, Skip.NO_JOINT_STATE})
+
+
+@dataclass(frozen=True)
+class NoComparison:
+    """An input that gave no comparison, and why.
+
+    Attributes:
+        kind: The cause, to act on.
+        detail: A sentence for a person (stamps in s, values).
+        stamp_ns: The stamp of the input concerned [ns], when it has one.
+    """
+
+    kind: Skip
+    detail: str
+    stamp_ns: int | None = None
+
+    def __str__(self) -> str:
+        return self.detail
 
 
 @dataclass(frozen=True)
@@ -283,8 +343,16 @@ class TwistComparator:
         self._held_pose: tuple[int, np.ndarray] | None = None
         # estimates waiting for joint states that cover their instant (TF may arrive first)
         self._pending: deque[tuple[int, np.ndarray, tuple[int, int]]] = deque(maxlen=64)
-        #: Why the last pose gave no comparison (None when it gave one).
-        self.last_reason: str | None = None
+        #: Why the last input gave no comparison (None when it gave one or was accepted).
+        self.last_skip: NoComparison | None = None
+
+    @property
+    def last_reason(self) -> str | None:
+        """:attr:`last_skip` as a sentence (None when there is none)."""
+        return None if self.last_skip is None else self.last_skip.detail
+
+    def _skip(self, kind: Skip, detail: str, stamp_ns: int | None = None) -> None:
+        self.last_skip = NoComparison(kind, detail, None if stamp_ns is None else int(stamp_ns))
 
     def set_world_base(self, T_world_base: np.ndarray) -> None:
         T = np.asarray(T_world_base, dtype=float)
@@ -316,27 +384,27 @@ class TwistComparator:
         their instant (poses can arrive before the joint state they were computed from).
         A joint state whose stamp is not after the newest is refused, one stamped far from the
         stream is held back (:class:`JointHistory`), and implausible values
-        (:func:`joint_values_problem`) or a negative stamp are refused; ``last_reason`` says so.
+        (:func:`joint_values_problem`) or a negative stamp are refused; ``last_skip`` says so.
         """
         problem = joint_values_problem(q, qdot, self.model.n)
         if problem is None and int(stamp_ns) < 0:
             problem = f"negative stamp {int(stamp_ns)} ns"
         if problem is not None:
-            self.last_reason = f"joint state refused: {problem}"
+            self._skip(Skip.JOINT_REFUSED, f"joint state refused: {problem}", stamp_ns)
             return []
         if not self.joints.add(stamp_ns, q, qdot):
             if self.joints.last_status == HOLD:
                 newest = self.joints.stamps[-1]
-                self.last_reason = (f"joint state held back: stamp {int(stamp_ns) * 1e-9:.9f} s is "
-                                    f"{(int(stamp_ns) - newest) * 1e-9:+.3g} s from the stream "
-                                    f"(a second state near it would restart the stream)")
+                self._skip(Skip.JOINT_HELD, f"joint state held back: stamp {int(stamp_ns) * 1e-9:.9f} s is "
+                           f"{(int(stamp_ns) - newest) * 1e-9:+.3g} s from the stream "
+                           f"(a second state near it would restart the stream)", stamp_ns)
             else:
-                self.last_reason = "joint state stamp not after the previous one: skipped"
+                self._skip(Skip.JOINT_LATE, "joint state stamp not after the previous one: skipped", stamp_ns)
             return []
         if self.joints.last_status == RESTART:
             # poses waiting for the old stream's joint states will never be covered
             self._pending.clear()
-        self.last_reason = None
+        self.last_skip = None
         done = []
         while self._pending:
             t_ns, V, interval = self._pending[0]
@@ -357,7 +425,7 @@ class TwistComparator:
         return self._origin_ns + int(round(t * 1e9))
 
     def add_pose(self, stamp_ns: int, T_world_ee: np.ndarray) -> Comparison | None:
-        """Feed one pose sample; return the comparison it completes, or None (see ``last_reason``).
+        """Feed one pose sample; return the comparison it completes, or None (see ``last_skip``).
 
         Pose stamps follow the same rule as joint states (:mod:`xsarm_twist.core.stamps`): a late
         pose is skipped, a single pose far from the stream is held back, and two that agree far
@@ -366,7 +434,7 @@ class TwistComparator:
         stamp_ns = int(stamp_ns)
         T_world_ee = np.asarray(T_world_ee, dtype=float)
         if T_world_ee.shape != (4, 4) or not np.abs(T_world_ee).max() < math.inf:  # NaN fails too
-            self.last_reason = "pose is not a finite 4x4 matrix: skipped"
+            self._skip(Skip.POSE_INVALID, "pose is not a finite 4x4 matrix: skipped", stamp_ns)
             return None
         s = self._pose_stamps
         newest = s[-1] if s else None
@@ -374,12 +442,13 @@ class TwistComparator:
         held = self._held_pose[0] if self._held_pose is not None else None
         status = classify_stamp(stamp_ns, newest, held, jump_threshold_ns(interval))
         if status == LATE:
-            self.last_reason = "pose stamp not after the previous one: skipped"
+            self._skip(Skip.POSE_LATE, "pose stamp not after the previous one: skipped", stamp_ns)
             return None
         if status == HOLD:
             self._held_pose = (stamp_ns, T_world_ee)
-            self.last_reason = (f"pose held back: stamp {stamp_ns * 1e-9:.9f} s is {(stamp_ns - newest) * 1e-9:+.3g} s "
-                                f"from the pose stream (a second pose near it would restart the stream)")
+            self._skip(Skip.POSE_HELD, f"pose held back: stamp {stamp_ns * 1e-9:.9f} s is "
+                       f"{(stamp_ns - newest) * 1e-9:+.3g} s from the pose stream "
+                       f"(a second pose near it would restart the stream)", stamp_ns)
             return None
         if status == RESTART:
             held_stamp, held_T = self._held_pose
@@ -390,7 +459,7 @@ class TwistComparator:
         est = self._estimator.push(self._seconds(stamp_ns), T_world_ee)
         self._pose_stamps.append(int(stamp_ns))
         if est is None:
-            self.last_reason = "first pose sample: no interval yet"
+            self._skip(Skip.FIRST_POSE, "first pose sample: no interval yet", stamp_ns)
             return None
         t_ns = self._nanoseconds(est.stamp)
         interval = self._interval(t_ns)
@@ -410,9 +479,9 @@ class TwistComparator:
             newest = self.joints.stamps[-1] if self.joints.stamps else None
             if queue and (newest is None or b > newest):
                 self._pending.append((t_ns, V_measured, interval))
-                self.last_reason = "waiting for the joint state of this pose"
+                self._skip(Skip.WAITING, "waiting for the joint state of this pose", t_ns)
             else:
-                self.last_reason = "no joint states around the estimate's instant"
+                self._skip(Skip.NO_JOINT_STATES, "no joint states around the estimate's instant", t_ns)
             return None
         q = self.joints.position(t_ns)
         source = self.qdot_source
@@ -420,7 +489,7 @@ class TwistComparator:
         if source in ("auto", "measured"):
             qdot = self.joints.velocity(t_ns)
             if qdot is None and source == "measured":
-                self.last_reason = "joint states carry no velocities (use qdot_source positions or auto)"
+                self._skip(Skip.NO_VELOCITIES, "joint states carry no velocities (use qdot_source positions or auto)", t_ns)
                 return None
             source = "measured" if qdot is not None else "positions"
         if qdot is None:
@@ -430,7 +499,7 @@ class TwistComparator:
     def evaluate(self, t_ns: int, q, qdot, V_measured, dt: float, qdot_source: str) -> Comparison | None:
         """Build the comparison for one instant from q, q̇ and the measured twist.
 
-        Returns None (``last_reason`` says why) when an output would not be finite or plausible
+        Returns None (``last_skip`` says why) when an output would not be finite or plausible
         (:func:`comparison_problem`): nothing non-finite or absurd is ever published.
         """
         q = np.asarray(q, dtype=float)
@@ -446,7 +515,7 @@ class TwistComparator:
         error = V_measured - V_jac
         if not max(np.abs(V_jac).max(), np.abs(error).max()) <= MAX_ABS_TWIST:
             return self._refuse(V_measured, V_jac, error)
-        self.last_reason = None
+        self.last_skip = None
         return Comparison(
             stamp_ns=int(t_ns),
             dt=float(dt),
@@ -475,7 +544,7 @@ class TwistComparator:
                 break
         else:  # pragma: no cover - only called for a failed check
             problem = "implausible output"
-        self.last_reason = f"comparison not published: {problem}"
+        self._skip(Skip.IMPLAUSIBLE, f"comparison not published: {problem}")
         return None
 
 
@@ -495,6 +564,11 @@ class ClassroomComparator:
     def set_world_base(self, T_world_base: np.ndarray) -> None:
         self._inner.set_world_base(T_world_base)
 
+    @property
+    def last_skip(self) -> NoComparison | None:
+        """Why the last tick gave no comparison (None when it gave one)."""
+        return self._inner.last_skip
+
     def tick(self, T_world_ee_latest: np.ndarray, q: np.ndarray, qdot: np.ndarray | None,
              stamp_ns: int) -> Comparison | None:
         """One timer tick with the latest pose and joint state; None on the first tick.
@@ -502,9 +576,11 @@ class ClassroomComparator:
         The estimator is fed the *nominal* tick times (k · period), exactly as dividing by a fixed
         0.1 s does, whatever the real spacing of the poses was (pitfall 6).
         """
+        self._inner.last_skip = None
         est = self._inner._estimator.push(self._ticks * self.period_s, T_world_ee_latest)
         self._ticks += 1
         if est is None:
+            self._inner._skip(Skip.FIRST_TICK, "first classroom tick: no previous pose yet", stamp_ns)
             return None
         if qdot is None:
             qdot = np.zeros_like(np.asarray(q, dtype=float))

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
@@ -20,6 +19,7 @@ from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped
 
 from xsarm_twist.core.comparison import joint_values_problem
 from xsarm_twist.core.lie import ANG, LIN, quaternion_xyzw_from_rotation
+from xsarm_twist.core.monitor import JointSample
 from xsarm_twist.core.tf_graph import stamp_to_ns, tf_message_items  # noqa: F401 - re-exported for the nodes
 
 
@@ -37,24 +37,6 @@ def ns_to_stamp(ns: int) -> TimeMsg:
 
 
 # ---------------------------------------------------------------------------------- joint states
-@dataclass(frozen=True)
-class JointSample:
-    """A joint state mapped to a model's joint order by name.
-
-    Attributes:
-        stamp_ns: Header stamp [ns].
-        q: Positions [rad], shape (n,), in the order asked for.
-        qdot: Velocities [rad/s], shape (n,), or None when the message carries none (the
-            Interbotix simulator leaves the field empty).
-        missing: Names asked for but absent from the message.
-    """
-
-    stamp_ns: int
-    q: np.ndarray
-    qdot: np.ndarray | None
-    missing: tuple[str, ...] = ()
-
-
 def joint_sample(msg, joint_names: Sequence[str]) -> JointSample:
     """Map a ``sensor_msgs/JointState`` to ``joint_names`` by name, never by index (pitfall 4).
 

@@ -30,18 +30,26 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from tf2_msgs.msg import TFMessage
 
-from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, ClassroomComparator, Comparison, TwistComparator
-from xsarm_twist.core.estimators import ESTIMATORS
+from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, ROUTINE_SKIPS, Comparison, NoComparison, Skip
 from xsarm_twist.core.model import RobotModel, px100_model
-from xsarm_twist.core.urdf import Urdf, UrdfError
-from xsarm_twist.resources import data_path
+from xsarm_twist.core.monitor import (  # noqa: F401 - arm_chain_parents and STALE_S re-exported
+    CLASSROOM_PERIOD_S,
+    DEFAULT_ESTIMATOR,
+    DEFAULT_ROBOT,
+    STALE_S,
+    WORLD_FRAME,
+    MonitorStep,
+    TwistMonitor,
+    arm_chain_parents,
+    base_frame_of,
+    ee_frame_of,
+)
 from xsarm_twist.ros.conversions import (
     MessageError,
     joint_sample,
@@ -62,35 +70,9 @@ from xsarm_twist.ros.node_utils import (
     quiet_publisher,
     run_node,
 )
-from xsarm_twist.core.tf_graph import TfError, TfGraph
 
-#: A joint state older than this when a pose arrives means the data is stale [s].
-STALE_S = 0.5
-#: The URDF frames are named with this prefix; a robot_name other than it renames them.
-_URDF_PREFIX = "px100/"
-
-
-def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, str]:
-    """``{child: parent}`` of every link on the arm's own chain base → ee, from the PX100 URDF.
-
-    These edges come from the arm's URDF (fixed and moving joints alike); the monitor's TF graph
-    refuses a static transform that would give one of these frames another parent (a latched
-    ``/tf_static`` ``world -> ee`` shortcut), whichever arrives first. Frames named
-    ``<robot>/...`` are looked up as ``px100/...``. Returns {} when the frames are not the URDF's.
-    """
-    prefix = f"{robot}/"
-
-    def to_urdf(frame: str) -> str:
-        return _URDF_PREFIX + frame[len(prefix):] if frame.startswith(prefix) else frame
-
-    def from_urdf(frame: str) -> str:
-        return prefix + frame[len(_URDF_PREFIX):] if frame.startswith(_URDF_PREFIX) else frame
-
-    try:
-        chain = Urdf.from_file(data_path("urdf", "px100.urdf")).chain(to_urdf(base_frame), to_urdf(ee_frame))
-    except (UrdfError, OSError):
-        return {}
-    return {from_urdf(j.child): from_urdf(j.parent) for j in chain}
+#: Warning keys (one throttle each) of the joint-state refusals.
+_JOINT_SKIP_KEYS = {Skip.JOINT_REFUSED: "js_refused", Skip.JOINT_HELD: "js_held", Skip.JOINT_LATE: "js_stamp"}
 
 
 class TwistMonitorNode(Node):
@@ -98,37 +80,29 @@ class TwistMonitorNode(Node):
 
     def __init__(self, model: RobotModel | None = None, **kwargs):
         super().__init__("twist_monitor", **kwargs)
-        self.robot = declare(self, "robot_name", "px100")
-        self.world_frame = declare(self, "world_frame", "world")
-        self.ee_frame = declare(self, "ee_frame", f"{self.robot}/ee_gripper_link")
-        self.base_frame = declare(self, "base_frame", f"{self.robot}/base_link")
-        self.estimator = declare(self, "estimator", "log_midpoint")
+        self.robot = declare(self, "robot_name", DEFAULT_ROBOT)
+        self.world_frame = declare(self, "world_frame", WORLD_FRAME)
+        self.ee_frame = declare(self, "ee_frame", ee_frame_of(self.robot))
+        self.base_frame = declare(self, "base_frame", base_frame_of(self.robot))
+        self.estimator = declare(self, "estimator", DEFAULT_ESTIMATOR)
         self.qdot_source = declare(self, "qdot_source", DEFAULT_QDOT_SOURCE)
-        self.classroom_period = float(declare(self, "classroom_period", 0.1))
+        self.classroom_period = float(declare(self, "classroom_period", CLASSROOM_PERIOD_S))
         self.singular_warn = float(declare(self, "singular_warn_rad", 0.05))
         #: With parameter measure_latency: per TF message that completed a comparison, the times
         #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
         self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None
         self._t_vel_err_ns = 0
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         self.model = model or px100_model()
         self.joint_names = list(self.model.joint_names)
         self._throttle = Throttle(self)
-        # the clock only times out frames that are no longer updated (TfGraph expire_s)
-        self.tf = TfGraph(fixed_parents=arm_chain_parents(self.robot, self.base_frame, self.ee_frame),
-                          clock=lambda: self.get_clock().now().nanoseconds)
-        self._have_world_base = False
+        #: Everything between the messages and the comparisons; the offline replay drives the same class.
+        self.monitor = TwistMonitor(self.model, self.estimator, self.qdot_source, robot=self.robot,
+                                    world_frame=self.world_frame, ee_frame=self.ee_frame,
+                                    base_frame=self.base_frame, classroom_period_s=self.classroom_period)
         self.comparisons = 0
-        self.classroom = self.estimator == "classroom"
+        self.classroom = self.monitor.classroom
         if self.classroom:
-            self.comparator = ClassroomComparator(self.model, self.classroom_period)
             self.create_timer(self.classroom_period, self._on_classroom_tick)
-            self._latest_state = None
-            self._previous_state = None
-        else:
-            self.comparator = TwistComparator(self.model, self.estimator, self.qdot_source)
-            self.tf.watch(self.world_frame, self.ee_frame, self._on_pose)
 
         ns = arm_namespace(self, self.robot)  # /<robot> in the root namespace, else the node's own
         # the handout's names, relative: /end_eff_vel and /vel_err in the root namespace
@@ -152,6 +126,19 @@ class TwistMonitorNode(Node):
             f"{self.pub_end_eff_vel.topic_name}, {self.pub_vel_err.topic_name} and {ns}/twist/*"
         )
 
+    @property
+    def tf(self):
+        """The monitor's TF graph (:class:`~xsarm_twist.core.tf_graph.TfGraph`)."""
+        return self.monitor.tf
+
+    @property
+    def comparator(self):
+        """The monitor's comparator (event-driven, or the classroom one)."""
+        return self.monitor.comparator
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
     # ------------------------------------------------------------------ inputs
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -159,53 +146,31 @@ class TwistMonitorNode(Node):
         except MessageError as exc:
             self._throttle.warn("joint_state", f"joint_states ignored: {exc}")
             return
-        if self.classroom:
-            if self._latest_state is None or s.stamp_ns > self._latest_state.stamp_ns:
-                self._previous_state, self._latest_state = self._latest_state, s
-            return
-        for c in self._guard(lambda: self.comparator.add_joint_state(s.stamp_ns, s.q, s.qdot)) or []:
-            self._publish(c)
-        reason = self.comparator.last_reason
-        # refused (implausible), held back (a stamp far from the stream) or late: one key per cause
-        for prefix, key in (("joint state refused", "js_refused"), ("joint state held back", "js_held"),
-                            ("joint state stamp", "js_stamp")):
-            if reason and reason.startswith(prefix):
-                self._throttle.warn(key, f"joint_states: {reason}")
+        self._handle(self._guard(lambda: self.monitor.add_joint_state(s, self._now_ns())))
 
     def _on_tf(self, msg: TFMessage) -> None:
         if self.latency_log is None:
-            self._guard(lambda: self.tf.set_transforms(tf_message_items(msg)))
-        else:
-            t_arrival = time.time_ns()
-            n = self.comparisons
-            t0 = time.perf_counter_ns()
-            self._guard(lambda: self.tf.set_transforms(tf_message_items(msg)))
-            if self.comparisons > n and msg.transforms:
-                # (TF arrival → /vel_err published, → every output published, TF stamp → arrival) [ns];
-                # the last is only meaningful when the publisher stamps with this machine's wall clock
-                self.latency_log.append((self._t_vel_err_ns - t0, time.perf_counter_ns() - t0,
-                                         t_arrival - stamp_to_ns(msg.transforms[0].header.stamp)))
-        self._report_rejected()
+            self._handle(self._guard(lambda: self.monitor.add_tf(tf_message_items(msg), self._now_ns())))
+            return
+        t_arrival = time.time_ns()
+        n = self.comparisons
+        t0 = time.perf_counter_ns()
+        self._handle(self._guard(lambda: self.monitor.add_tf(tf_message_items(msg), self._now_ns())))
+        if self.comparisons > n and msg.transforms:
+            # (TF arrival → /vel_err published, → every output published, TF stamp → arrival) [ns];
+            # the last is only meaningful when the publisher stamps with this machine's wall clock
+            self.latency_log.append((self._t_vel_err_ns - t0, time.perf_counter_ns() - t0,
+                                     t_arrival - stamp_to_ns(msg.transforms[0].header.stamp)))
 
     def _on_tf_static(self, msg: TFMessage) -> None:
-        self._guard(lambda: self.tf.set_transforms(tf_message_items(msg), static=True))
-        self._report_rejected()
-        self._update_world_base()
+        self._handle(self._guard(lambda: self.monitor.add_tf(tf_message_items(msg), self._now_ns(), static=True)))
 
-    def _report_rejected(self) -> None:
-        if self.tf.rejected:
-            self._throttle.warn("tf_rejected", f"TF ignored: {self.tf.rejected[-1]}")
-            self.tf.rejected.clear()
+    def _on_classroom_tick(self) -> None:
+        self.classroom_tick(self._now_ns())
 
-    def _update_world_base(self) -> None:
-        try:
-            T = self.tf.lookup(self.world_frame, self.base_frame)
-        except TfError:
-            return
-        self.comparator.set_world_base(T)
-        if not self._have_world_base:
-            self._have_world_base = True
-            self.get_logger().info(f"{self.world_frame} <- {self.base_frame} from /tf_static: t = {T[:3, 3].round(6)}")
+    def classroom_tick(self, now_ns: int) -> None:
+        """One classroom timer tick at ``now_ns`` (the timer calls it with the node's clock)."""
+        self._handle(self._guard(lambda: self.monitor.tick(now_ns)))
 
     def _guard(self, fn):
         """Run one step of the pipeline; a bug or bad data is logged, never fatal."""
@@ -215,42 +180,38 @@ class TwistMonitorNode(Node):
             self._throttle.warn(f"exc_{type(exc).__name__}", f"monitor step failed: {type(exc).__name__}: {exc}")
             return None
 
-    # ------------------------------------------------------------------ comparisons
-    def _on_pose(self, stamp_ns: int, T_world_ee: np.ndarray) -> None:
-        if not self._have_world_base:
-            self._update_world_base()
-        c = self._guard(lambda: self.comparator.add_pose(stamp_ns, T_world_ee))
-        if c is not None:
-            self._publish(c)
+    # ------------------------------------------------------------------ outputs
+    def _handle(self, step: MonitorStep | None) -> None:
+        """Publish a step's comparisons and say why inputs gave none (throttled, one key per cause)."""
+        if step is None:
             return
-        reason = self.comparator.last_reason or ""
-        if self.comparator.joints.stamps:
-            age = (stamp_ns - self.comparator.joints.stamps[-1]) * 1e-9
-            if age > STALE_S:
-                self._throttle.warn("stale", f"joint states are {age:.2f} s older than TF: stale data")
-                return
-        if reason and not reason.startswith(("first pose", "waiting")):
+        for c in step.comparisons:
+            self._publish(c)
+        for skip in step.skips:
+            self._warn_skip(skip)
+        if step.tf_rejected:
+            self._throttle.warn("tf_rejected", f"TF ignored: {step.tf_rejected[-1]}")
+        if step.world_base_found:
+            T = self.monitor.T_world_base
+            self.get_logger().info(f"{self.world_frame} <- {self.base_frame} from /tf_static: t = {T[:3, 3].round(6)}")
+
+    def _warn_skip(self, skip: NoComparison) -> None:
+        kind = skip.kind
+        if kind in ROUTINE_SKIPS:
+            return
+        if kind in _JOINT_SKIP_KEYS:
+            self._throttle.warn(_JOINT_SKIP_KEYS[kind], f"joint_states: {skip.detail}")
+        elif kind is Skip.STALE_JOINTS:
+            self._throttle.warn("stale", skip.detail)
+        elif kind is Skip.NO_TRANSFORM:
+            self._throttle.warn("classroom_tf", skip.detail)
+        elif kind is Skip.ERROR:
+            self._throttle.warn(f"exc_{kind.name}", f"monitor step failed: {skip.detail}")
+        else:
             # e.g. no joint states around the instant, a repeated stamp, or no velocity field with
             # qdot_source measured: say so, or the user sees silence on /vel_err
-            self._throttle.warn(f"pose_{reason[:20]}", f"pose at {stamp_ns * 1e-9:.3f} s gave no comparison: {reason}")
-
-    def _on_classroom_tick(self) -> None:
-        s = self._latest_state
-        if s is None:
-            return
-        try:
-            T = self.tf.lookup(self.world_frame, self.ee_frame)  # the latest transform, as in the handout
-        except TfError as exc:
-            self._throttle.warn("classroom_tf", f"classroom: no transform yet: {exc}")
-            return
-        qdot = s.qdot
-        if qdot is None and self._previous_state is not None:
-            p = self._previous_state
-            qdot = (s.q - p.q) / ((s.stamp_ns - p.stamp_ns) * 1e-9)
-        stamp = self.get_clock().now().nanoseconds
-        c = self._guard(lambda: self.comparator.tick(T, s.q, qdot, stamp))
-        if c is not None:
-            self._publish(c)
+            at = "" if skip.stamp_ns is None else f" at {skip.stamp_ns * 1e-9:.3f} s"
+            self._throttle.warn(f"pose_{kind.name}", f"input{at} gave no comparison: {skip.detail}")
 
     def _publish(self, c: Comparison) -> None:
         self.comparisons += 1
