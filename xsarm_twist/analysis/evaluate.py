@@ -9,7 +9,7 @@ transform, fixed 0.1 s).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,33 +83,42 @@ def feed(monitor: TwistMonitor, ev: Event) -> list[Comparison]:
     return step.comparisons
 
 
-def run_monitor(monitor: TwistMonitor, events: Sequence[Event]) -> list[Comparison]:
-    """Every comparison of ``monitor`` over logged messages, in the order they were completed.
+def timeline(events: Sequence[Event], period_ns: int | None = None) -> Iterator[tuple[int, Event | None]]:
+    """The logged messages in order, with the ticks of a timer of ``period_ns`` on the log clock.
 
-    In classroom mode a timer of the monitor's period runs on the log clock: it first fires at the
-    first ``/tf`` message's log time, fires before every message logged after its time, and stops
-    after one more tick past the last message, at most one period after the last ``/tf`` message.
+    Yields ``(log_ns, event)`` for each message and ``(tick_ns, None)`` for each tick. The timer
+    first fires at the first ``/tf`` message's log time, fires before every message logged after
+    its time, then at least once more after the last message and up to one period after the last
+    ``/tf`` message. Without a period (or without ``/tf``) there are no ticks.
     """
-    out: list[Comparison] = []
-    if not monitor.classroom:
-        for ev in events:
-            out.extend(feed(monitor, ev))
-        return out
     tf_logs = [e.log_ns for e in events if e.kind == TF]
-    if not tf_logs:
-        return out
-    period_ns = int(round(monitor.comparator.period_s * 1e9))
+    if period_ns is None or not tf_logs:
+        for ev in events:
+            yield ev.log_ns, ev
+        return
     tick = tf_logs[0]
     for ev in events:
         while ev.log_ns > tick:
-            out.extend(monitor.tick(tick).comparisons)
+            yield tick, None
             tick += period_ns
-        out.extend(feed(monitor, ev))
-    while True:  # after the last message: at least one tick, then up to one period past the last /tf
-        out.extend(monitor.tick(tick).comparisons)
+        yield ev.log_ns, ev
+    while True:
+        yield tick, None
         tick += period_ns
         if tick > tf_logs[-1] + period_ns:
-            return out
+            return
+
+
+def run_monitor(monitor: TwistMonitor, events: Sequence[Event]) -> list[Comparison]:
+    """Every comparison of ``monitor`` over logged messages, in the order they were completed.
+
+    In classroom mode the monitor's timer runs on the log clock (:func:`timeline`).
+    """
+    period_ns = int(round(monitor.comparator.period_s * 1e9)) if monitor.classroom else None
+    out: list[Comparison] = []
+    for now_ns, ev in timeline(events, period_ns):
+        out.extend(monitor.tick(now_ns).comparisons if ev is None else feed(monitor, ev))
+    return out
 
 
 def replay(
