@@ -112,8 +112,9 @@ class JointStates:
 
 
 @dataclass(frozen=True)
-class TwistSeries:
-    """Twists (ω, v) over time from one topic, in reception order.
+class RecordedTwists:
+    """Twists (ω, v) over time as one monitor topic carried them, in reception order (the replay's
+    comparisons are :class:`xsarm_twist.analysis.metrics.TwistSeries`).
 
     Attributes:
         topic: Where they came from.
@@ -166,7 +167,7 @@ class Recording:
     tf: list[tuple[int, list[TransformItem]]] = field(default_factory=list)
     tf_static: list[tuple[int, list[TransformItem]]] = field(default_factory=list)
     phases: list[tuple[int, str]] = field(default_factory=list)
-    monitor: dict[str, TwistSeries] = field(default_factory=dict)
+    monitor: dict[str, RecordedTwists] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
     metadata_records: dict[str, dict[str, str]] = field(default_factory=dict)
     topics: dict[str, int] = field(default_factory=dict)
@@ -371,11 +372,11 @@ def _joint_states(rows) -> JointStates:
     return JointStates(stamps, logs, tuple(names), position, velocity, effort)
 
 
-def _twist_series(topic: str, rows, stamped: bool) -> TwistSeries:
+def _twist_series(topic: str, rows, stamped: bool) -> RecordedTwists:
     stamps = np.array([r[0] for r in rows], dtype=np.int64)
     logs = np.array([r[1] for r in rows], dtype=np.int64)
     V = np.array([r[2] for r in rows], dtype=float).reshape(len(rows), 6)
-    return TwistSeries(topic, stamps, logs, V, rows[-1][3], stamped)
+    return RecordedTwists(topic, stamps, logs, V, rows[-1][3], stamped)
 
 
 class ChunkError(ValueError):

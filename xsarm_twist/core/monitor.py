@@ -37,15 +37,15 @@ from xsarm_twist.core.comparison import (
     TwistComparator,
 )
 from xsarm_twist.core.estimators import ESTIMATORS
-from xsarm_twist.core.model import RobotModel
+from xsarm_twist.core.model import PX100_WORLD_FRAME, RobotModel
 from xsarm_twist.core.tf_graph import TfError, TfGraph, TransformItem
 from xsarm_twist.core.urdf import Urdf, UrdfError
 from xsarm_twist.resources import data_path
 
 #: The robot's default name; its frames are ``<robot>/...``.
 DEFAULT_ROBOT = "px100"
-#: The fixed frame the twists are expressed in.
-WORLD_FRAME = "world"
+#: The fixed frame the twists are expressed in (the model's).
+WORLD_FRAME = PX100_WORLD_FRAME
 #: The estimator the monitor uses unless told otherwise.
 DEFAULT_ESTIMATOR = "log_midpoint"
 #: The classroom method's timer period and fixed dt [s] (the handout's 10 Hz).

@@ -1,0 +1,126 @@
+"""TwistMonitor: TF items, joint states and ticks in; comparisons and typed reasons out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from xsarm_twist.core.comparison import ClassroomComparator, Skip, TwistComparator
+from xsarm_twist.core.kinematics import fk_space, twist_space
+from xsarm_twist.core.lie import adjoint, quaternion_xyzw_from_rotation
+from xsarm_twist.core.monitor import JointSample, TwistMonitor
+from xsarm_twist.core.tf_graph import TransformItem
+
+SEC = 1_000_000_000
+DT = 10_000_000  # 100 Hz, as in test_comparison, whose 2e-3 bound for this motion holds here
+T0 = 100 * SEC
+BASE, EE = "px100/base_link", "px100/ee_gripper_link"
+P_WORLD_BASE = (0.1, -0.2, 0.05)
+
+
+def q_of(t):
+    q0 = np.array([0.2, -0.4, 0.5, 0.3])
+    a = np.array([0.5, 0.3, 0.4, 0.6])
+    w = 2 * np.pi * np.array([0.5, 0.7, 0.9, 0.6])
+    return q0 + a * np.sin(w * t), a * w * np.cos(w * t)
+
+
+def item(parent, child, stamp_ns, T):
+    return TransformItem(parent, child, int(stamp_ns), tuple(T[:3, 3]), tuple(quaternion_xyzw_from_rotation(T[:3, :3])))
+
+
+def T_world_base():
+    T = np.eye(4)
+    T[:3, 3] = P_WORLD_BASE
+    return T
+
+
+def static_items():
+    return [item("world", BASE, 0, T_world_base())]
+
+
+def test_event_driven_equals_the_comparator_and_the_analytic_twist(model):
+    mon = TwistMonitor(model)
+    step = mon.add_tf(static_items(), T0, static=True)
+    assert step.world_base_found and np.allclose(mon.T_world_base, T_world_base())
+    oracle = TwistComparator(model, T_world_base=T_world_base())
+    got, want, skips = [], [], []
+    for k in range(60):
+        t_ns = T0 + k * DT
+        q, qd = q_of(k * DT * 1e-9)
+        s = mon.add_joint_state(JointSample(t_ns, q, None), t_ns)
+        got += s.comparisons
+        want += oracle.add_joint_state(t_ns, q, None)
+        s = mon.add_tf([item(BASE, EE, t_ns, fk_space(model, q))], t_ns)
+        got += s.comparisons
+        skips += s.skips
+        c = oracle.add_pose(t_ns, T_world_base() @ fk_space(model, q))
+        want += [c] if c is not None else []
+    assert [s.kind for s in skips] == [Skip.FIRST_POSE]
+    assert len(got) == len(want) == 59
+    Ad = adjoint(T_world_base())
+    for a, b in zip(got, want):
+        assert a.stamp_ns == b.stamp_ns
+        np.testing.assert_allclose(a.V_measured_world, b.V_measured_world, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.V_jacobian_world, b.V_jacobian_world, rtol=0, atol=1e-12)
+        # independent oracle: the analytic twist at the midpoint, within the estimator's dt² error
+        q, qd = q_of((a.stamp_ns - T0) * 1e-9)
+        np.testing.assert_allclose(a.V_measured_world, Ad @ twist_space(model, q, qd), atol=2e-3)
+
+
+def test_typed_reasons_for_joint_states_and_stale_data(model):
+    mon = TwistMonitor(model)
+    mon.add_tf(static_items(), T0, static=True)
+    q, _ = q_of(0.0)
+    assert mon.add_joint_state(JointSample(T0, q, None), T0).skips == []
+    assert [s.kind for s in mon.add_joint_state(JointSample(T0, q, None), T0).skips] == [Skip.JOINT_LATE]
+    bad = mon.add_joint_state(JointSample(T0 + DT, q * np.nan, None), T0 + DT).skips
+    assert [s.kind for s in bad] == [Skip.JOINT_REFUSED] and bad[0].stamp_ns == T0 + DT
+    # poses continue for a second after the last joint state
+    kinds = []
+    for k in range(80):
+        t_ns = T0 + k * DT
+        kinds += [s.kind for s in mon.add_tf([item(BASE, EE, t_ns, fk_space(model, q))], t_ns).skips]
+    assert kinds[0] is Skip.FIRST_POSE and kinds[-1] is Skip.STALE_JOINTS
+    assert "stale" in str(mon.add_tf([item(BASE, EE, T0 + 80 * DT, fk_space(model, q))], T0 + 80 * DT).skips[0])
+
+
+def test_a_static_shortcut_of_the_arm_chain_is_reported(model):
+    mon = TwistMonitor(model)
+    step = mon.add_tf([item("world", EE, 0, np.eye(4))], T0, static=True)
+    assert len(step.tf_rejected) == 1 and "belongs to the arm's chain" in step.tf_rejected[0]
+    assert mon.tf.rejected == []  # handed over, not kept twice
+    assert not step.world_base_found and mon.T_world_base is None
+
+
+def test_classroom_ticks(model):
+    period = 0.1
+    mon = TwistMonitor(model, "classroom", classroom_period_s=period)
+    assert [s.kind for s in mon.tick(T0).skips] == [Skip.NO_JOINT_STATE]
+    q1, _ = q_of(0.0)
+    q2, _ = q_of(0.05)
+    mon.add_joint_state(JointSample(T0, q1, None), T0)
+    mon.add_joint_state(JointSample(T0 + 50_000_000, q2, None), T0 + 50_000_000)
+    assert [s.kind for s in mon.tick(T0 + 60_000_000).skips] == [Skip.NO_TRANSFORM]
+    mon.add_tf(static_items(), T0, static=True)
+    mon.add_tf([item(BASE, EE, T0, fk_space(model, q1))], T0)
+    assert [s.kind for s in mon.tick(T0 + 100_000_000).skips] == [Skip.FIRST_TICK]
+    mon.add_tf([item(BASE, EE, T0 + 50_000_000, fk_space(model, q2))], T0 + 50_000_000)
+    step = mon.tick(T0 + 200_000_000)
+    assert step.skips == [] and len(step.comparisons) == 1
+    c = step.comparisons[0]
+    # the handout's numbers, by another route: fixed dt, the secant of the last two joint states
+    oracle = ClassroomComparator(model, period, T_world_base())
+    oracle.tick(T_world_base() @ fk_space(model, q1), q2, None, 0)
+    want = oracle.tick(T_world_base() @ fk_space(model, q2), q2, (q2 - q1) / 0.05, T0 + 200_000_000)
+    assert c.stamp_ns == T0 + 200_000_000 and c.dt == period
+    np.testing.assert_allclose(c.qdot, (q2 - q1) / 0.05, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.V_measured_world, want.V_measured_world, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.V_jacobian_world, want.V_jacobian_world, rtol=0, atol=1e-12)
+
+
+def test_bad_configuration_and_misuse(model):
+    with pytest.raises(ValueError, match="estimator must be one of"):
+        TwistMonitor(model, "nonsense")
+    with pytest.raises(RuntimeError, match="classroom"):
+        TwistMonitor(model).tick(T0)
