@@ -124,3 +124,7 @@ def test_bad_configuration_and_misuse(model):
         TwistMonitor(model, "nonsense")
     with pytest.raises(RuntimeError, match="classroom"):
         TwistMonitor(model).tick(T0)
+    with pytest.raises(ValueError, match="classroom timer"):
+        TwistMonitor(model, "central", classroom_timer=True)
+    event_driven = TwistMonitor(model, "classroom", classroom_timer=False)
+    assert not event_driven.classroom and isinstance(event_driven.comparator, TwistComparator)

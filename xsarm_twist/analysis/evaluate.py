@@ -130,10 +130,14 @@ def replay(
     ee_frame: str = ee_frame_of(),
     base_frame: str = base_frame_of(),
 ) -> TwistSeries:
-    """Run the event-driven monitor over logged messages; return its comparisons by stamp."""
+    """Run the event-driven monitor over logged messages; return its comparisons by stamp.
+
+    ``estimator="classroom"`` applies the classroom formula to every pose sample here; the
+    handout's timer method is :func:`replay_classroom`.
+    """
     model = model or px100_model()
     monitor = TwistMonitor(model, estimator, qdot_source, world_frame=world_frame, ee_frame=ee_frame,
-                           base_frame=base_frame)
+                           base_frame=base_frame, classroom_timer=False)
     out = run_monitor(monitor, list(events))
     out.sort(key=lambda c: c.stamp_ns)
     return TwistSeries.from_comparisons(out, estimator=estimator, qdot_source=qdot_source)

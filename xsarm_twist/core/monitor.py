@@ -137,6 +137,9 @@ class TwistMonitor:
         ee_frame: The end effector; default ``<robot>/ee_gripper_link``.
         base_frame: The arm's base; default ``<robot>/base_link``.
         classroom_period_s: The classroom timer's period and fixed dt [s].
+        classroom_timer: Run the handout's timer method (:meth:`tick`) rather than the event-driven
+            comparator. Default: exactly when ``estimator`` is ``classroom``, as the node does; the
+            replay passes False to apply the classroom formula to every TF sample instead.
         stale_s: A pose whose newest joint state is older than this [s] is reported as stale.
 
     Raises:
@@ -154,6 +157,7 @@ class TwistMonitor:
         ee_frame: str | None = None,
         base_frame: str | None = None,
         classroom_period_s: float = CLASSROOM_PERIOD_S,
+        classroom_timer: bool | None = None,
         stale_s: float = STALE_S,
     ):
         if estimator not in ESTIMATORS:
@@ -170,7 +174,10 @@ class TwistMonitor:
                           clock=lambda: self._now_ns)
         #: ``T_world_base`` once read from TF (4×4), else None (the comparator then uses the model's).
         self.T_world_base: np.ndarray | None = None
-        self.classroom = estimator == "classroom"
+        #: True in the handout's timer mode (drive it with :meth:`tick`).
+        self.classroom = estimator == "classroom" if classroom_timer is None else bool(classroom_timer)
+        if self.classroom and estimator != "classroom":
+            raise ValueError(f"the classroom timer uses the classroom estimator, not {estimator!r}")
         self.comparator: TwistComparator | ClassroomComparator
         self._step: MonitorStep | None = None
         if self.classroom:
