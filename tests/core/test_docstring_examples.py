@@ -15,6 +15,7 @@ MODULES = [
     "xsarm_twist.core.kinematics",
     "xsarm_twist.core.estimators",
     "xsarm_twist.core.task_paths",
+    "xsarm_twist.core.contract",
     "xsarm_twist.core.resolved_rate",
 ]
 

@@ -72,15 +72,12 @@ def _frames(rec) -> str:
     return "; ".join(pairs[:12]) + (" ..." if len(pairs) > 12 else "") if pairs else "none"
 
 
-def replay_many(events, model: RobotModel, estimators, qdot_source: str = "positions", world_frame: str = "world",
-                ee_frame: str = "px100/ee_gripper_link", base_frame: str = "px100/base_link"
+def replay_many(events, model: RobotModel, estimators, qdot_source: str = DEFAULT_QDOT_SOURCE
                 ) -> dict[str, TwistSeries]:
-    """:func:`~xsarm_twist.analysis.evaluate.replay` for several estimators in one pass.
+    """:func:`~xsarm_twist.analysis.evaluate.replay` for several estimators on the same messages.
 
-    One TF graph serves every estimator's comparator (the transforms, their look-ups and the pose
-    samples are the same for all of them: most of a replay's time), each comparator gets every
-    joint state and every pose in the same order as in a replay of its own, so each series equals
-    that replay's.
+    Each estimator runs the one monitor (:class:`~xsarm_twist.core.monitor.TwistMonitor`) over
+    the events, as the live node would: there is no second replay loop to keep equal to it.
 
     Args:
         events: Merged events from :func:`~xsarm_twist.analysis.evaluate.events_from_recording`.
@@ -91,41 +88,8 @@ def replay_many(events, model: RobotModel, estimators, qdot_source: str = "posit
     Returns:
         ``{estimator: series}``.
     """
-    from xsarm_twist.core.comparison import TwistComparator
-    from xsarm_twist.ros.tf_graph import TfError, TfGraph
-
-    names = list(dict.fromkeys(estimators))
-    tf = TfGraph(cache_time_s=3600.0)
-    comps = {n: TwistComparator(model, n, qdot_source, history_s=3600.0) for n in names}
-    out: dict[str, list] = {n: [] for n in names}
-
-    def on_pose(stamp_ns: int, T) -> None:
-        for n, comp in comps.items():
-            c = comp.add_pose(stamp_ns, T)
-            if c is not None:
-                out[n].append(c)
-
-    tf.watch(world_frame, ee_frame, on_pose)
-    for ev in events:
-        if ev.kind == "js":
-            stamp, q, qdot = ev.payload
-            for n, comp in comps.items():
-                out[n].extend(comp.add_joint_state(stamp, q, qdot))
-        elif ev.kind == "tf_static":
-            tf.set_transforms(ev.payload, static=True)
-            try:
-                T_world_base = tf.lookup(world_frame, base_frame)
-            except TfError:
-                continue
-            for comp in comps.values():
-                comp.set_world_base(T_world_base)
-        else:
-            tf.set_transforms(ev.payload)
-    result = {}
-    for n in names:
-        out[n].sort(key=lambda c: c.stamp_ns)
-        result[n] = TwistSeries.from_comparisons(out[n], estimator=n, qdot_source=qdot_source)
-    return result
+    events = list(events)
+    return {n: replay(events, model, n, qdot_source) for n in dict.fromkeys(estimators)}
 
 
 def estimator_overview(rec, qdot_source: str, model: RobotModel | None = None, events=None,

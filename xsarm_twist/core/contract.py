@@ -1,0 +1,86 @@
+"""The contract in one place: names, frames, topics and thresholds every layer agrees on (no ROS).
+
+The nodes, the recorder, the offline reader, the report and the command line read these instead of
+spelling them again. Topic names are relative to the arm's namespace (``/<robot>`` for a node in the
+root namespace, the node's own otherwise: :func:`xsarm_twist.ros.node_utils.arm_prefix`), except the
+TF topics, which are absolute as robot_state_publisher publishes them, and the handout's outputs,
+which are relative to the monitor's own namespace (so ``/end_eff_vel`` in the root namespace).
+
+Example:
+    >>> ee_frame("arm1"), JOINT_STATES, HANDOUT_ERROR
+    ('arm1/ee_gripper_link', 'joint_states', 'vel_err')
+"""
+
+from __future__ import annotations
+
+# ---------------------------------------------------------------------------------- robot and frames
+#: The robot name Interbotix's launch files use for the PX100; it prefixes namespaces and frames.
+DEFAULT_ROBOT = "px100"
+#: The unprefixed root frame of Interbotix's description (``use_world_frame:=true``).
+WORLD_FRAME = "world"
+#: The arm's base link and end effector, without the ``<robot>/`` prefix.
+BASE_LINK = "base_link"
+EE_LINK = "ee_gripper_link"
+#: The joint group of the four arm joints, as in the motor config's ``groups:``.
+ARM_GROUP = "arm"
+
+
+def base_frame(robot: str = DEFAULT_ROBOT) -> str:
+    """The base frame of ``robot`` (``px100/base_link``)."""
+    return f"{robot}/{BASE_LINK}"
+
+
+def ee_frame(robot: str = DEFAULT_ROBOT) -> str:
+    """The end-effector frame of ``robot`` (``px100/ee_gripper_link``)."""
+    return f"{robot}/{EE_LINK}"
+
+
+# ---------------------------------------------------------------------------------- xs_sdk names
+#: Relative to the arm's namespace (docs/xs-sdk-contract.md).
+JOINT_STATES = "joint_states"
+JOINT_GROUP_COMMAND = "commands/joint_group"
+JOINT_SINGLE_COMMAND = "commands/joint_single"
+JOINT_TRAJECTORY_COMMAND = "commands/joint_trajectory"
+ROBOT_DESCRIPTION = "robot_description"
+SET_OPERATING_MODES = "set_operating_modes"
+GET_ROBOT_INFO = "get_robot_info"
+TORQUE_ENABLE = "torque_enable"
+REBOOT_MOTORS = "reboot_motors"
+SET_MOTOR_PID_GAINS = "set_motor_pid_gains"
+SET_MOTOR_REGISTERS = "set_motor_registers"
+GET_MOTOR_REGISTERS = "get_motor_registers"
+#: Absolute, as robot_state_publisher publishes them.
+TF = "/tf"
+TF_STATIC = "/tf_static"
+
+# ---------------------------------------------------------------------------------- our outputs
+#: The handout's outputs (geometry_msgs/Twist), relative to the monitor's namespace.
+HANDOUT_TWIST = "end_eff_vel"
+HANDOUT_ERROR = "vel_err"
+#: The monitor's stamped and derived outputs, relative to the arm's namespace.
+TWIST_MEASURED = "twist/measured"
+TWIST_JACOBIAN = "twist/jacobian"
+TWIST_ERROR = "twist/error"
+EE_POINT_VELOCITY = "ee_point_velocity"
+MANIPULABILITY = "manipulability"
+#: The commander's current segment (std_msgs/String, transient local).
+DANCE_PHASE = "dance/phase"
+
+#: The name of the MCAP metadata record our recorder writes and our reader looks for.
+METADATA_NAME = "xsarm_twist"
+
+# ---------------------------------------------------------------------------------- simulator
+#: The servo-model profiles of the embedded simulator.
+PROFILE_NAMES = ("hardware", "interbotix-sim", "ideal")
+
+# ---------------------------------------------------------------------------------- safety
+#: How close the commander lets a joint come to a URDF limit, in prediction and at run time [rad].
+LIMIT_MARGIN_RAD = 0.05
+#: A dance whose predicted straight-arm distance falls below this is refused [rad].
+SINGULARITY_THRESHOLD_RAD = 0.15
+#: The monitor flags (and the report marks) a pose closer than this to the straight arm [rad].
+NEAR_SINGULAR_RAD = 0.05
+#: The commander zeroes its command when the newest joint state is older than this [s].
+STALE_TIMEOUT_S = 0.2
+#: The commander repeats an unchanged command this often [s]; a supervisor's timeout must exceed it.
+KEEPALIVE_S = 0.2
