@@ -22,7 +22,14 @@ from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
 from tests.ros.helpers import ros_context
-from xsarm_twist.analysis.evaluate import JOINT_STATE, TF, TF_STATIC, events_from_recording, run_monitor, timeline
+from xsarm_twist.analysis.evaluate import (
+    JOINT_STATE,
+    TF,
+    TF_STATIC,
+    events_from_recording,
+    run_monitor,
+    timeline,
+)
 from xsarm_twist.analysis.recording import read_recording
 from xsarm_twist.core.model import px100_model
 from xsarm_twist.core.monitor import TwistMonitor

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
 from tests.ros.helpers import Probe, fast_runner, ros_context, run_sim_until
+from xsarm_twist.core.tf_graph import MAX_FRAMES
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import ArmSimNode
@@ -29,7 +30,6 @@ from xsarm_twist.ros.conversions import (
 from xsarm_twist.ros.monitor_node import TwistMonitorNode, arm_chain_parents
 from xsarm_twist.ros.node_utils import TF_QOS, TF_STATIC_QOS
 from xsarm_twist.ros.state_publisher import StatePublisherNode
-from xsarm_twist.core.tf_graph import MAX_FRAMES
 
 pytestmark = pytest.mark.timeout(120)
 SEC = 1_000_000_000

@@ -14,13 +14,13 @@ from tf2_msgs.msg import TFMessage
 from tests.ros.helpers import Probe, call_service, fast_runner, ros_context, run_sim_until
 from xsarm_twist.core.kinematics import fk_space
 from xsarm_twist.core.model import px100_model
+from xsarm_twist.core.tf_graph import TfGraph
 from xsarm_twist.resources import data_path, px100_description
 from xsarm_twist.ros.arm_node import ArmSimNode
 from xsarm_twist.ros.conversions import joint_sample, stamp_to_ns, tf_message_items
 from xsarm_twist.ros.node_utils import TF_STATIC_QOS
 from xsarm_twist.ros.runner import SIM_START_NS
 from xsarm_twist.ros.state_publisher import StatePublisherNode
-from xsarm_twist.core.tf_graph import TfGraph
 
 pytestmark = pytest.mark.timeout(90)
 ARM = ["waist", "shoulder", "elbow", "wrist_angle"]
@@ -174,7 +174,6 @@ def test_interbotix_sim_profile_publishes_no_velocity_at_30_hz():
 
 
 def test_commander_switches_the_arm_to_velocity_mode_and_back(tmp_path):
-    from xsarm_twist.resources import data_path
     from xsarm_twist.ros.dance_node import DanceCommanderNode
 
     dance = tmp_path / "short.yaml"
