@@ -30,6 +30,8 @@ from xsarm_twist.ros.conversions import ns_to_stamp
 SIM_START_NS = time.time_ns() // 1_000_000_000 * 1_000_000_000
 #: Wall time without any delivery after which discovery counts as settled [s].
 SETTLE_S = 0.05
+#: Longest wall time the lock-stepped clock waits for one service response [s].
+SERVICE_WAIT_S = 1.0
 
 
 class Runner:
@@ -56,6 +58,7 @@ class Runner:
         self.stop_requested = False
         self._unmatched = False
         self._feeds: dict = {}
+        self._given_up: set[int] = set()  # service requests that no longer hold the clock
 
     def node_kwargs(self, **params) -> dict:
         """Keyword arguments to construct a node for this runner, with ``params`` as parameter
@@ -185,6 +188,31 @@ class Runner:
         """Fast mode: advance the clock to the next deadline, then run what became ready."""
         self._advance_to(self._next_deadline_ns())
         self.drain()
+        self._settle_services()
+
+    def _settle_services(self) -> None:
+        """Hold the clock while a runner node waits for a service response.
+
+        Requests and responses travel through DDS even within one process, so their delivery takes
+        wall time, while the lock-stepped clock would run on meanwhile: how much sim time a call
+        took would then depend on the machine's load, and runs would not repeat. A request that has
+        no answer after :data:`SERVICE_WAIT_S` of wall time (a server outside this process that
+        does not answer) no longer holds the clock; the node's own sim-time time-out then decides.
+        """
+        deadline = None
+        while True:
+            pending = [f for node in self.nodes for client in node.clients
+                       for f in list(getattr(client, "_pending_requests", {}).values())
+                       if not f.done() and id(f) not in self._given_up]
+            if not pending:
+                return
+            now = time.monotonic()
+            deadline = deadline or now + SERVICE_WAIT_S
+            if now > deadline:
+                self._given_up.update(id(f) for f in pending)
+                return
+            if self._drain_rounds() == 0:
+                time.sleep(0.0005)
 
     # ------------------------------------------------------------------ running
     def run(
