@@ -7,9 +7,10 @@ elbow angle alone: q3 = q3_singular = −atan2(0.1, 0.035) ≈ −1.2341 rad for
 q3_singular + π, outside the elbow's limits). Yoshikawa's measure √det(J_bᵀJ_b) does not depend
 on the waist, so a map over (shoulder, elbow) at a fixed wrist angle shows all of it.
 
-Each dance in ``dances/`` is predicted from the sleep pose
-(:func:`~xsarm_twist.core.choreography.predict_trajectory`, the model's limits and velocity
-limits, no servo ramp) and its closest approach to the singular set is reported.
+Each dance in ``dances/`` is checked from the sleep pose by the commander's own pre-flight check
+(:func:`~xsarm_twist.core.dance.check_dance_on_arm`, through xs_sdk's default servo ramp), and
+its closest approach to the singular set and the check's verdict are reported: the map cannot
+disagree with ``xsarm-twist dance --check`` or with the commander.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from xsarm_twist.core.kinematics import elbow_singular_angle, manipulability, straight_arm_distance
+from xsarm_twist.core.kinematics import elbow_singular_angle, manipulability
 from xsarm_twist.core.model import SLEEP_POSITIONS, RobotModel
+from xsarm_twist.core.dance import default_servo
+from xsarm_twist.core.safety import ServoRamp
 
 __all__ = ["ManipulabilityMap", "DancePass", "manipulability_map", "singular_elbow_angles", "dance_passes"]
 
@@ -57,6 +60,8 @@ class DancePass:
         t: When [s since the dance started].
         segment: The segment active then.
         q: Joint positions then [rad], model order.
+        accepted: The pre-flight check's verdict (False: the commander refuses the dance).
+        violations: The check's violations, one sentence each (empty if accepted).
         min_yoshikawa: Smallest Yoshikawa measure along the prediction.
         t_min_yoshikawa: When [s].
         shoulder, elbow: The predicted path in the (shoulder, elbow) plane [rad].
@@ -68,6 +73,8 @@ class DancePass:
     t: float
     segment: str
     q: np.ndarray
+    accepted: bool
+    violations: tuple[str, ...]
     min_yoshikawa: float
     t_min_yoshikawa: float
     shoulder: np.ndarray
@@ -115,31 +122,33 @@ def manipulability_map(model: RobotModel, wrist: float = 0.0, n: int = 161, wais
 
 
 def dance_passes(model: RobotModel, files: Sequence[str | Path], q0: Sequence[float] = SLEEP_POSITIONS,
-                 dt: float = 0.002) -> list[DancePass]:
-    """Predict each dance from ``q0`` and find its closest approach to the straight arm.
+                 dt: float = 0.002, servo: ServoRamp | None = default_servo()) -> list[DancePass]:
+    """Check each dance from ``q0`` as the commander does and find its closest approach to the straight arm.
 
     Args:
         model: The robot.
         files: Dance files.
         q0: Start positions [rad], model order (default: the sleep pose).
         dt: Prediction step [s].
+        servo: The arm's servo ramp (default: :func:`~xsarm_twist.core.dance.default_servo`, as
+            ``dance --check`` assumes); None: servos that follow each command at once (the
+            closest approaches the dance files' headers quote).
 
     Raises:
         DanceError: a file is not a valid dance.
     """
-    from xsarm_twist.core.choreography import load_dance, predict_trajectory
+    from xsarm_twist.core.dance import check_dance_on_arm, load_dance
 
     out = []
     for f in files:
-        dance = load_dance(f, joint_names=model.joint_names).reordered(model.joint_names)
-        pred = predict_trajectory(dance, np.asarray(q0, dtype=float), model.lower, model.upper,
-                                  model.velocity_limits, dt=dt)
+        dance = load_dance(f, joint_names=model.joint_names)
+        verdict = check_dance_on_arm(dance, model, np.asarray(q0, dtype=float), servo=servo, dt=dt)
+        pred, closest = verdict.prediction, verdict.closest_straight_arm
         q = pred.q
-        d = np.asarray(straight_arm_distance(q, model))
-        k = int(np.argmin(d))
         y = np.asarray(manipulability(model, q).yoshikawa)
         ky = int(np.argmin(y))
-        out.append(DancePass(dance.name, str(f), float(d[k]), float(pred.t[k]), pred.segment_name(int(pred.segment[k])),
-                             q[k].copy(), float(y[ky]), float(pred.t[ky]),
+        out.append(DancePass(dance.name, str(f), closest.distance, closest.t, pred.segment_name(closest.segment_index),
+                             closest.q, verdict.accepted, tuple(v.message for v in verdict.violations),
+                             float(y[ky]), float(pred.t[ky]),
                              q[:, model.index_of("shoulder")].copy(), q[:, model.index_of("elbow")].copy()))
     return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from xsarm_twist.commands.common import add_ros_options, bounded_float, node_parameters, robot_name
+from xsarm_twist.core.contract import LIMIT_MARGIN_RAD
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -20,12 +21,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("file", nargs="?", default="", help="dance file (default: the handout's dance)")
     p.add_argument("--switch-modes", action="store_true",
                    help="switch the arm group to velocity mode first, and back to position at the end")
-    p.add_argument("--margin", type=bounded_float(0.0, 1.0, "rad", lo_open=False), default=0.05, metavar="RAD", help="joint-limit margin (default 0.05 rad)")
+    p.add_argument("--margin", type=bounded_float(0.0, 1.0, "rad", lo_open=False), default=LIMIT_MARGIN_RAD,
+                   metavar="RAD", help=f"joint-limit margin (default {LIMIT_MARGIN_RAD:g} rad)")
     p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
-    p.add_argument("--profile-acceleration", type=int, default=300, metavar="MS",
-                   help="with --check: the arm's time-profile Profile_Acceleration [ms] (default 300)")
+    p.add_argument("--profile-acceleration", type=int, default=None, metavar="MS",
+                   help="with --check: the arm's time-profile Profile_Acceleration [ms] (default: xs_sdk's, 300)")
     p.add_argument("--check", action="store_true",
                    help="only validate the file and predict from the sleep pose; no ROS, no motion")
     add_ros_options(p)
@@ -37,9 +39,8 @@ def run(args) -> int:
     import math
     import sys
 
-    from xsarm_twist.core.choreography import DanceError, load_dance, validate_dance_on_arm
+    from xsarm_twist.core.dance import check_dance_on_arm, default_servo, load_dance
     from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
-    from xsarm_twist.core.safety import ServoRamp
     from xsarm_twist.resources import data_path
 
     path = args.file or str(data_path("dances", "handout.yaml"))
@@ -47,29 +48,30 @@ def run(args) -> int:
         print(f"xsarm-twist dance: --margin must be a finite number >= 0 [rad], got {args.margin}", file=sys.stderr)
         return 2
     try:
-        dance = load_dance(path)
+        m = px100_model()
+        dance = load_dance(path, joint_names=m.joint_names)
         if args.check:
-            m = px100_model()
-            # the node's own check: same prediction, servo ramp (xs_sdk default: time profile,
-            # 300 ms, as in config/modes_velocity.yaml) and singularity measure
-            servo = ServoRamp.xs_sdk("time", int(args.profile_acceleration))
-            validate_dance_on_arm(dance, m, SLEEP_POSITIONS, margin=args.margin, servo=servo)
+            # the node's own check (the one there is): same prediction and rules; the servo ramp
+            # the node would read from the arm is xs_sdk's time profile, 300 ms by default
+            servo = default_servo(args.profile_acceleration)
+            check_dance_on_arm(dance, m, SLEEP_POSITIONS, margin=args.margin, servo=servo).raise_if_refused()
             print(f"{path}: '{dance.name}', {dance.duration:.2f} s, {len(dance.segments)} segments: "
                   f"safe from the sleep pose (time profile, Profile_Acceleration {servo.profile_acceleration} ms)")
             return 0
-    except DanceError as exc:
+    except ValueError as exc:  # a DanceError (bad file, refused) or a bad --profile-acceleration
         print(f"xsarm-twist dance: {exc}", file=sys.stderr)
         return 2
     from xsarm_twist.ros.dance_node import DanceCommanderNode, _on_exit
     from xsarm_twist.ros.node_utils import run_node
 
+    # the parsed dance goes to the node (dance=); dance_file only names it in the node's log
     params = node_parameters(args, dance_file=path, switch_modes=bool(args.switch_modes),
                              limit_margin=float(args.margin), robot_name=args.robot,
                              use_sim_time=bool(args.use_sim_time))
     holder = {}
 
     def make():
-        holder["node"] = DanceCommanderNode(parameter_overrides=params)
+        holder["node"] = DanceCommanderNode(model=m, dance=dance, parameter_overrides=params)
         return holder["node"]
 
     code = run_node(make, args=args.ros_args, on_exit=_on_exit)

@@ -52,8 +52,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def run_pipeline(args, progress=None) -> dict:
-    """Run the nodes and record; return facts about the run (path, counts, commander state)."""
+def run_pipeline(args, progress=None, dance=None) -> dict:
+    """Run the nodes and record; return facts about the run (path, counts, commander state).
+
+    ``dance`` is the parsed dance (:func:`preflight`); None: the commander reads ``args.dance``.
+    """
     import rclpy
 
     from xsarm_twist.core.model import px100_model
@@ -89,7 +92,7 @@ def run_pipeline(args, progress=None) -> dict:
                                       "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)},
             **kw()))
         dance_params = {"dance_file": str(args.dance)} if args.dance else {}
-        commander = runner.add(DanceCommanderNode(model=model, **kw(**dance_params)))
+        commander = runner.add(DanceCommanderNode(model=model, dance=dance, **kw(**dance_params)))
         total = commander.dance.duration
         t_wall = time.monotonic()
 
@@ -164,27 +167,28 @@ def format_table(summary: dict) -> str:
 
 def run(args) -> int:
     local_dds_for_demo()
-    from xsarm_twist.core.choreography import DanceError
 
     def progress(phase, elapsed, total, n):
         if not args.json and sys.stderr.isatty():
             print(f"\r  {phase:<12} {elapsed:5.1f}/{total:.1f} s  comparisons {n:5d}", end="", file=sys.stderr,
                   flush=True)
 
-    if args.dance:  # a wrong dance file is a wrong argument: one line before any node starts
-        from xsarm_twist.core.choreography import load_dance
+    from xsarm_twist.core.dance import DanceError, DanceRefused
 
-        try:
-            load_dance(args.dance)
-        except DanceError as exc:
-            print(f"xsarm-twist demo: error: argument --dance: {exc}", file=sys.stderr)
-            return 2
+    try:  # a wrong dance file is a wrong argument: one line before any node starts
+        dance = preflight(args.dance)
+    except DanceRefused as exc:  # the verdict the commander would give from the arm's start
+        print(f"xsarm-twist demo: the dance was refused: {exc}", file=sys.stderr)
+        return 1
+    except DanceError as exc:
+        print(f"xsarm-twist demo: error: argument --dance: {exc}", file=sys.stderr)
+        return 2
     if not args.json:
         print(f"xsarm-twist demo: profile {args.profile}, {'fast (sim clock)' if args.fast else 'real time'}, "
               f"output {args.out}", file=sys.stderr)
     worker = _start_report_worker(args)
     try:
-        return _run(args, progress, worker)
+        return _run(args, progress, worker, dance)
     finally:
         if worker is not None:
             worker.close()
@@ -202,13 +206,34 @@ def _start_report_worker(args):
         return None
 
 
-def _run(args, progress, worker) -> int:
+def preflight(path=None):
+    """Parse the demo's dance (default: the handout's) and check it as the commander will, from the
+    simulated arm's sleep pose through its servo ramp (time profile, 300 ms, the mode file's).
+
+    Returns:
+        The parsed :class:`~xsarm_twist.core.dance.Dance`, for the commander.
+
+    Raises:
+        DanceRefused: the commander would refuse it.
+        DanceError: the file is not a valid dance.
+    """
+    from xsarm_twist.core.dance import check_dance_on_arm, default_servo, load_dance
+    from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+    from xsarm_twist.resources import data_path
+
+    model = px100_model()
+    dance = load_dance(path or data_path("dances", "handout.yaml"), joint_names=model.joint_names)
+    check_dance_on_arm(dance, model, SLEEP_POSITIONS, servo=default_servo()).raise_if_refused()
+    return dance
+
+
+def _run(args, progress, worker, dance=None) -> int:
     from xsarm_twist.analysis.evaluate import build_summary
     from xsarm_twist.analysis.recording import RecordingError, read_recording
-    from xsarm_twist.core.choreography import DanceError
+    from xsarm_twist.core.dance import DanceError
 
     try:
-        facts = run_pipeline(args, progress)
+        facts = run_pipeline(args, progress, dance)
     except (DanceError, FileNotFoundError, ValueError) as exc:
         print(f"\nxsarm-twist demo: error: {exc}", file=sys.stderr)
         return 2

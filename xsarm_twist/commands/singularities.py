@@ -50,7 +50,7 @@ def compute(wrist: float = 0.0, grid: int = 161, dances=None) -> tuple[dict, obj
     import numpy as np
 
     from xsarm_twist.analysis.singularities import dance_passes, manipulability_map, singular_elbow_angles
-    from xsarm_twist.core.choreography import DEFAULT_SINGULARITY_THRESHOLD
+    from xsarm_twist.core.contract import SINGULARITY_THRESHOLD_RAD
     from xsarm_twist.core.kinematics import elbow_singular_angle
     from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
     from xsarm_twist.resources import data_path
@@ -74,13 +74,14 @@ def compute(wrist: float = 0.0, grid: int = 161, dances=None) -> tuple[dict, obj
             "at": {"shoulder": float(mm.shoulder[k[1]]), "elbow": float(mm.elbow[k[0]])},
             "yoshikawa_min": float(mm.yoshikawa.min()),
         },
-        "refusal_threshold": DEFAULT_SINGULARITY_THRESHOLD,
+        "refusal_threshold": SINGULARITY_THRESHOLD_RAD,
         "start_pose": list(SLEEP_POSITIONS),
         "dances": [
             {"name": p.name, "file": p.file, "min_straight_arm_distance": p.min_distance,
              "min_straight_arm_distance_deg": math.degrees(p.min_distance), "t": p.t, "segment": p.segment,
              "q": (p.q + 0.0).tolist(), "min_yoshikawa": p.min_yoshikawa, "t_min_yoshikawa": p.t_min_yoshikawa,
-             "within_refusal_threshold": bool(p.min_distance < DEFAULT_SINGULARITY_THRESHOLD)}
+             "within_refusal_threshold": bool(p.min_distance < SINGULARITY_THRESHOLD_RAD),
+             "accepted": p.accepted, "violations": list(p.violations)}
             for p in passes
         ],
         "units": {"angles": "rad", "t": "s since the dance started", "yoshikawa": "mixed (rad, m)"},
@@ -109,7 +110,7 @@ def write_plot(out_dir, mm, passes, model=None):
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from xsarm_twist.core.choreography import DanceError
+    from xsarm_twist.core.dance import DanceError
 
     if not args.no_plot and args.out is None:  # the default is checked only when it is used
         from xsarm_twist.commands.common import output_dir
@@ -137,13 +138,13 @@ def run(args: argparse.Namespace) -> int:
              f"J_s loses rank there for any waist, shoulder and wrist angle.",
              f"Map at wrist {args.wrist:g} rad: Yoshikawa max {result['grid']['yoshikawa_max']:.4g} at shoulder "
              f"{result['grid']['at']['shoulder']:.3f}, elbow {result['grid']['at']['elbow']:.3f} rad.", "",
-             f"Dances from the sleep pose {tuple(result['start_pose'])} rad (refused below "
+             f"Dances from the sleep pose {tuple(result['start_pose'])} rad, as `dance --check` judges them (refused below "
              f"{result['refusal_threshold']:g} rad):",
-             f"  {'dance':<14} {'closest [rad]':>13} {'[deg]':>7} {'t [s]':>7}  {'segment':<12} {'min Yoshikawa':>13}"]
+             f"  {'dance':<14} {'closest [rad]':>13} {'[deg]':>7} {'t [s]':>7}  {'segment':<12} {'min Yoshikawa':>13}  check"]
     for d in result["dances"]:
         lines.append(f"  {d['name']:<14} {d['min_straight_arm_distance']:>13.4f} "
                      f"{d['min_straight_arm_distance_deg']:>7.2f} {d['t']:>7.3f}  {d['segment']:<12} "
-                     f"{d['min_yoshikawa']:>13.4g}")
+                     f"{d['min_yoshikawa']:>13.4g}  {'safe' if d['accepted'] else 'refused'}")
     if "plot" in result:
         lines += ["", f"wrote {result['plot']}"]
     print("\n".join(lines))

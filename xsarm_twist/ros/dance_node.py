@@ -1,12 +1,12 @@
-"""The dance commander: plays a choreography in velocity mode, safely, and always stops the arm.
+"""The dance commander: plays a dance in velocity mode, safely, and always stops the arm.
 
 Sequence: wait for joint states (and, on sim time, for ``/clock``) → ask the arm for its
 ``arm`` group's mode and profile (``get_robot_info``, then ``get_motor_registers``
 Profile_Acceleration; the mode file ``mode_config`` only as a fallback, with a warning) →
 predict the dance from the *current* state through that servo ramp and refuse it, before any
 motion, if it would come within the margin of a joint limit, exceed a velocity limit or come too
-close to the straight arm (:func:`xsarm_twist.core.choreography.validate_dance_on_arm`, the same
-check as ``xsarm-twist dance --check``) → optionally switch the group to velocity mode → play the
+close to the straight arm (:func:`xsarm_twist.core.dance.check_dance_on_arm`, the one check that
+``xsarm-twist dance --check``, ``singularities`` and ``demo`` use too) → optionally switch the group to velocity mode → play the
 precomputed command schedule (the instants and values the prediction used) through the safety
 filter → zeros, confirmed by the joint states showing the arm at rest → only then, optionally,
 back to the original mode. After that switch nothing more is sent: in position mode a zero
@@ -50,12 +50,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from xsarm_twist.core.choreography import (
+from xsarm_twist.core.contract import LIMIT_MARGIN_RAD
+from xsarm_twist.core.dance import (
+    Dance,
     DanceError,
+    check_dance_on_arm,
     command_schedule,
     command_times,
     load_dance,
-    validate_dance_on_arm,
 )
 from xsarm_twist.core.kinematics import elbow_singular_angle, straight_arm_distance
 from xsarm_twist.core.model import RobotModel, px100_model
@@ -86,16 +88,30 @@ FUTURE_STAMP_TOLERANCE_S = 0.5
 
 
 class DanceCommanderNode(Node):
-    """Play a dance file on the ``arm`` group in velocity mode behind the safety filter."""
+    """Play a dance on the ``arm`` group in velocity mode behind the safety filter.
 
-    def __init__(self, model: RobotModel | None = None, **kwargs):
+    Args:
+        model: The robot model (default: the PX100 from the URDF).
+        dance: The dance, already parsed (by ``xsarm-twist dance`` or ``demo``); None: the node
+            reads the parameter ``dance_file`` (default: the handout's dance), as when started
+            alone with ``ros2 run``. A given dance is not read again; ``dance_file`` then only
+            names it in the log.
+        **kwargs: For :class:`rclpy.node.Node` (``parameter_overrides``, ``namespace``, ...).
+
+    Raises:
+        DanceError: the dance file is invalid, the dance names a joint the model does not have,
+            or a parameter is out of range.
+    """
+
+    def __init__(self, model: RobotModel | None = None, dance: Dance | None = None, **kwargs):
         super().__init__("dance_commander", **kwargs)
         self.robot = declare(self, "robot_name", "px100")
         self.group = declare(self, "group", "arm")
-        self.dance_file = declare(self, "dance_file", "") or str(data_path("dances", "handout.yaml"))
+        self.dance_file = declare(self, "dance_file", "") or (
+            dance.source if dance is not None else str(data_path("dances", "handout.yaml")))
         self.switch_modes = bool(declare(self, "switch_modes", False))
         self.mode_config = declare(self, "mode_config", "") or str(data_path("config", "modes_velocity.yaml"))
-        self.margin = float(declare(self, "limit_margin", 0.05))
+        self.margin = float(declare(self, "limit_margin", LIMIT_MARGIN_RAD))
         self.stale_timeout = float(declare(self, "stale_timeout_s", 0.2))
         self.start_delay = float(declare(self, "start_delay_s", 0.0))
         self.wait_timeout = float(declare(self, "wait_for_state_s", 10.0))
@@ -112,7 +128,7 @@ class DanceCommanderNode(Node):
         self.model = model or px100_model()
         self.joint_names = list(self.model.joint_names)
 
-        self.dance = load_dance(self.dance_file, joint_names=self.joint_names)
+        self.dance = load_dance(self.dance_file, joint_names=self.joint_names) if dance is None else dance
         if list(self.dance.joints) != self.joint_names:
             self.dance = self.dance.reordered(self.joint_names)
         # The exact instants and values the prediction uses; the ticks send these and nothing else.
@@ -422,8 +438,8 @@ class DanceCommanderNode(Node):
                          "position goals; start the arm with a velocity mode file or pass --switch-modes")
             return
         try:
-            self.prediction = validate_dance_on_arm(self.dance, self.model, self._q, margin=self.margin,
-                                                    servo=self.servo)
+            self.prediction = check_dance_on_arm(self.dance, self.model, self._q, margin=self.margin,
+                                                 servo=self.servo).raise_if_refused()
         except DanceError as exc:
             self._refuse(str(exc))
             return

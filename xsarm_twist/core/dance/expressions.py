@@ -544,7 +544,7 @@ def parse_expression(text: str) -> Expression:
         >>> parse_expression("sin(time)")
         Traceback (most recent call last):
         ...
-        xsarm_twist.core.expressions.ExpressionError: unknown name 'time' at column 5; allowed: t, s, pi, e, sin, cos, tan, exp, log, sqrt, tanh, abs, sign, min, max, clip, smoothstep
+        xsarm_twist.core.dance.expressions.ExpressionError: unknown name 'time' at column 5; allowed: t, s, pi, e, sin, cos, tan, exp, log, sqrt, tanh, abs, sign, min, max, clip, smoothstep
     """  # noqa: E501
     if not isinstance(text, str):
         raise ExpressionError(f"an expression must be a string, got {type(text).__name__}")

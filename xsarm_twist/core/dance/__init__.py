@@ -1,0 +1,78 @@
+"""Dances: timed joint-velocity programmes read from YAML, their predicted motion, and the one
+pre-flight check (no ROS).
+
+The package, by concept:
+
+- :mod:`~xsarm_twist.core.dance.model`: :class:`Dance`, :class:`Segment`, :class:`DanceCommand`
+  and the commander's instants (:func:`command_times`, :func:`command_schedule`);
+- :mod:`~xsarm_twist.core.dance.expressions`: the safe expression language of the velocities;
+- :mod:`~xsarm_twist.core.dance.parsing`: files and mappings into a validated dance
+  (:func:`load_dance`, :func:`parse_dance_text`, :func:`parse_dance`);
+- :mod:`~xsarm_twist.core.dance.prediction`: the motion it produces through the servo ramp
+  (:func:`predict_trajectory`, :class:`Prediction`, :class:`Approach`);
+- :mod:`~xsarm_twist.core.dance.checks`: the verdict (:func:`check_dance_on_arm`, the only
+  entry, used by the commander node, ``dance --check``, ``singularities`` and ``demo``).
+
+Example:
+    >>> from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+    >>> d = parse_dance({"joints": ["elbow"], "segments": [{"duration": 1, "velocity": [-0.5]}]})
+    >>> v = check_dance_on_arm(d, px100_model(), SLEEP_POSITIONS, servo=default_servo())
+    >>> v.accepted, round(v.closest_straight_arm.distance, 2)  # xs_sdk truncates 0.5 to 0.4796 rad/s
+    (True, 2.25)
+"""
+
+from xsarm_twist.core.dance.checks import (
+    DEFAULT_PROFILE_ACCELERATION_MS,
+    DanceRefused,
+    Verdict,
+    Violation,
+    check_dance_on_arm,
+    check_prediction,
+    default_servo,
+)
+from xsarm_twist.core.dance.expressions import Expression, ExpressionError, parse_expression
+from xsarm_twist.core.dance.model import (
+    DEFAULT_RATE_HZ,
+    MAX_DURATION_S,
+    MAX_RATE_HZ,
+    MIN_RATE_HZ,
+    Dance,
+    DanceCommand,
+    DanceError,
+    Segment,
+    command_schedule,
+    command_times,
+)
+from xsarm_twist.core.dance.parsing import MAX_FILE_BYTES, MAX_SEGMENTS, load_dance, parse_dance, parse_dance_text
+from xsarm_twist.core.dance.prediction import Approach, Prediction, predict_trajectory
+
+__all__ = [
+    "DEFAULT_PROFILE_ACCELERATION_MS",
+    "DEFAULT_RATE_HZ",
+    "MAX_DURATION_S",
+    "MAX_FILE_BYTES",
+    "MAX_RATE_HZ",
+    "MAX_SEGMENTS",
+    "MIN_RATE_HZ",
+    "Approach",
+    "Dance",
+    "DanceCommand",
+    "DanceError",
+    "DanceRefused",
+    "Expression",
+    "ExpressionError",
+    "Prediction",
+    "Segment",
+    "Verdict",
+    "Violation",
+    "check_dance_on_arm",
+    "check_prediction",
+    "command_schedule",
+    "command_times",
+    "default_servo",
+    "load_dance",
+    "parse_dance",
+    "parse_dance_text",
+    "parse_expression",
+    "predict_trajectory",
+]

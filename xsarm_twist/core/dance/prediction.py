@@ -1,0 +1,304 @@
+"""Predicting the motion a dance produces: what the commander sends and what the servos do with it.
+
+:func:`predict_trajectory` evaluates a dance at the commander's ticks, holds each command for a
+period, saturates it at the velocity limits as the safety filter does, and integrates it through
+the simulator's own servo model with the arm's velocity ramp. The :class:`Prediction` it returns
+reports the closest approaches (:class:`Approach`) to the joint limits and to any measure of the
+configuration; :mod:`xsarm_twist.core.dance.checks` turns it into a verdict.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from xsarm_twist.core.dance.model import Dance, command_schedule, command_times
+from xsarm_twist.core.safety import ServoRamp
+
+__all__ = ["Approach", "Prediction", "predict_trajectory"]
+
+
+class Approach(NamedTuple):
+    """The closest a predicted motion comes to something.
+
+    Attributes:
+        distance: The smallest distance (or measure) reached; negative if beyond a limit.
+        t: When [s since the dance started].
+        segment_index: The segment active then, -1 after the end.
+        q: Joint positions then [rad], shape (n,).
+    """
+
+    distance: float
+    t: float
+    segment_index: int
+    q: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """The motion a dance is predicted to produce; arrays are (N, ...) with one row per sample.
+
+    Attributes:
+        dance: The dance.
+        t: Sample times [s since the dance started], shape (N,), increasing; they include every
+            segment boundary and the end.
+        q: Predicted joint positions [rad], shape (N, n), in ``dance.joints`` order.
+        qdot: Predicted actual joint velocities [rad/s], shape (N, n): the command limited to
+            ``vmax`` and passed through the servo ramp model (right-continuous at boundaries).
+        qdot_cmd: Commanded velocities [rad/s], shape (N, n), as the dance gives them.
+        segment: Index of the active segment per sample, shape (N,); -1 at and after the end
+            (with a ramp model the prediction continues while the servos come to rest).
+        lower, upper: Joint position limits [rad], shape (n,), or None.
+        vmax: Joint velocity limits [rad/s], shape (n,), or None.
+        accel_time_s: The servo ramp's duration for a step from rest to 1 rad/s [s]; 0 for none.
+        servo: The servo ramp the prediction was made with, or None (no ramp).
+        variants: Further predictions of the same dance from the same start with other servo
+            details (e.g. without the goal truncation), checked too; see
+            :func:`validate_dance_on_arm`.
+    """
+
+    dance: Dance
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qdot_cmd: np.ndarray
+    segment: np.ndarray
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    vmax: np.ndarray | None = None
+    accel_time_s: float = 0.0
+    servo: ServoRamp | None = None
+    variants: tuple[Prediction, ...] = ()
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return self.dance.joints
+
+    def segment_name(self, index: int) -> str:
+        """Name of segment ``index``; ``"after the end"`` for -1."""
+        return self.dance.segments[index].name if index >= 0 else "after the end"
+
+    def q_at(self, t: float) -> np.ndarray:
+        """Return the predicted joint positions [rad], shape (n,), at time ``t`` [s], linearly
+        interpolated (held at the ends)."""
+        return np.array([np.interp(t, self.t, self.q[:, j]) for j in range(self.q.shape[1])])
+
+    @property
+    def end_q(self) -> np.ndarray:
+        """The predicted rest pose after the dance [rad], shape (n,)."""
+        return self.q[-1].copy()
+
+    def deviation(self, t: float, q: Any) -> np.ndarray:
+        """Return |q − predicted q(t)| per joint [rad], the smallest over this prediction and its
+        variants (the arm matches one of them)."""
+        q = np.asarray(q, dtype=float)
+        return np.min([np.abs(q - p.q_at(t)) for p in (self, *self.variants)], axis=0)
+
+    def _approach(self, values: np.ndarray) -> Approach:
+        k = int(np.argmin(values))
+        return Approach(float(values[k]), float(self.t[k]), int(self.segment[k]),
+                        self.q[k].copy())
+
+    def limit_clearance(self) -> dict[str, tuple[Approach, Approach]]:
+        """Return, per joint, the closest approach to its lower and to its upper limit [rad].
+
+        Raises:
+            ValueError: the prediction was made without ``lower`` and ``upper``.
+        """
+        if self.lower is None or self.upper is None:
+            raise ValueError("limit_clearance needs a prediction made with lower and upper")
+        return {name: (self._approach(self.q[:, j] - self.lower[j]),
+                       self._approach(self.upper[j] - self.q[:, j]))
+                for j, name in enumerate(self.joints)}
+
+    def measure_approach(self, measure: Callable[[np.ndarray], float]) -> Approach:
+        """Return where a measure of the configuration is smallest (e.g. a singularity measure).
+
+        Args:
+            measure: Maps joint positions (n,) [rad] in ``dance.joints`` order to a float.
+        """
+        return self._approach(_measure_all(measure, self.q))
+
+    def describe(self, singularity_measure: Callable[[np.ndarray], float] | None = None) -> str:
+        """Return a readable table of the closest approaches to each limit (and singularity)."""
+        lines = [f"dance '{self.dance.name}': {self.dance.duration:g} s, "
+                 f"{len(self.t)} samples, accel_time_s={self.accel_time_s:g}"]
+        if self.lower is not None and self.upper is not None:
+            for name, (lo, hi) in self.limit_clearance().items():
+                lines.append(f"  {name:<12} lower {lo.distance:+.4f} rad at t={lo.t:6.3f} s "
+                             f"({self.segment_name(lo.segment_index)}), upper "
+                             f"{hi.distance:+.4f} rad at t={hi.t:6.3f} s "
+                             f"({self.segment_name(hi.segment_index)})")
+        if self.vmax is not None:
+            peak = np.max(np.abs(self.qdot_cmd), axis=0)
+            lines.append("  peak |qdot_cmd| " + ", ".join(
+                f"{n} {p:.3f}/{v:.3f} rad/s" for n, p, v in zip(self.joints, peak, self.vmax)))
+        if singularity_measure is not None:
+            a = self.measure_approach(singularity_measure)
+            lines.append(f"  singularity measure min {a.distance:.4f} at t={a.t:.3f} s "
+                         f"({self.segment_name(a.segment_index)})")
+        return "\n".join(lines)
+
+
+def _measure_all(measure: Callable[[np.ndarray], float], q: np.ndarray) -> np.ndarray:
+    values = np.array([float(measure(row)) for row in q])
+    if not np.all(np.isfinite(values)):
+        raise ValueError("the singularity measure returned a non-finite value")
+    return values
+
+
+def _vector(value: Any, n: int, name: str, unit: str) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) [{unit}] (one per dance joint), got "
+                         f"{arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+def _servo_bank(dance: Dance, q0: np.ndarray, servo: ServoRamp | None, quantize: bool):
+    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+
+    if servo is None:
+        profile = get_profile("ideal", enforce_limits=False)
+    else:
+        profile = get_profile("hardware", read_latency_s=0.0, stamp_jitter_s=0.0, enforce_limits=False,
+                              quantize=quantize, clamp_velocity=servo.velocity_limit is not None)
+    names = list(dance.joints)
+    bank = ServoBank([JointSpec(n, -1.0, 1.0, 1.0, has_stops=False) for n in names], profile, q0)
+    kind, accel = (servo.profile_type, servo.profile_acceleration) if servo is not None else ("time", 0)
+    bank.set_operating_mode(names, "velocity", kind, 0, accel)
+    return bank, names
+
+
+def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = None,
+                       vmax: Any = None, dt: float = 0.002, accel_time_s: float = 0.0,
+                       servo: ServoRamp | None = None, quantize: bool | None = None) -> Prediction:
+    """Predict the joint motion a dance produces from the current joint positions.
+
+    This is what the commander will send and what the servos will do with it: the commands are
+    evaluated at the commander's ticks (:func:`command_times`), limited to ``vmax`` as the
+    safety filter does, held for one period each (zero-order hold), and passed through the
+    simulator's own servo model (:class:`xsarm_twist.sim.servo.ServoBank`, ``hardware`` profile
+    without noise, stops or read latency) with the velocity ramp ``servo`` the arm reports:
+    each different Goal_Velocity ramps linearly from the present velocity, over
+    Profile_Acceleration ms in a time profile. The goal truncation of xs_sdk
+    (``servo.velocity_resolution``) applies unless ``quantize`` is False. Without a ramp
+    (``servo`` None and ``accel_time_s`` 0) the servo follows each command at once. After the
+    last tick the prediction continues, commanding zero, until every joint is at rest.
+
+    Samples: every tick, every ``dt`` in between, and each point where a joint turns round
+    (its velocity crosses zero), located for constant acceleration between two samples, which
+    overestimates the excursion if a ramp ended in between (conservative). So the limit check
+    sees every extreme of the motion, not only the samples.
+
+    Args:
+        dance: The dance.
+        q0: Joint positions at the start [rad], shape (n,), in ``dance.joints`` order.
+        lower: Lower joint limits [rad], shape (n,), or None; kept for the prediction's
+            clearance reports.
+        upper: Upper joint limits [rad], shape (n,), or None; likewise.
+        vmax: Joint velocity limits [rad/s], shape (n,), or None. Given, the commands are
+            saturated at ±vmax, as the safety filter does.
+        dt: Largest sample step [s], > 0.
+        accel_time_s: Shorthand for ``servo=ServoRamp("time", round(1000 * accel_time_s))``
+            [s], >= 0.
+        servo: The servos' velocity-mode ramp (:class:`xsarm_twist.core.safety.ServoRamp`).
+        quantize: Apply the goal truncation of ``servo`` (default: if it has one).
+
+    Returns:
+        The :class:`Prediction`.
+
+    Raises:
+        ValueError: bad shapes, a non-positive ``dt``, a negative ``accel_time_s``.
+        DanceError: an expression cannot be evaluated at a command instant.
+
+    Example:
+        >>> from xsarm_twist.core.dance import parse_dance
+        >>> d = parse_dance({"joints": ["a"], "segments": [{"duration": 2, "velocity": [0.5]}]})
+        >>> round(float(predict_trajectory(d, [1.0]).q[-1, 0]), 12)
+        2.0
+    """
+    n = dance.n_joints
+    q0 = _vector(q0, n, "q0", "rad")
+    lower = None if lower is None else _vector(lower, n, "lower", "rad")
+    upper = None if upper is None else _vector(upper, n, "upper", "rad")
+    if vmax is not None:
+        vmax = _vector(vmax, n, "vmax", "rad/s")
+        if np.any(vmax <= 0):
+            raise ValueError(f"vmax must be > 0, got {vmax}")
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt must be > 0 [s], got {dt}")
+    tau = float(accel_time_s)
+    if not (math.isfinite(tau) and tau >= 0.0):
+        raise ValueError(f"accel_time_s must be >= 0 [s], got {tau}")
+    if servo is not None and tau > 0.0:
+        raise ValueError("give accel_time_s or servo, not both")
+    if servo is None and tau > 0.0:
+        servo = ServoRamp("time", max(1, round(1000.0 * tau)))
+    if servo is not None and not isinstance(servo, ServoRamp):
+        raise ValueError(f"servo must be a ServoRamp or None, got {type(servo).__name__}")
+    if quantize is None:
+        quantize = servo is not None and servo.velocity_resolution is not None
+
+    times = command_times(dance)
+    u_raw = command_schedule(dance)
+    u_sent = u_raw if vmax is None else np.clip(u_raw, -vmax, vmax)
+    period = 1.0 / float(dance.rate_hz)
+    substeps = max(1, math.ceil(period / dt - 1e-9))
+    h = period / substeps
+    bank, names = _servo_bank(dance, q0, servo, bool(quantize))
+
+    t_out, q_out, v_out, u_out, seg_out = [0.0], [q0.copy()], [np.zeros(n)], [u_raw[0]], [0]
+
+    def sample(t: float, u: np.ndarray, index: int) -> None:
+        q, v = bank.true_positions(), bank.true_velocities()
+        q_a, v_a, t_a = q_out[-1], v_out[-1], t_out[-1]
+        turning = (v_a * v) < 0.0
+        if np.any(turning):  # add the turning point(s) between the two samples
+            acc = (v - v_a) / (t - t_a)
+            for j in np.flatnonzero(turning):
+                t_star = -v_a[j] / acc[j]
+                q_star = q_a.copy()
+                q_star[j] = q_a[j] + v_a[j] * t_star + 0.5 * acc[j] * t_star ** 2
+                for jj in range(n):  # the others: linear between the samples
+                    if jj != j:
+                        q_star[jj] = q_a[jj] + (q[jj] - q_a[jj]) * t_star / (t - t_a)
+                t_out.append(t_a + t_star)
+                q_out.append(q_star)
+                v_out.append(np.where(np.arange(n) == j, 0.0, v_a))
+                u_out.append(u)
+                seg_out.append(index)
+        t_out.append(t)
+        q_out.append(q)
+        v_out.append(v)
+        u_out.append(u)
+        seg_out.append(index)
+
+    segment_of = dance.segment_indices(times) if len(times) else np.zeros(0, int)
+    for k, t_k in enumerate(times):
+        bank.command_many(names, u_sent[k])
+        for i in range(1, substeps + 1):
+            bank.step(h)
+            t = float(t_k) + i * h
+            idx = int(segment_of[k]) if i < substeps else int(dance.segment_index(t)) if t < dance.duration else -1
+            sample(t, u_raw[k] if i < substeps else (u_raw[k + 1] if k + 1 < len(times) else np.zeros(n)), idx)
+    # After the last tick: zeros until every joint is at rest.
+    bank.command_many(names, np.zeros(n))
+    t = t_out[-1]
+    tail = 0.0 if servo is None else servo.longest_ramp_s
+    limit = t + tail + 2 * period
+    while np.any(bank.true_velocities() != 0.0) and t < limit:
+        bank.step(h)
+        t += h
+        sample(t, np.zeros(n), -1)
+    return Prediction(dance, np.array(t_out), np.vstack(q_out), np.vstack(v_out), np.vstack(u_out),
+                      np.array(seg_out, dtype=int), lower, upper, vmax,
+                      0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo)
