@@ -12,7 +12,7 @@ from tests.analysis.helpers import png_size, run_cli
 from xsarm_twist.analysis.plots import HEIGHT_PX, WIDTH_PX
 from xsarm_twist.analysis.singularities import dance_passes, manipulability_map, singular_elbow_angles
 from xsarm_twist.core.kinematics import jacobian_space
-from xsarm_twist.core.model import px100_model
+from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
 from xsarm_twist.resources import data_path
 
 Q3_SINGULAR = -math.atan2(0.1, 0.035)  # the URDF: forearm offset 0.035 m up, 0.1 m along
@@ -49,8 +49,8 @@ def test_map_spans_the_limits_and_vanishes_on_the_singular_row(model):
 
 def test_dance_passes_match_the_dance_files_own_predictions(model):
     files = [data_path("dances", f"{n}.yaml") for n in ("handout", "figure_eight", "wave")]
-    p = {d.name: d for d in dance_passes(model, files)}
-    # the numbers the dance files quote (predicted from the sleep pose, dt = 2 ms)
+    p = {d.name: d for d in dance_passes(model, files, servo=None)}
+    # the numbers the dance files quote (predicted from the sleep pose, dt = 2 ms, servos without a ramp)
     assert p["handout"].min_distance == pytest.approx(1.7341, abs=1e-4) and p["handout"].t == pytest.approx(1.0)
     assert p["figure_eight"].min_distance == pytest.approx(0.1941, abs=1e-4)
     # the prediction holds each 50 Hz command for its period: the flat minimum moves by < 1 period
@@ -58,7 +58,24 @@ def test_dance_passes_match_the_dance_files_own_predictions(model):
     assert p["wave"].min_distance == pytest.approx(0.2341, abs=1e-4) and p["wave"].segment == "hello"
     for d in p.values():
         assert abs(abs(d.q[2] - Q3_SINGULAR) - d.min_distance) < 1e-12
-        assert d.shoulder.shape == d.elbow.shape and d.min_yoshikawa > 0
+        assert d.shoulder.shape == d.elbow.shape and d.min_yoshikawa > 0 and d.accepted
+
+
+def test_dance_passes_are_the_pre_flight_checks_verdicts(model, tmp_path):
+    from xsarm_twist.core.dance import check_dance_on_arm, default_servo, load_dance
+
+    near = tmp_path / "near.yaml"  # 0.0001 rad short of the straight arm (no ramp): refused
+    near.write_text("joints: [waist, shoulder, elbow, wrist_angle]\n"
+                    "segments:\n  - {name: go, duration: 2.734, velocity: [0, 0, -1.0, 0]}\n")
+    files = [data_path("dances", "figure_eight.yaml"), near]
+    for d, f in zip(dance_passes(model, files), files):  # default: the commander's servo ramp
+        v = check_dance_on_arm(load_dance(f), model, SLEEP_POSITIONS, servo=default_servo())
+        assert d.accepted == v.accepted and d.violations == tuple(x.message for x in v.violations)
+        assert d.min_distance == v.closest_straight_arm.distance and d.t == v.closest_straight_arm.t
+    fig, close = dance_passes(model, files)
+    assert fig.accepted and fig.min_distance > 0.15
+    assert not close.accepted and close.min_distance < 0.15
+    assert any("closer to the singularity than the threshold 0.15" in m for m in close.violations)
 
 
 def test_singularities_command_json_and_png(capsys, tmp_path):

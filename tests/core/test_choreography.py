@@ -6,42 +6,52 @@ import doctest
 import math
 import re
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
 
-from xsarm_twist.core import choreography
-from xsarm_twist.core.choreography import (
+from xsarm_twist.core import dance as dance_package
+from xsarm_twist.core.dance import (
     MAX_DURATION_S,
     DanceError,
     DanceRefused,
-    check_dance,
-    check_dance_for_model,
+    check_dance_on_arm,
     command_schedule,
     command_times,
     load_dance,
     parse_dance,
     parse_dance_text,
     predict_trajectory,
-    validate_dance_for_model,
-    validate_dance_or_raise,
 )
+from xsarm_twist.core.dance import checks, model, parsing, prediction
+from xsarm_twist.core.model import px100_model
 from xsarm_twist.core.safety import ServoRamp
 
 DANCES = Path(__file__).resolve().parents[2] / "dances"
 SHIPPED = sorted(DANCES.glob("*.yaml"))
 OUR_OWN = [p for p in SHIPPED if p.stem != "handout"]
 
-# PX100 (Interbotix URDF; velocity limit = servo Velocity_Limit 131 x 0.0239808 rad/s).
+# PX100 (Interbotix URDF: its joints' velocity limit is pi rad/s).
 NAMES = ("waist", "shoulder", "elbow", "wrist_angle")
 LOWER = np.array([-3.141582653589793, -1.9373154697137058, -2.111848394913139, -1.7453292519943295])
 UPPER = np.array([3.141582653589793, 1.8675022996339325, 1.6057029118347832, 2.1467549799530254])
-VMAX = np.full(4, 131 * 0.0239808)
+VMAX = np.full(4, math.pi)
 SLEEP = np.array([0.0, -1.88, 1.5, 0.8])  # also the Interbotix simulator's initial state
 Q3_STRAIGHT = -math.atan2(0.1, 0.035)  # elbow angle of the straight-arm singularity [rad]
-MODEL = SimpleNamespace(joint_names=list(NAMES), lower=LOWER, upper=UPPER, velocity_limits=VMAX)
+MODEL = px100_model()  # the one check needs the arm's geometry (the straight arm) too
+
+
+def check(d, q0, **kwargs):
+    """The violations of the one pre-flight check (margin 0.05 rad, threshold 0.15 rad)."""
+    return list(check_dance_on_arm(d, MODEL, q0, **kwargs).violations)
+
+
+def test_the_model_has_the_limits_these_tests_assume():
+    assert tuple(MODEL.joint_names) == NAMES
+    np.testing.assert_array_equal(MODEL.lower, LOWER)
+    np.testing.assert_array_equal(MODEL.upper, UPPER)
+    np.testing.assert_array_equal(MODEL.velocity_limits, VMAX)
 
 
 def elbow_distance(q: np.ndarray) -> float:
@@ -259,7 +269,7 @@ def test_a_spike_hit_by_a_slow_tick_is_held_for_the_whole_period_and_refused():
                     {"duration": 2.0, "velocity": [0, 0, 0, 0]}], rate_hz=1)
     p = predict_trajectory(d, np.zeros(4))
     assert p.end_q[0] == pytest.approx(3.0)  # held for 1 s, not 10 ms
-    assert [v.kind for v in check_dance(d, np.array([2.0, 0, 0, 0]), LOWER, UPPER, VMAX)] == ["upper"]
+    assert [v.kind for v in check(d, np.array([2.0, 0, 0, 0]))] == ["upper"]
 
 
 def test_linear_servo_ramp_matches_its_closed_form():
@@ -279,7 +289,7 @@ def test_linear_servo_ramp_matches_its_closed_form():
 def test_goal_truncation_is_predicted_and_the_untruncated_servo_checked_too():
     d = dance_from([{"duration": 2.0, "velocity": [1.0, 0, 0, 0]}])
     servo = ServoRamp.xs_sdk("time", 300)
-    p = validate_dance_or_raise(d, np.zeros(4), LOWER, UPPER, VMAX, servo=servo)
+    p = check_dance_on_arm(d, MODEL, np.zeros(4), servo=servo).raise_if_refused()
     assert p.end_q[0] == pytest.approx(2.0 * 41 * 0.0239808, abs=1e-9)  # trunc(1/0.0239808) = 41
     assert p.variants[0].end_q[0] == pytest.approx(2.0, abs=1e-9)
 
@@ -319,7 +329,7 @@ def test_prediction_argument_checks():
 # ----------------------------------------------------------------------------- refusal
 def test_a_dance_that_crosses_a_limit_is_refused_naming_joint_and_time():
     d = dance_from([{"name": "slump", "duration": 0.5, "velocity": [0, -1.0, 0, 0]}])
-    violations = check_dance(d, SLEEP, LOWER, UPPER, VMAX)
+    violations = check(d, SLEEP)
     assert [(v.kind, v.joint, v.segment_index, v.segment_name) for v in violations] == [
         ("lower", "shoulder", 0, "slump")]
     v = violations[0]
@@ -331,25 +341,25 @@ def test_a_dance_that_crosses_a_limit_is_refused_naming_joint_and_time():
     with pytest.raises(DanceRefused, match=r"dance 'test' refused from q0 = \[waist=0.0000, "
                        r"shoulder=-1.8800.*1 violation\(s\):\n  - shoulder would go below its lower "
                        r"limit -1.9373 rad \+ margin 0.05 = -1.8873 rad from t=0.008 s") as info:
-        validate_dance_or_raise(d, SLEEP, LOWER, UPPER, VMAX)
+        check_dance_on_arm(d, MODEL, SLEEP).raise_if_refused()
     assert isinstance(info.value, DanceError) and info.value.violations == violations
 
 
 def test_too_fast_commands_are_refused():
     d = dance_from([{"name": "zoom", "duration": 1, "velocity": ["4*s", 0, 0, 0]}])
-    (v,) = check_dance(d, np.zeros(4), LOWER, UPPER, VMAX)
+    (v,) = check(d, np.zeros(4))
     assert (v.kind, v.joint) == ("velocity", "waist")
     assert v.t == pytest.approx(0.8)  # the first 50 Hz tick past vmax/4 = 0.785 s
-    assert "waist would be commanded faster than its velocity limit 3.1415 rad/s" in v.message
+    assert "waist would be commanded faster than its velocity limit 3.1416 rad/s" in v.message
     # Exactly the limit is allowed.
     d = dance_from([{"duration": 0.1, "velocity": [VMAX[0], 0, 0, 0]}])
-    assert check_dance(d, np.zeros(4), LOWER, UPPER, VMAX) == []
+    assert check(d, np.zeros(4)) == []
 
 
 def test_crossing_the_singularity_is_refused():
     d = dance_from([{"name": "straighten", "duration": 2, "velocity": [0, 0, -0.8, 0]}])
     q0 = np.array([0.0, 0.0, 0.0, 0.0])  # elbow 0 -> -1.6, through -1.2341
-    violations = check_dance(d, q0, LOWER, UPPER, VMAX, singularity_measure=elbow_distance)
+    violations = check(d, q0)
     (v,) = [v for v in violations if v.kind == "singularity"]
     assert v.joint is None and v.segment_name == "straighten"
     assert v.t == pytest.approx((-Q3_STRAIGHT - 0.15) / 0.8, abs=0.002)
@@ -362,15 +372,15 @@ def test_several_episodes_and_the_ramp_down_tail_are_reported():
                     {"name": "back", "duration": 1.0, "velocity": [0, 0, -0.3, 0]},
                     {"name": "out_again", "duration": 1.0, "velocity": [0, 0, 0.3, 0]}])
     q0 = np.array([0.0, 0.0, UPPER[2] - 0.2, 0.0])
-    episodes = [(v.kind, v.segment_name) for v in check_dance(d, q0, LOWER, UPPER, VMAX)]
+    episodes = [(v.kind, v.segment_name) for v in check(d, q0)]
     assert episodes == [("upper", "out"), ("upper", "out_again")]
     # With the servo ramp the elbow is still moving after the last command: the prediction runs
     # on while it comes to rest, and the crossing is found there.
     d = dance_from([{"name": "push", "duration": 1.0, "velocity": [0, 0, 1.0, 0]}])
     q0 = np.array([0.0, 0.0, UPPER[2] - 0.05 - 0.9, 0.0])
-    (v,) = check_dance(d, q0, LOWER, UPPER, VMAX)
+    (v,) = check(d, q0)
     assert (v.kind, v.segment_name) == ("upper", "push") and 0.9 - 1e-9 <= v.t <= 0.9 + 0.002 + 1e-9
-    (v,) = check_dance(d, q0, LOWER, UPPER, VMAX, accel_time_s=0.3)
+    (v,) = check(d, q0, servo=ServoRamp("time", 300))
     assert v.kind == "upper" and v.segment_index == -1 and "after the end" in v.message
     # A linear ramp up over tau and down over tau after the end covers exactly u·T: at rest the
     # elbow is where the ideal prediction ends.
@@ -380,20 +390,48 @@ def test_several_episodes_and_the_ramp_down_tail_are_reported():
 def test_a_start_inside_the_margin_may_stay_or_move_inward_but_not_further_out():
     cradle = SLEEP + np.array([0.0, -0.012, 0.0, 0.0])  # shoulder 0.045 rad from its limit
     d = load_dance(DANCES / "handout.yaml", NAMES)
-    assert check_dance(d, cradle, LOWER, UPPER, VMAX) == []
+    assert check(d, cradle) == []
     worse = dance_from([{"name": "sag", "duration": 0.01, "velocity": [0, -0.5, 0, 0]}])
-    (v,) = check_dance(worse, cradle, LOWER, UPPER, VMAX)
+    (v,) = check(worse, cradle)
     assert v.kind == "lower" and "already within margin 0.05" in v.message
 
 
-def test_model_helpers_reorder_to_the_model():
+def test_the_check_reorders_the_dance_to_the_model():
     d = dance_from([{"duration": 0.5, "velocity": [0, -1.0, 0]}], joints=("elbow", "shoulder", "waist"))
     model_q0 = SLEEP  # in the model's order
-    (v,) = check_dance_for_model(d, MODEL, model_q0)
+    (v,) = check(d, model_q0)
     assert v.joint == "shoulder"
     ok = dance_from([{"duration": 0.5, "velocity": [0.3]}], joints=("waist",))
-    p = validate_dance_for_model(ok, MODEL, model_q0)
+    verdict = check_dance_on_arm(ok, MODEL, model_q0)
+    p = verdict.raise_if_refused()
+    assert verdict.accepted and verdict.message == "" and verdict.dance.joints == NAMES
     assert p.joints == NAMES and p.q[-1, 0] == pytest.approx(0.15)
+    with pytest.raises(DanceError, match=r"unknown joint\(s\) 'gripper'"):
+        check_dance_on_arm(dance_from([{"duration": 0.5, "velocity": [0.3]}], joints=("gripper",)),
+                           MODEL, model_q0)
+
+
+def test_the_verdict_reports_the_closest_straight_arm_over_every_variant():
+    d = dance_from([{"name": "bend", "duration": 1.0, "velocity": [0, 0, -0.5, 0]}])
+    for servo in (None, ServoRamp("time", 300), ServoRamp.xs_sdk("time", 300)):
+        v = check_dance_on_arm(d, MODEL, SLEEP, servo=servo)
+        expected = min(p.measure_approach(elbow_distance).distance
+                       for p in (v.prediction, *v.prediction.variants))
+        assert v.closest_straight_arm.distance == pytest.approx(expected, abs=1e-12)
+    # without a truncation the elbow ends exactly 0.5 rad lower: 1.5 - 0.5 + 1.2341 from straight
+    assert check_dance_on_arm(d, MODEL, SLEEP).closest_straight_arm.distance == pytest.approx(
+        1.0 - Q3_STRAIGHT, abs=1e-9)
+
+
+def test_the_one_check_refuses_what_comes_too_close_to_the_straight_arm_by_its_threshold():
+    d = dance_from([{"name": "reach", "duration": 2.6, "velocity": [0, 0, -1.0, 0]}])
+    closest = 1.5 - 2.6 - Q3_STRAIGHT  # 0.1341 rad from straight, no ramp
+    v = check_dance_on_arm(d, MODEL, SLEEP)
+    assert [x.kind for x in v.violations] == ["singularity"]
+    assert v.closest_straight_arm.distance == pytest.approx(closest, abs=1e-9)
+    assert check_dance_on_arm(d, MODEL, SLEEP, singularity_threshold=0.13).accepted
+    with pytest.raises(ValueError, match="singularity_threshold must be >= 0"):
+        check_dance_on_arm(d, MODEL, SLEEP, singularity_threshold=-1.0)
 
 
 # ----------------------------------------------------------------------------- shipped dances
@@ -408,10 +446,9 @@ def documented_numbers(path: Path) -> tuple[dict[str, tuple[float, float]], floa
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_dances_are_safe_from_the_sleep_pose(path):
     d = load_dance(path, NAMES)
-    for tau in (0.0, 0.3):  # no ramp, and the Interbotix default 300 ms profile
-        assert check_dance(d, SLEEP, LOWER, UPPER, VMAX, singularity_measure=elbow_distance,
-                           accel_time_s=tau) == []
-    validate_dance_for_model(d, MODEL, SLEEP, singularity_measure=elbow_distance)
+    # no ramp, a plain 300 ms time profile, and xs_sdk's (with its goal truncation)
+    for servo in (None, ServoRamp("time", 300), ServoRamp.xs_sdk("time", 300)):
+        assert check(d, SLEEP, servo=servo) == []
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
@@ -474,6 +511,8 @@ def test_shipped_dances_keep_the_gripper_above_its_sleep_height(path):
     assert heights.min() >= planar_heights(SLEEP)[2] - 1e-6
 
 
-def test_docstring_examples():
-    result = doctest.testmod(choreography)
-    assert result.attempted > 0 and result.failed == 0
+@pytest.mark.parametrize("module", [dance_package, model, parsing, prediction, checks],
+                         ids=lambda m: m.__name__)
+def test_docstring_examples(module):
+    result = doctest.testmod(module)
+    assert result.failed == 0 and (result.attempted > 0 or module is checks)

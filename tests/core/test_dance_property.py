@@ -17,9 +17,9 @@ import math
 import numpy as np
 import pytest
 
-from xsarm_twist.core.choreography import (
+from xsarm_twist.core.dance import (
     DanceError,
-    check_dance,
+    check_dance_on_arm,
     command_schedule,
     command_times,
     parse_dance,
@@ -106,8 +106,8 @@ def test_accepted_random_and_adversarial_dances_never_enter_the_margin():
         try:
             # dt = one period: ticks are samples and turning points are added, so a coarser
             # sampling sees the same extremes
-            violations = check_dance(dance, q0, LOWER, UPPER, VMAX, margin=MARGIN, servo=servo,
-                                     dt=1.0 / dance.rate_hz)
+            violations = check_dance_on_arm(dance, MODEL, q0, margin=MARGIN, servo=servo,
+                                            dt=1.0 / dance.rate_hz).violations
         except DanceError:
             continue  # an expression outside its domain: refused on load
         if violations:
@@ -157,7 +157,7 @@ def test_the_issue_attacks_are_refused_or_stay_out_of_the_margin(text, q0, accel
     dance = parse_dance(__import__("yaml").safe_load("joints: [waist, shoulder, elbow, wrist_angle]\n" + text))
     servo = ServoRamp.xs_sdk("time", accel)
     q0 = np.asarray(q0, dtype=float)
-    violations = check_dance(dance, q0, LOWER, UPPER, VMAX, margin=MARGIN, servo=servo)
+    violations = check_dance_on_arm(dance, MODEL, q0, margin=MARGIN, servo=servo).violations
     if "rate_hz: 1\n" in text:  # the spike is held for 1 s: 3 rad, far past the wrist's limit
         assert [v.kind for v in violations] == ["upper"]
     # Accepted or not, played through the filter it never enters the margin (both servo kinds).

@@ -11,8 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from xsarm_twist.core import expressions
-from xsarm_twist.core.expressions import (
+from xsarm_twist.core.dance import expressions
+from xsarm_twist.core.dance.expressions import (
     MAX_EXPONENT,
     MAX_LENGTH,
     Expression,

@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from xsarm_twist.core import safe_yaml
-from xsarm_twist.core.choreography import DanceError, load_dance, parse_dance_text
+from xsarm_twist.core.dance import DanceError, load_dance, parse_dance_text
 from xsarm_twist.core.safe_yaml import (
     MAX_YAML_BYTES,
     MAX_YAML_DEPTH,
@@ -136,15 +136,15 @@ def test_bad_scalars_give_clear_errors():
 
 
 def test_pure_python_and_libyaml_parsers_agree(monkeypatch):
-    from xsarm_twist.core import choreography
+    from xsarm_twist.core.dance import parsing
 
     texts = [p.read_text() for p in sorted(Path(__file__).resolve().parents[2].glob("*/*.yaml"))]
     assert len(texts) >= 6  # the shipped dances and configs
-    fast = [load_yaml(t, choreography._UniqueKeyLoader) for t in texts]
+    fast = [load_yaml(t, parsing._UniqueKeyLoader) for t in texts]
     monkeypatch.setattr(safe_yaml, "_CParser", None)
-    assert [load_yaml(t, choreography._UniqueKeyLoader) for t in texts] == fast
+    assert [load_yaml(t, parsing._UniqueKeyLoader) for t in texts] == fast
     with pytest.raises(YamlError, match="line 2, column 1: while constructing a mapping: duplicate key 'a'"):
-        load_yaml("a: 1\na: 2\n", choreography._UniqueKeyLoader)
+        load_yaml("a: 1\na: 2\n", parsing._UniqueKeyLoader)
 
 
 def test_long_numbers_are_refused_before_int():

@@ -62,6 +62,7 @@ from typing import Any
 
 import numpy as np
 
+from xsarm_twist.core.contract import LIMIT_MARGIN_RAD, SINGULARITY_THRESHOLD_RAD
 from xsarm_twist.sim import dynamixel as dxl
 
 __all__ = [
@@ -236,9 +237,9 @@ class SafetyConfig:
     lower: np.ndarray
     upper: np.ndarray
     vmax: np.ndarray
-    position_margin: float = 0.05
+    position_margin: float = LIMIT_MARGIN_RAD
     stale_timeout: float = 0.2
-    singularity_slowdown: float = 0.15
+    singularity_slowdown: float = SINGULARITY_THRESHOLD_RAD
     singularity_stop: float = 0.03
     max_accel: float | np.ndarray | None = None
     ramp_time: float | None = None

@@ -17,8 +17,8 @@ Example:
     >>> from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
     >>> d = parse_dance({"joints": ["elbow"], "segments": [{"duration": 1, "velocity": [-0.5]}]})
     >>> v = check_dance_on_arm(d, px100_model(), SLEEP_POSITIONS, servo=default_servo())
-    >>> v.accepted, round(v.closest_straight_arm.distance, 2)  # xs_sdk truncates 0.5 to 0.4796 rad/s
-    (True, 2.25)
+    >>> v.accepted, round(v.closest_straight_arm.distance, 2)  # elbow 1.5 - 0.5 rad, 2.23 from straight
+    (True, 2.23)
 """
 
 from xsarm_twist.core.dance.checks import (
