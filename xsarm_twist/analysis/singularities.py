@@ -22,10 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
+from xsarm_twist.core.dance import default_servo
 from xsarm_twist.core.kinematics import elbow_singular_angle, manipulability
 from xsarm_twist.core.model import SLEEP_POSITIONS, RobotModel
-from xsarm_twist.core.dance import default_servo
 from xsarm_twist.core.safety import ServoRamp
+
+#: The servo ramp ``dance --check`` assumes, and the commander reads from the simulated arm.
+COMMANDER_SERVO = default_servo()
 
 __all__ = ["ManipulabilityMap", "DancePass", "manipulability_map", "singular_elbow_angles", "dance_passes"]
 
@@ -122,7 +125,7 @@ def manipulability_map(model: RobotModel, wrist: float = 0.0, n: int = 161, wais
 
 
 def dance_passes(model: RobotModel, files: Sequence[str | Path], q0: Sequence[float] = SLEEP_POSITIONS,
-                 dt: float = 0.002, servo: ServoRamp | None = default_servo()) -> list[DancePass]:
+                 dt: float = 0.002, servo: ServoRamp | None = COMMANDER_SERVO) -> list[DancePass]:
     """Check each dance from ``q0`` as the commander does and find its closest approach to the straight arm.
 
     Args:

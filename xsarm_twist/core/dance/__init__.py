@@ -43,7 +43,13 @@ from xsarm_twist.core.dance.model import (
     command_schedule,
     command_times,
 )
-from xsarm_twist.core.dance.parsing import MAX_FILE_BYTES, MAX_SEGMENTS, load_dance, parse_dance, parse_dance_text
+from xsarm_twist.core.dance.parsing import (
+    MAX_FILE_BYTES,
+    MAX_SEGMENTS,
+    load_dance,
+    parse_dance,
+    parse_dance_text,
+)
 from xsarm_twist.core.dance.prediction import Approach, Prediction, predict_trajectory
 
 __all__ = [

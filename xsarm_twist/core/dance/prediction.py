@@ -9,7 +9,6 @@ configuration; :mod:`xsarm_twist.core.dance.checks` turns it into a verdict.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass

@@ -1,4 +1,4 @@
-"""Tests of dance files: parsing, timing, prediction, and refusal of unsafe dances."""
+"""Tests of the dance package: the model, parsing, prediction, and the one pre-flight check."""
 
 from __future__ import annotations
 
@@ -17,18 +17,21 @@ from xsarm_twist.core.dance import (
     DanceError,
     DanceRefused,
     check_dance_on_arm,
+    checks,
     command_schedule,
     command_times,
     load_dance,
+    model,
     parse_dance,
     parse_dance_text,
+    parsing,
     predict_trajectory,
+    prediction,
 )
-from xsarm_twist.core.dance import checks, model, parsing, prediction
 from xsarm_twist.core.model import px100_model
 from xsarm_twist.core.safety import ServoRamp
 
-DANCES = Path(__file__).resolve().parents[2] / "dances"
+DANCES = Path(__file__).resolve().parents[3] / "dances"
 SHIPPED = sorted(DANCES.glob("*.yaml"))
 OUR_OWN = [p for p in SHIPPED if p.stem != "handout"]
 
