@@ -58,7 +58,7 @@ class Prediction:
         servo: The servo ramp the prediction was made with, or None (no ramp).
         variants: Further predictions of the same dance from the same start with other servo
             details (e.g. without the goal truncation), checked too; see
-            :func:`validate_dance_on_arm`.
+            :func:`xsarm_twist.core.dance.check_dance_on_arm`.
     """
 
     dance: Dance
