@@ -219,18 +219,28 @@ def test_robot_description_is_latched_and_static_tf_is_stamped_on_the_sim_clock(
 
     from xsarm_twist.ros.state_publisher import DESCRIPTION_QOS
 
+    # a robot name of its own: /tf and /tf_static are shared by every process on the domain, and
+    # only this test's frames may count
+    robot = "latched_rd"
     with ros_context() as ctx, fast_runner(ctx) as runner:
-        _start(runner, "ideal")
+        runner.add(ArmSimNode(namespace=robot, **runner.node_kwargs(profile="ideal", robot_name=robot)))
+        runner.add(StatePublisherNode(namespace=robot, **runner.node_kwargs(robot_name=robot)))
         run_sim_until(runner, lambda: False, 0.5)
         late = runner.add(Probe("late_viewer", **runner.node_kwargs()))
-        late.watch(String, "/px100/robot_description", DESCRIPTION_QOS)
+        late.watch(String, f"/{robot}/robot_description", DESCRIPTION_QOS)
         late.watch(TFMessage, "/tf_static", TF_STATIC_QOS)
         late.watch(TFMessage, "/tf")
-        assert run_sim_until(runner, lambda: late.received["/px100/robot_description"] and late.received["/tf"],
-                             1.0, wall_s=10)
-        text = late.received["/px100/robot_description"][-1].data
-        assert text == px100_description("px100")  # the shipped URDF, its links named px100/...
-        # the last static message carries a stamp of the simulated clock, the time base of /tf
-        static_ns = stamp_to_ns(late.received["/tf_static"][-1].transforms[0].header.stamp)
-        tf_ns = stamp_to_ns(late.received["/tf"][-1].transforms[0].header.stamp)
-        assert SIM_START_NS <= static_ns <= tf_ns < SIM_START_NS + int(10e9)
+
+        def ours(topic):
+            return [m for m in late.received[topic] if m.transforms[0].child_frame_id.startswith(f"{robot}/")]
+
+        assert run_sim_until(runner, lambda: late.received[f"/{robot}/robot_description"] and ours("/tf")
+                             and ours("/tf_static"), 1.0, wall_s=10)
+        text = late.received[f"/{robot}/robot_description"][-1].data
+        assert text == px100_description(robot)  # the shipped URDF, its links named <robot>/...
+        # every static message carries a stamp of the simulated clock, the time base of /tf (the
+        # first is published once the runner has taken the clock over, not at construction)
+        static_ns = [stamp_to_ns(m.transforms[0].header.stamp) for m in ours("/tf_static")]
+        tf_ns = stamp_to_ns(ours("/tf")[-1].transforms[0].header.stamp)
+        assert SIM_START_NS <= tf_ns < SIM_START_NS + int(10e9)
+        assert static_ns and all(SIM_START_NS <= t <= tf_ns for t in static_ns), (static_ns, tf_ns)

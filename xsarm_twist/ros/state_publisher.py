@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 from geometry_msgs.msg import TransformStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -161,11 +162,19 @@ class StatePublisherNode(Node):
         self.description_pub.publish(String(data=description))
         self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
         self._static_sim_time: bool | None = None  # the clock kind of the last /tf_static
-        self._publish_static()
+        # Published from the first executor turn rather than here: whoever runs the node (the
+        # lock-stepped runner, use_sim_time) has set its clock by then, so the first /tf_static
+        # already carries the stamp of the clock /tf will use.
+        self._static_timer = self.create_timer(0.0, self._first_static, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"publishing {len(self.tree.moving)} moving joints on /tf (cap {self.publish_frequency:g} Hz) "
             f"and {len(self.tree.fixed)} fixed on /tf_static"
         )
+
+    def _first_static(self) -> None:
+        self._static_timer.cancel()
+        if self._static_sim_time is None:
+            self._publish_static()
 
     def _publish_static(self) -> None:
         """Publish the fixed joints, stamped from the node clock (deferred while it reads 0)."""
