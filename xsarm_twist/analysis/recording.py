@@ -33,11 +33,12 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.tf_graph import TransformItem, stamp_to_ns, tf_message_items
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: The recorder's metadata record (see :mod:`xsarm_twist.ros.recorder`).
-METADATA_NAME = "xsarm_twist"
+METADATA_NAME = contract.METADATA_NAME
 #: Names accepted by ``read_recording(require=...)``.
 REQUIRABLE = ("joint_states", "tf", "tf_static", "phases", "monitor")
 #: Largest uncompressed chunk read [bytes]. Writers cut chunks at about 1 MB (ros2 bag: 768 KiB,
@@ -191,33 +192,16 @@ class Recording:
 
 
 # ------------------------------------------------------------------------------------- reading
+#: The roles the reader decodes (a subset of :data:`xsarm_twist.core.contract.RUN_TOPICS`).
+_READ_ROLES = ("joint_states", "tf", "tf_static", "phases", "measured", "jacobian", "error", "end_eff_vel", "vel_err")
+
+
 def _topic_names(robot: str) -> dict[str, str]:
-    ns = f"/{robot}"
-    return {
-        "joint_states": f"{ns}/joint_states",
-        "tf": "/tf",
-        "tf_static": "/tf_static",
-        "phases": f"{ns}/dance/phase",
-        "measured": f"{ns}/twist/measured",
-        "jacobian": f"{ns}/twist/jacobian",
-        "error": f"{ns}/twist/error",
-        "end_eff_vel": "/end_eff_vel",
-        "vel_err": "/vel_err",
-    }
+    return {role: contract.run_topics(f"/{robot}")[role][0] for role in _READ_ROLES}
 
 
 #: The message type each decoded role must have (short forms ``pkg/Type`` are accepted too).
-_EXPECTED_TYPES = {
-    "joint_states": "sensor_msgs/msg/JointState",
-    "tf": "tf2_msgs/msg/TFMessage",
-    "tf_static": "tf2_msgs/msg/TFMessage",
-    "phases": "std_msgs/msg/String",
-    "measured": "geometry_msgs/msg/TwistStamped",
-    "jacobian": "geometry_msgs/msg/TwistStamped",
-    "error": "geometry_msgs/msg/TwistStamped",
-    "end_eff_vel": "geometry_msgs/msg/Twist",
-    "vel_err": "geometry_msgs/msg/Twist",
-}
+_EXPECTED_TYPES = {role: contract.TOPIC_TYPES[contract.RUN_TOPICS[role]] for role in _READ_ROLES}
 _MONITOR_ROLES = ("measured", "jacobian", "error", "end_eff_vel", "vel_err")
 
 

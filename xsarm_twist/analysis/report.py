@@ -37,6 +37,7 @@ from jinja2 import Environment, StrictUndefined
 from markupsafe import Markup
 
 from xsarm_twist.analysis.metrics import TwistSeries, format_percent
+from xsarm_twist.core import contract
 from xsarm_twist.core.model import RobotModel, px100_model
 
 __all__ = ["write_report", "interpret", "SECTIONS", "ReportWorker", "static_parts", "ESTIMATOR_LABELS"]
@@ -332,26 +333,31 @@ def _ms(x: float, digits: int) -> str:
     return f"{1e3 * x:.{digits}f}"
 
 
+#: What each topic of a run is for, by its role in :data:`xsarm_twist.core.contract.RUN_TOPICS`.
+_WHY = {
+    "joint_states": "q of every joint by name (the driver's topic; velocities on the real arm only)",
+    "tf": "moving transforms from the state publisher: the ground-truth pose samples",
+    "tf_static": "fixed transforms (world → base, gripper frames), latched",
+    "joint_group": "velocity commands to the arm group (the driver's interface)",
+    "end_eff_vel": "measured twist, geometry_msgs/Twist as the handout names it",
+    "vel_err": "measured − Jacobian twist, as the handout names it",
+    "measured": "the same with a header: stamp = the estimate's instant, frame_id = world",
+    "jacobian": "J_s q̇ at that instant, stamped",
+    "error": "their difference, stamped",
+    "ee_point_velocity": "ṗ, the end-effector point's velocity [m/s] (not v_s, pitfall 12)",
+    "manipulability": "Yoshikawa measure, condition number, straight-arm distance [rad]",
+    "phases": "the dance segment now playing, for per-phase statistics",
+}
+
+
 def _why(robot: str) -> dict[str, str]:
-    return {
-        f"/{robot}/joint_states": "q of every joint by name (the driver's topic; velocities on the real arm only)",
-        "/tf": "moving transforms from the state publisher: the ground-truth pose samples",
-        "/tf_static": "fixed transforms (world → base, gripper frames), latched",
-        f"/{robot}/commands/joint_group": "velocity commands to the arm group (the driver's interface)",
-        "/end_eff_vel": "measured twist, geometry_msgs/Twist as the handout names it",
-        "/vel_err": "measured − Jacobian twist, as the handout names it",
-        f"/{robot}/twist/measured": "the same with a header: stamp = the estimate's instant, frame_id = world",
-        f"/{robot}/twist/jacobian": "J_s q̇ at that instant, stamped",
-        f"/{robot}/twist/error": "their difference, stamped",
-        f"/{robot}/ee_point_velocity": "ṗ, the end-effector point's velocity [m/s] (not v_s, pitfall 12)",
-        f"/{robot}/manipulability": "Yoshikawa measure, condition number, straight-arm distance [rad]",
-        f"/{robot}/dance/phase": "the dance segment now playing, for per-phase statistics",
-    }
+    return {topic: _WHY[role] for role, (topic, _) in contract.run_topics(f"/{robot}").items()}
 
 
 def _topics(rec, timing: dict) -> list[dict]:
     why = _why(rec.robot)
-    rates = {f"/{rec.robot}/joint_states": timing.get("joint_states"), "/tf": timing.get("tf")}
+    topics = contract.run_topics(f"/{rec.robot}")
+    rates = {topics["joint_states"][0]: timing.get("joint_states"), topics["tf"][0]: timing.get("tf")}
     rows = []
     for topic, n in sorted(rec.topics.items()):
         r = rates.get(topic)
@@ -683,13 +689,12 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
     if sweep is None:
         sweep = summary.get("sweep")
 
-    from xsarm_twist.core.comparison import NEAR_SINGULAR_RAD
     from xsarm_twist.core.safety import SafetyConfig
 
     fields = SafetyConfig.__dataclass_fields__
     thresholds = {"safety filter slows down": float(fields["singularity_slowdown"].default),
                   "safety filter stops": float(fields["singularity_stop"].default),
-                  "monitor flags near-singular": NEAR_SINGULAR_RAD}
+                  "monitor flags near-singular": contract.NEAR_SINGULAR_RAD}
     error_series = {est: main, **({"classroom_timer": timer} if timer is not None and len(timer) else {})}
     specs = [
         ("plot_twist_components", (main, str(out / "twist.png"), phases, origin), {},

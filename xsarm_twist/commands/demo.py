@@ -18,8 +18,9 @@ import time
 from pathlib import Path
 
 from xsarm_twist.commands.common import add_twist_options, input_file, local_dds_for_demo, output_dir, rate_hz
+from xsarm_twist.core import contract
 
-PROFILES = ("hardware", "interbotix-sim", "ideal")
+PROFILES = contract.PROFILE_NAMES
 
 
 def _description() -> str:

@@ -21,6 +21,7 @@ from xsarm_twist.commands.common import (
     ros_parameter_names,
     run_seconds,
 )
+from xsarm_twist.core import contract
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -29,7 +30,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="run the embedded PX100 simulator (xs_sdk + robot_state_publisher contracts)",
         description=__doc__.splitlines()[0].split(": ", 1)[1] + " " + " ".join(__doc__.splitlines()[2:5]),
     )
-    p.add_argument("--profile", choices=("hardware", "interbotix-sim", "ideal"), default="hardware",
+    p.add_argument("--profile", choices=contract.PROFILE_NAMES, default="hardware",
                    help="servo model profile (default: hardware)")
     p.add_argument("--fast", action="store_true",
                    help="drive /clock faster than real time (clients must use use_sim_time)")

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.estimators import ESTIMATORS, TwistEstimator
 from xsarm_twist.core.kinematics import fk_and_jacobian_space, straight_arm_distance
 from xsarm_twist.core.lie import ANG, LIN, adjoint, inverse_se3
@@ -44,7 +45,7 @@ QDOT_SOURCES = ("positions", "measured", "auto")
 #: the servos' 0.229 rpm velocity resolution (docs/method.md, pitfall 10).
 DEFAULT_QDOT_SOURCE = "positions"
 #: Below this straight-arm distance [rad] a comparison is flagged as near-singular.
-NEAR_SINGULAR_RAD = 0.05
+NEAR_SINGULAR_RAD = contract.NEAR_SINGULAR_RAD
 #: A joint position beyond this magnitude [rad] (16 turns) is no arm's: the state is refused.
 MAX_ABS_JOINT_POSITION = 100.0
 #: A joint velocity beyond this magnitude [rad/s] (955 rpm) is no arm's: the state is refused.

@@ -62,9 +62,71 @@ TWIST_MEASURED = "twist/measured"
 TWIST_JACOBIAN = "twist/jacobian"
 TWIST_ERROR = "twist/error"
 EE_POINT_VELOCITY = "ee_point_velocity"
+#: One per joint: ``twist/contribution/<joint>``, column j of J_s times q̇_j.
+TWIST_CONTRIBUTION = "twist/contribution"
 MANIPULABILITY = "manipulability"
 #: The commander's current segment (std_msgs/String, transient local).
 DANCE_PHASE = "dance/phase"
+
+#: The message type of every topic above, by its name in this module (``pkg/msg/Type``).
+TOPIC_TYPES = {
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    JOINT_GROUP_COMMAND: "interbotix_xs_msgs/msg/JointGroupCommand",
+    TF: "tf2_msgs/msg/TFMessage",
+    TF_STATIC: "tf2_msgs/msg/TFMessage",
+    HANDOUT_TWIST: "geometry_msgs/msg/Twist",
+    HANDOUT_ERROR: "geometry_msgs/msg/Twist",
+    TWIST_MEASURED: "geometry_msgs/msg/TwistStamped",
+    TWIST_JACOBIAN: "geometry_msgs/msg/TwistStamped",
+    TWIST_ERROR: "geometry_msgs/msg/TwistStamped",
+    EE_POINT_VELOCITY: "geometry_msgs/msg/Vector3Stamped",
+    MANIPULABILITY: "std_msgs/msg/Float64MultiArray",
+    DANCE_PHASE: "std_msgs/msg/String",
+}
+#: The topics of a run as the recorder records them, in its order: role -> name in this module.
+RUN_TOPICS = {
+    "joint_states": JOINT_STATES,
+    "joint_group": JOINT_GROUP_COMMAND,
+    "tf": TF,
+    "tf_static": TF_STATIC,
+    "end_eff_vel": HANDOUT_TWIST,
+    "vel_err": HANDOUT_ERROR,
+    "measured": TWIST_MEASURED,
+    "jacobian": TWIST_JACOBIAN,
+    "error": TWIST_ERROR,
+    "ee_point_velocity": EE_POINT_VELOCITY,
+    "manipulability": MANIPULABILITY,
+    "phases": DANCE_PHASE,
+}
+_HANDOUT_TOPICS = (HANDOUT_TWIST, HANDOUT_ERROR)
+
+
+def resolve_topic(name: str, arm_ns: str, node_ns: str = "/") -> str:
+    """The absolute name of one of the topics above.
+
+    Args:
+        name: A topic name of this module (``JOINT_STATES``, ``TF``, ``HANDOUT_ERROR``, ...).
+        arm_ns: The arm's absolute namespace without a trailing ``/`` (``/px100``, ``/arm1``).
+        node_ns: The monitor's namespace, for the handout's outputs (``/`` gives ``/vel_err``).
+
+    >>> resolve_topic(JOINT_STATES, "/px100"), resolve_topic(TF, "/px100"), resolve_topic(HANDOUT_ERROR, "/px100")
+    ('/px100/joint_states', '/tf', '/vel_err')
+    """
+    if name.startswith("/"):
+        return name
+    if name in _HANDOUT_TOPICS:
+        return f"{node_ns.rstrip('/')}/{name}"
+    return f"{arm_ns}/{name}"
+
+
+def run_topics(arm_ns: str, node_ns: str = "/") -> dict[str, tuple[str, str]]:
+    """``{role: (absolute topic, message type)}`` of a twist-monitor run, in the recorder's order.
+
+    >>> run_topics("/px100")["joint_states"]
+    ('/px100/joint_states', 'sensor_msgs/msg/JointState')
+    """
+    return {role: (resolve_topic(name, arm_ns, node_ns), TOPIC_TYPES[name]) for role, name in RUN_TOPICS.items()}
+
 
 #: The name of the MCAP metadata record our recorder writes and our reader looks for.
 METADATA_NAME = "xsarm_twist"
@@ -84,3 +146,5 @@ NEAR_SINGULAR_RAD = 0.05
 STALE_TIMEOUT_S = 0.2
 #: The commander repeats an unchanged command this often [s]; a supervisor's timeout must exceed it.
 KEEPALIVE_S = 0.2
+#: The supervisor zeroes a group whose nonzero command has not been repeated for this long [s].
+SUPERVISOR_TIMEOUT_S = 0.5

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import contract
 from .px100_closed_form import PlanarArmGeometry, planar_geometry_from_screws
 from .urdf import Urdf, UrdfError
 
@@ -50,9 +51,9 @@ __all__ = [
     "px100_model",
 ]
 
-PX100_BASE_FRAME = "px100/base_link"
-PX100_EE_FRAME = "px100/ee_gripper_link"
-PX100_WORLD_FRAME = "world"
+PX100_BASE_FRAME = contract.base_frame("px100")
+PX100_EE_FRAME = contract.ee_frame("px100")
+PX100_WORLD_FRAME = contract.WORLD_FRAME
 PX100_JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist_angle")
 SLEEP_POSITIONS = (0.0, -1.88, 1.5, 0.8)
 """PX100 arm sleep pose [rad] (Interbotix px100.yaml ``sleep_positions``, arm joints only)."""

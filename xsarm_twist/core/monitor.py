@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.comparison import (
     DEFAULT_QDOT_SOURCE,
     ClassroomComparator,
@@ -37,15 +38,15 @@ from xsarm_twist.core.comparison import (
     TwistComparator,
 )
 from xsarm_twist.core.estimators import ESTIMATORS
-from xsarm_twist.core.model import PX100_WORLD_FRAME, RobotModel
+from xsarm_twist.core.model import RobotModel
 from xsarm_twist.core.tf_graph import TfError, TfGraph, TransformItem
 from xsarm_twist.core.urdf import Urdf, UrdfError
 from xsarm_twist.resources import data_path
 
 #: The robot's default name; its frames are ``<robot>/...``.
-DEFAULT_ROBOT = "px100"
+DEFAULT_ROBOT = contract.DEFAULT_ROBOT
 #: The fixed frame the twists are expressed in (the model's).
-WORLD_FRAME = PX100_WORLD_FRAME
+WORLD_FRAME = contract.WORLD_FRAME
 #: The estimator the monitor uses unless told otherwise.
 DEFAULT_ESTIMATOR = "log_midpoint"
 #: The classroom method's timer period and fixed dt [s] (the handout's 10 Hz).
@@ -58,12 +59,12 @@ _URDF_PREFIX = "px100/"
 
 def ee_frame_of(robot: str = DEFAULT_ROBOT) -> str:
     """The end-effector frame of robot ``robot`` (the handout's ``ee_gripper_link``)."""
-    return f"{robot}/ee_gripper_link"
+    return contract.ee_frame(robot)
 
 
 def base_frame_of(robot: str = DEFAULT_ROBOT) -> str:
     """The base frame of robot ``robot``."""
-    return f"{robot}/base_link"
+    return contract.base_frame(robot)
 
 
 def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, str]:

@@ -68,6 +68,7 @@ from interbotix_xs_msgs.srv import MotorGains, OperatingModes, Reboot, RegisterV
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
@@ -152,7 +153,7 @@ class ArmSimNode(Node):
         self._throttle = Throttle(self)
         self.stop_events: list = []
         ns = self.arm_ns  # every name of the xs_sdk contract is under it
-        self.pub = quiet_publisher(self, JointState, f"{ns}/joint_states", STATE_QOS)
+        self.pub = quiet_publisher(self, JointState, f"{ns}/{contract.JOINT_STATES}", STATE_QOS)
         self.create_subscription(JointGroupCommand, f"{ns}/commands/joint_group", self._on_group, STATE_QOS)
         self.create_subscription(JointSingleCommand, f"{ns}/commands/joint_single", self._on_single, STATE_QOS)
         self.create_subscription(

@@ -50,6 +50,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.choreography import (
     DanceError,
     command_schedule,
@@ -96,10 +97,10 @@ class DanceCommanderNode(Node):
         self.switch_modes = bool(declare(self, "switch_modes", False))
         self.mode_config = declare(self, "mode_config", "") or str(data_path("config", "modes_velocity.yaml"))
         self.margin = float(declare(self, "limit_margin", 0.05))
-        self.stale_timeout = float(declare(self, "stale_timeout_s", 0.2))
+        self.stale_timeout = float(declare(self, "stale_timeout_s", contract.STALE_TIMEOUT_S))
         self.start_delay = float(declare(self, "start_delay_s", 0.0))
         self.wait_timeout = float(declare(self, "wait_for_state_s", 10.0))
-        self.keepalive = float(declare(self, "keepalive_s", 0.2))
+        self.keepalive = float(declare(self, "keepalive_s", contract.KEEPALIVE_S))
         self.tolerance = float(declare(self, "prediction_tolerance_rad", 0.1))
         self.check_period = float(declare(self, "state_check_period_s", 0.02))
         self.max_lag_periods = float(declare(self, "max_tick_lag_periods", 3.0))

@@ -36,6 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from tf2_msgs.msg import TFMessage
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, ROUTINE_SKIPS, Comparison, NoComparison, Skip
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.monitor import (  # noqa: F401 - arm_chain_parents and STALE_S re-exported
@@ -87,7 +88,7 @@ class TwistMonitorNode(Node):
         self.estimator = declare(self, "estimator", DEFAULT_ESTIMATOR)
         self.qdot_source = declare(self, "qdot_source", DEFAULT_QDOT_SOURCE)
         self.classroom_period = float(declare(self, "classroom_period", CLASSROOM_PERIOD_S))
-        self.singular_warn = float(declare(self, "singular_warn_rad", 0.05))
+        self.singular_warn = float(declare(self, "singular_warn_rad", contract.NEAR_SINGULAR_RAD))
         #: With parameter measure_latency: per TF message that completed a comparison, the times
         #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
         self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None
@@ -106,20 +107,20 @@ class TwistMonitorNode(Node):
 
         ns = arm_namespace(self, self.robot)  # /<robot> in the root namespace, else the node's own
         # the handout's names, relative: /end_eff_vel and /vel_err in the root namespace
-        self.pub_end_eff_vel = quiet_publisher(self, Twist, "end_eff_vel", OUTPUT_QOS)
-        self.pub_vel_err = quiet_publisher(self, Twist, "vel_err", OUTPUT_QOS)
-        self.pub_measured = quiet_publisher(self, TwistStamped, f"{ns}/twist/measured", OUTPUT_QOS)
-        self.pub_jacobian = quiet_publisher(self, TwistStamped, f"{ns}/twist/jacobian", OUTPUT_QOS)
-        self.pub_error = quiet_publisher(self, TwistStamped, f"{ns}/twist/error", OUTPUT_QOS)
-        self.pub_pdot = quiet_publisher(self, Vector3Stamped, f"{ns}/ee_point_velocity", OUTPUT_QOS)
-        self.pub_manip = quiet_publisher(self, Float64MultiArray, f"{ns}/manipulability", OUTPUT_QOS)
+        self.pub_end_eff_vel = quiet_publisher(self, Twist, contract.HANDOUT_TWIST, OUTPUT_QOS)
+        self.pub_vel_err = quiet_publisher(self, Twist, contract.HANDOUT_ERROR, OUTPUT_QOS)
+        self.pub_measured = quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_MEASURED}", OUTPUT_QOS)
+        self.pub_jacobian = quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_JACOBIAN}", OUTPUT_QOS)
+        self.pub_error = quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_ERROR}", OUTPUT_QOS)
+        self.pub_pdot = quiet_publisher(self, Vector3Stamped, f"{ns}/{contract.EE_POINT_VELOCITY}", OUTPUT_QOS)
+        self.pub_manip = quiet_publisher(self, Float64MultiArray, f"{ns}/{contract.MANIPULABILITY}", OUTPUT_QOS)
         self.pub_contrib = {
-            j: quiet_publisher(self, TwistStamped, f"{ns}/twist/contribution/{j}", OUTPUT_QOS)
+            j: quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_CONTRIBUTION}/{j}", OUTPUT_QOS)
             for j in self.joint_names
         }
-        self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
-        self.create_subscription(TFMessage, "/tf", self._on_tf, TF_QOS)
-        self.create_subscription(TFMessage, "/tf_static", self._on_tf_static, TF_STATIC_QOS)
+        self.create_subscription(JointState, f"{ns}/{contract.JOINT_STATES}", self._on_joint_state, STATE_QOS)
+        self.create_subscription(TFMessage, contract.TF, self._on_tf, TF_QOS)
+        self.create_subscription(TFMessage, contract.TF_STATIC, self._on_tf_static, TF_STATIC_QOS)
         self.get_logger().info(
             f"twist monitor: {self.world_frame} <- {self.ee_frame}, estimator {self.estimator}, "
             f"qdot from {self.qdot_source}; joint states from {ns}/joint_states; publishing "

@@ -36,18 +36,18 @@ from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
 from xsarm_twist.analysis.bag_metadata import write_bag_metadata
+from xsarm_twist.core import contract
 from xsarm_twist.ros.msgdefs import message_definition, type_name_of
 from xsarm_twist.ros.node_utils import (
     OUTPUT_QOS,
     TF_STATIC_QOS,
     Throttle,
     arm_prefix,
-    in_namespace,
     quiet_subscription,
 )
 
 #: Name of the MCAP metadata record this recorder writes.
-METADATA_NAME = "xsarm_twist"
+METADATA_NAME = contract.METADATA_NAME
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 #: Every topic other than /tf_static: reliable, volatile, deep enough not to drop a burst.
 RECORD_QOS = OUTPUT_QOS
@@ -56,7 +56,19 @@ FLUSH_PERIOD_S = 0.2
 """Default longest wall time between two flushes of the file [s]: what a SIGKILL can lose."""
 
 
-def default_topics(robot: str = "px100", namespace: str = "/") -> dict[str, type]:
+_MESSAGE_CLASSES = {
+    "sensor_msgs/msg/JointState": JointState,
+    "interbotix_xs_msgs/msg/JointGroupCommand": JointGroupCommand,
+    "tf2_msgs/msg/TFMessage": TFMessage,
+    "geometry_msgs/msg/Twist": Twist,
+    "geometry_msgs/msg/TwistStamped": TwistStamped,
+    "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
+    "std_msgs/msg/Float64MultiArray": Float64MultiArray,
+    "std_msgs/msg/String": String,
+}
+
+
+def default_topics(robot: str = contract.DEFAULT_ROBOT, namespace: str = "/") -> dict[str, type]:
     """The topics of a twist-monitor run (topic → message class), as the nodes name them.
 
     Args:
@@ -65,21 +77,8 @@ def default_topics(robot: str = "px100", namespace: str = "/") -> dict[str, type
             handout's ``/end_eff_vel``; ``/arm1`` gives ``/arm1/joint_states`` and ``/arm1/end_eff_vel``
             (:func:`xsarm_twist.ros.node_utils.arm_prefix`).
     """
-    ns = arm_prefix(namespace, robot)
-    return {
-        f"{ns}/joint_states": JointState,
-        f"{ns}/commands/joint_group": JointGroupCommand,
-        "/tf": TFMessage,
-        "/tf_static": TFMessage,
-        in_namespace(namespace, "end_eff_vel"): Twist,
-        in_namespace(namespace, "vel_err"): Twist,
-        f"{ns}/twist/measured": TwistStamped,
-        f"{ns}/twist/jacobian": TwistStamped,
-        f"{ns}/twist/error": TwistStamped,
-        f"{ns}/ee_point_velocity": Vector3Stamped,
-        f"{ns}/manipulability": Float64MultiArray,
-        f"{ns}/dance/phase": String,
-    }
+    return {name: _MESSAGE_CLASSES[type_name]
+            for name, type_name in contract.run_topics(arm_prefix(namespace, robot), namespace).values()}
 
 
 DEFAULT_TOPICS: dict[str, type] = default_topics()
@@ -191,7 +190,7 @@ class RecorderNode(Node):
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         for topic, cls in self.topics.items():
-            qos = TF_STATIC_QOS if topic == "/tf_static" else RECORD_QOS
+            qos = TF_STATIC_QOS if topic == contract.TF_STATIC else RECORD_QOS
             quiet_subscription(self, cls, topic, partial(self._on_message, topic), qos, raw=True)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.path}")
 
@@ -205,7 +204,7 @@ class RecorderNode(Node):
             except Exception:  # graph query unavailable: the subscription's own profile is the best guess
                 offered = []
             if not offered:
-                offered = [TF_STATIC_QOS if topic == "/tf_static" else RECORD_QOS]
+                offered = [TF_STATIC_QOS if topic == contract.TF_STATIC else RECORD_QOS]
             channel_id = self._writer.register_channel(
                 topic,
                 "cdr",

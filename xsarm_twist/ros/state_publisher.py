@@ -32,6 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.lie import quaternion_xyzw_from_rotation
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import px100_description
@@ -154,12 +155,12 @@ class StatePublisherNode(Node):
         self._reuse: dict[str, TransformStamped] = {}
         self._tf_msg = TFMessage()
         self._throttle = Throttle(self)
-        self.tf_pub = quiet_publisher(self, TFMessage, "/tf", TF_QOS)
-        self.tf_static_pub = quiet_publisher(self, TFMessage, "/tf_static", TF_STATIC_QOS)
+        self.tf_pub = quiet_publisher(self, TFMessage, contract.TF, TF_QOS)
+        self.tf_static_pub = quiet_publisher(self, TFMessage, contract.TF_STATIC, TF_STATIC_QOS)
         ns = arm_namespace(self, self.robot)
         self.description_pub = self.create_publisher(String, f"{ns}/robot_description", DESCRIPTION_QOS)
         self.description_pub.publish(String(data=description))
-        self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
+        self.create_subscription(JointState, f"{ns}/{contract.JOINT_STATES}", self._on_joint_state, STATE_QOS)
         self._static_sim_time: bool | None = None  # the clock kind of the last /tf_static
         self._publish_static()
         self.get_logger().info(

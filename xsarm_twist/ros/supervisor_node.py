@@ -30,6 +30,7 @@ from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand, JointT
 from interbotix_xs_msgs.srv import RobotInfo
 from rclpy.node import Node
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.command_watchdog import CommandWatchdog, Decision
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, run_node
 
@@ -44,7 +45,7 @@ class SupervisorNode(Node):
         super().__init__("arm_supervisor", **kwargs)
         robot = str(declare(self, "robot_name", "px100"))
         self.group = str(declare(self, "group", "arm"))
-        timeout = float(declare(self, "timeout_s", 0.5))
+        timeout = float(declare(self, "timeout_s", contract.SUPERVISOR_TIMEOUT_S))
         rate = float(declare(self, "check_rate_hz", 50.0))
         if not (math.isfinite(timeout) and timeout > 0):
             raise ValueError(f"timeout_s must be finite and > 0 [s], got {timeout!r}")

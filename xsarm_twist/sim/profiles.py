@@ -17,6 +17,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from xsarm_twist.core import contract
+
 __all__ = ["SimProfile", "PROFILES", "get_profile"]
 
 
@@ -75,9 +77,10 @@ class SimProfile:
                 raise ValueError(f"SimProfile.{field_name} out of range: {value!r}")
 
 
+_HARDWARE, _INTERBOTIX_SIM, _IDEAL = contract.PROFILE_NAMES
 PROFILES: dict[str, SimProfile] = {
-    "hardware": SimProfile(
-        name="hardware",
+    _HARDWARE: SimProfile(
+        name=_HARDWARE,
         rate_hz=100.0,
         report_velocity=True,
         report_effort=True,
@@ -91,8 +94,8 @@ PROFILES: dict[str, SimProfile] = {
         substep_s=0.001,
         supports_current_modes=False,
     ),
-    "interbotix-sim": SimProfile(
-        name="interbotix-sim",
+    _INTERBOTIX_SIM: SimProfile(
+        name=_INTERBOTIX_SIM,
         rate_hz=30.0,
         report_velocity=False,
         report_effort=False,
@@ -105,8 +108,8 @@ PROFILES: dict[str, SimProfile] = {
         stamp_jitter_s=0.0,
         substep_s=1.0 / 30.0,
     ),
-    "ideal": SimProfile(
-        name="ideal",
+    _IDEAL: SimProfile(
+        name=_IDEAL,
         rate_hz=100.0,
         report_velocity=True,
         report_effort=False,
