@@ -202,7 +202,6 @@ def test_outside_ros_only_commands_still_require_ros_packages():
     assert offenders <= {m for m in layer_modules("commands")}, offenders
 
 
-@pytest.mark.xfail(strict=True, reason="commands still import rclpy; issue 10 part 2")
 def test_only_the_ros_layer_requires_ros_packages():
     outside = {m: required_ros(m) for m in MODULES if not m.startswith(f"{PACKAGE}.ros")}
     assert {m: pkgs for m, pkgs in outside.items() if pkgs} == {}

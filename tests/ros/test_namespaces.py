@@ -21,10 +21,11 @@ from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import cli as cli_module
-from xsarm_twist.commands.common import node_parameters, ros_parameter_names, split_ros_args
+from xsarm_twist.commands.common import node_parameters, split_ros_args
 from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path, px100_description
+from xsarm_twist.ros.launch import ros_parameter_names
 from xsarm_twist.ros.node_utils import arm_prefix, check_robot_name, in_namespace
 
 from .helpers import cli, local_dds_env, process, ros_context, spinning
@@ -239,7 +240,7 @@ def test_commands_that_start_a_node_leave_the_discovery_settings_alone(command, 
 
 
 def test_the_demo_forces_loopback_and_a_domain_of_its_own(monkeypatch):
-    from xsarm_twist.commands import common
+    from xsarm_twist.ros import launch as common
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
@@ -256,7 +257,7 @@ def test_the_demo_forces_loopback_and_a_domain_of_its_own(monkeypatch):
 
 @pytest.mark.parametrize(("distro", "expected"), [("humble", False), ("jazzy", True), ("kilted", True)])
 def test_knows_discovery_range_from_ros_distro(distro, expected, monkeypatch):
-    from xsarm_twist.commands.common import knows_discovery_range
+    from xsarm_twist.ros.launch import knows_discovery_range
 
     monkeypatch.setenv("ROS_DISTRO", distro)
     assert knows_discovery_range() is expected

@@ -246,7 +246,7 @@ def test_record_command_writes_a_file_for_the_duration(tmp_path, capsys):
 
 
 def test_record_command_learns_unknown_topic_types_from_the_graph():
-    from xsarm_twist.commands.record import resolve_topics
+    from xsarm_twist.ros.launch import resolve_topics
 
     class Graph:
         def get_topic_names_and_types(self):

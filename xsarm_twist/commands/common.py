@@ -107,75 +107,12 @@ def add_ros_options(p: argparse.ArgumentParser) -> None:
         "ROS arguments go last: --ros-args -r __ns:=/arm1 -p NAME:=VALUE (they win over this command's options).")
 
 
-def _flatten(prefix: str, value, out: set[str]) -> None:
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
-    else:
-        out.add(prefix)
-
-
-def ros_parameter_names(ros_args: list[str]) -> dict[str, str]:
-    """Parameters the ROS arguments set: ``-p NAME:=VALUE`` (value text) and the names in every
-    ``--params-file`` (value ``""``; an unreadable file is left for rclpy to report)."""
-    found: dict[str, str] = {}
-    for flag, arg in zip(ros_args, ros_args[1:]):
-        if flag in ("-p", "--param") and ":=" in arg:
-            name, value = arg.split(":=", 1)
-            found[name.rsplit(":", 1)[-1]] = value
-        elif flag == "--params-file":
-            try:
-                import yaml
-
-                with open(arg, encoding="utf-8") as f:
-                    doc = yaml.safe_load(f)
-            except Exception:  # noqa: BLE001 - unreadable or not YAML: rclpy reports it
-                continue
-            names: set[str] = set()
-            for section in (doc or {}).values() if isinstance(doc, dict) else ():
-                if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
-                    _flatten("", section["ros__parameters"], names)
-            found.update({n: found.get(n, "") for n in names})
-    return found
-
-
 def node_parameters(args, **values) -> list:
-    """``rclpy`` Parameters for a node from the command's options, leaving out those the command
-    line's ``--ros-args`` set (ROS arguments win: rclpy would otherwise let code overrides beat them)."""
-    from rclpy.parameter import Parameter
+    """Parameter overrides for a node from the command's options, leaving out those the command
+    line's ``--ros-args`` set (:func:`xsarm_twist.ros.launch.node_parameters` with ``args.ros_args``)."""
+    from xsarm_twist.ros.launch import node_parameters as for_ros_args
 
-    given = ros_parameter_names(getattr(args, "ros_args", []))
-    return [Parameter(name, value=value) for name, value in values.items() if name not in given]
-
-
-def local_dds_for_demo() -> None:
-    """Keep a self-contained run's DDS on this machine, in a domain of its own unless one was chosen.
-
-    Only the embedded ``demo`` calls this; every other command leaves the discovery settings as the
-    user set them (an arm may be on another computer). Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE``
-    (Iron and newer) and, where the distribution knows only that (Humble), ``ROS_LOCALHOST_ONLY``.
-    """
-    import os
-
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-    if not knows_discovery_range():
-        os.environ["ROS_LOCALHOST_ONLY"] = "1"
-
-
-def knows_discovery_range() -> bool:
-    """True when the installed ROS 2 reads ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (Iron and newer);
-    False for Humble, which knows only ``ROS_LOCALHOST_ONLY``."""
-    import importlib.util
-    import os
-
-    distro = os.environ.get("ROS_DISTRO", "").lower()
-    if distro:
-        return distro not in ("foxy", "galactic", "humble")
-    try:  # rclpy's event_handler module came with Iron, with the discovery range
-        return importlib.util.find_spec("rclpy.event_handler") is not None
-    except ImportError:
-        return True
+    return for_ros_args(getattr(args, "ros_args", []), **values)
 
 
 # ----------------------------------------------------------------------------- value checks

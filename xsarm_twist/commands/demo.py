@@ -14,10 +14,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
-from xsarm_twist.commands.common import add_twist_options, input_file, local_dds_for_demo, output_dir, rate_hz
+from xsarm_twist.commands.common import add_twist_options, input_file, output_dir, rate_hz
 from xsarm_twist.core import contract
 
 PROFILES = contract.PROFILE_NAMES
@@ -55,15 +54,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run_pipeline(args, progress=None) -> dict:
     """Run the nodes and record; return facts about the run (path, counts, commander state)."""
-    import rclpy
-
-    from xsarm_twist.core.model import px100_model
-    from xsarm_twist.ros.arm_node import ArmSimNode
-    from xsarm_twist.ros.dance_node import DanceCommanderNode
-    from xsarm_twist.ros.monitor_node import TwistMonitorNode
-    from xsarm_twist.ros.recorder import RecorderNode
-    from xsarm_twist.ros.runner import Runner
-    from xsarm_twist.ros.state_publisher import StatePublisherNode
+    from xsarm_twist.ros.launch import run_demo
     from xsarm_twist.sim.servo import get_profile
 
     out = Path(args.out)
@@ -75,50 +66,11 @@ def run_pipeline(args, progress=None) -> dict:
     profile = get_profile(args.profile)
     rate = args.rate or profile.rate_hz
     tf_rate = args.tf_rate if args.tf_rate is not None else (rate if args.profile == "ideal" else 20.0)
-    model = px100_model()
-
-    rclpy.init(args=[])
-    runner = Runner(fast=args.fast)
-    try:
-        kw = runner.node_kwargs
-        arm = runner.add(ArmSimNode(namespace="px100", **kw(profile=args.profile, rate_hz=float(rate))))
-        runner.add(StatePublisherNode(namespace="px100", **kw(publish_frequency=float(tf_rate))))
-        monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=args.estimator,
-                                                                 qdot_source=args.qdot_source)))
-        recorder = runner.add(RecorderNode(
-            str(mcap_path), metadata={"profile": args.profile, "estimator": args.estimator, "qdot_source": args.qdot_source,
-                                      "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)},
-            **kw()))
-        dance_params = {"dance_file": str(args.dance)} if args.dance else {}
-        commander = runner.add(DanceCommanderNode(model=model, **kw(**dance_params)))
-        total = commander.dance.duration
-        t_wall = time.monotonic()
-
-        def on_progress(elapsed: float) -> None:
-            if progress:
-                progress(commander.phase or commander.state, elapsed, total, monitor.comparisons)
-
-        reason = runner.run(until=lambda: commander.finished, duration_s=total + 30.0,
-                            wall_timeout_s=max(120.0, 3 * total + 30), on_progress=on_progress)
-        if reason == "done" and commander.state == "done":
-            runner.run(duration_s=0.3, wall_timeout_s=10.0)  # let the last samples reach the recorder
-        wall = time.monotonic() - t_wall
-        facts = {
-            "reason": reason,
-            "commander_state": commander.state,
-            "refusal": commander.refusal,
-            "filter_flags": dict(commander.filter_flags),
-            "stop_events": [f"{e.joint} {e.limit} at {e.time:.2f} s" for e in arm.stop_events],
-            "live_comparisons": monitor.comparisons,
-            "wall_s": wall,
-            "mcap": str(mcap_path),
-            "counts": dict(recorder.message_counts),
-        }
-    finally:
-        runner.shutdown()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return facts
+    metadata = {"profile": args.profile, "estimator": args.estimator, "qdot_source": args.qdot_source,
+                "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)}
+    return run_demo(str(mcap_path), profile=args.profile, rate_hz=float(rate), tf_rate_hz=float(tf_rate),
+                    estimator=args.estimator, qdot_source=args.qdot_source, fast=args.fast,
+                    dance_file=args.dance, metadata=metadata, progress=progress)
 
 
 def _fmt(v, unit_scale=1.0, digits=3) -> str:
@@ -164,6 +116,8 @@ def format_table(summary: dict) -> str:
 
 
 def run(args) -> int:
+    from xsarm_twist.ros.launch import local_dds_for_demo
+
     local_dds_for_demo()
     from xsarm_twist.core.choreography import DanceError
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from xsarm_twist.commands.common import add_ros_options, add_twist_options, node_parameters, robot_name
+from xsarm_twist.commands.common import add_ros_options, add_twist_options, robot_name
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -26,9 +26,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from xsarm_twist.ros.monitor_node import TwistMonitorNode
-    from xsarm_twist.ros.node_utils import run_node
+    from xsarm_twist.ros.launch import run_monitor
 
-    params = node_parameters(args, estimator=args.estimator, qdot_source=args.qdot_source, robot_name=args.robot,
-                             use_sim_time=bool(args.use_sim_time))
-    return run_node(lambda: TwistMonitorNode(parameter_overrides=params), args=args.ros_args)
+    return run_monitor(args.ros_args, estimator=args.estimator, qdot_source=args.qdot_source, robot_name=args.robot,
+                       use_sim_time=bool(args.use_sim_time))

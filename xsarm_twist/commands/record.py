@@ -14,20 +14,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib
 import json
 import os
 import sys
-import time
 
-from xsarm_twist.commands.common import (
-    add_ros_options,
-    node_parameters,
-    output_file,
-    robot_name,
-    ros_parameter_names,
-    run_seconds,
-)
+from xsarm_twist.commands.common import add_ros_options, output_file, robot_name, run_seconds
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -54,40 +45,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _message_class(type_name: str) -> type:
-    """``pkg/msg/Type`` → the generated Python class."""
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-def resolve_topics(node, wanted: list[str], known: dict[str, type], timeout_s: float = 3.0) -> dict[str, type]:
-    """Topic → message class for ``wanted``: from ``known``, else from the ROS graph.
-
-    Raises:
-        ValueError: A topic not in ``known`` has no publisher within ``timeout_s``, or several types.
-    """
-    out = {t: known[t] for t in wanted if t in known}
-    pending = [t for t in wanted if t not in known]
-    deadline = time.monotonic() + timeout_s
-    while pending:
-        graph = dict(node.get_topic_names_and_types())
-        for topic in list(pending):
-            types = graph.get(topic)
-            if types:
-                if len(types) > 1:
-                    raise ValueError(f"{topic} is published with several types: {types}")
-                out[topic] = _message_class(types[0])
-                pending.remove(topic)
-        if pending and time.monotonic() > deadline:
-            raise ValueError(
-                f"cannot learn the type of {pending}: no publisher seen within {timeout_s:.0f} s "
-                f"(known without a publisher: {sorted(known)})"
-            )
-        if pending:
-            time.sleep(0.1)
-    return {t: out[t] for t in wanted}
-
-
 def _parse_meta(items: list[str]) -> dict[str, str]:
     meta = {}
     for item in items:
@@ -107,11 +64,7 @@ def format_counts(counts: dict[str, int]) -> str:
 
 
 def run(args) -> int:
-    import rclpy
-    from rclpy.clock import Clock, ClockType
-
-    from xsarm_twist.ros.node_utils import run_node
-    from xsarm_twist.ros.recorder import RecorderNode, default_topics
+    from xsarm_twist.ros.launch import ros_parameter_names, run_record
 
     robot = ros_parameter_names(args.ros_args).get("robot_name") or args.robot  # -p robot_name:= as --robot
     try:
@@ -123,56 +76,30 @@ def run(args) -> int:
         print(f"xsarm-twist record: error: --duration must be > 0, got {args.duration}", file=sys.stderr)
         return 2
     out = args.out or f"runs/record-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}.mcap"
-    state = {"recorder": None, "error": None}
 
-    def make_node():
-        # the probe learns the namespace the ROS arguments give (-r __ns:=/arm1): the default topics
-        # are those of a monitor in that namespace
-        probe = rclpy.create_node("xsarm_twist_record_probe")
-        try:
-            known = default_topics(robot, probe.get_namespace())
-            topics = known
-            if args.topics:
-                topics = resolve_topics(probe, args.topics, known)
-        except ValueError as exc:
-            state["error"] = str(exc)
-            raise
-        finally:
-            probe.destroy_node()
-        params = node_parameters(args, use_sim_time=bool(args.use_sim_time))
-        node = RecorderNode(out, topics, metadata=metadata, parameter_overrides=params)
-        state["recorder"] = node
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
-        t0 = time.monotonic()
-
-        def progress():
-            if not args.json:
-                print(f"  {time.monotonic() - t0:6.1f} s  {node.total_messages():7d} messages", file=sys.stderr)
-
-        node.create_timer(5.0, progress, clock=wall)
-        if args.duration is not None:
-            # Wall clock: --duration means seconds of recording, also when stamps follow /clock.
-            node.create_timer(args.duration, lambda: setattr(node, "finished", True), clock=wall)
-        return node
+    def progress(elapsed: float, n: int) -> None:
+        if not args.json:
+            print(f"  {elapsed:6.1f} s  {n:7d} messages", file=sys.stderr)
 
     if not args.json:
         print(f"xsarm-twist record: writing {out}"
               + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"), file=sys.stderr)
-    # every stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) ends the spin; close() writes the footer
-    code = run_node(make_node, args=args.ros_args, on_exit=lambda node: node.close())
-    recorder = state["recorder"]
-    if recorder is None:
-        if state["error"] is not None and code:
+    # the default topics are those of a monitor in the namespace the ROS arguments give (-r __ns:=/arm1)
+    result = run_record(args.ros_args, out, robot=robot, topics=args.topics, metadata=metadata,
+                        use_sim_time=bool(args.use_sim_time), duration_s=args.duration, progress=progress)
+    code = result.code
+    if not result.started:
+        if result.error is not None and code:
             return 2
         return code or 1
-    counts = dict(recorder.message_counts)
+    counts = result.counts
     if args.json:
-        print(json.dumps({"file": out, "counts": counts, "write_errors": recorder.write_errors}, indent=2))
+        print(json.dumps({"file": out, "counts": counts, "write_errors": result.write_errors}, indent=2))
     else:
         print(format_counts(counts))
-        print(f"wrote {out}" + (f" ({recorder.write_errors} messages could not be written)"
-                                if recorder.write_errors else ""))
-    if code == 0 and recorder.total_messages() == 0:
+        print(f"wrote {out}" + (f" ({result.write_errors} messages could not be written)"
+                                if result.write_errors else ""))
+    if code == 0 and result.total_messages == 0:
         print(f"xsarm-twist record: error: no messages received on {', '.join(counts)} (is anything publishing "
               f"in ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?); {out} holds no data", file=sys.stderr)
         return 1

@@ -12,15 +12,7 @@ import argparse
 import os
 import sys
 
-from xsarm_twist.commands.common import (
-    add_ros_options,
-    bounded_float,
-    node_parameters,
-    rate_hz,
-    robot_name,
-    ros_parameter_names,
-    run_seconds,
-)
+from xsarm_twist.commands.common import add_ros_options, bounded_float, rate_hz, robot_name, run_seconds
 from xsarm_twist.core import contract
 
 
@@ -57,12 +49,8 @@ def _one_line(exc: BaseException, limit: int = 400) -> str:
 
 
 def run(args) -> int:
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from xsarm_twist.ros.arm_node import ArmSimNode
-    from xsarm_twist.ros.runner import Runner
-    from xsarm_twist.ros.state_publisher import StatePublisherNode
+    from xsarm_twist.ros.launch import ros_parameter_names, run_sim
+    from xsarm_twist.ros.node_utils import check_robot_name
     from xsarm_twist.sim.configs import load_mode_config, load_motor_config
 
     # Read the config files before ROS starts: a wrong file is one line and exit status 2.
@@ -78,8 +66,6 @@ def run(args) -> int:
         except (OSError, ValueError) as exc:
             print(f"xsarm-twist sim: error: argument {option}: {_one_line(exc)}", file=sys.stderr)
             return 2
-    from xsarm_twist.ros.node_utils import check_robot_name
-
     # -p robot_name:=NAME in the ROS arguments counts as --robot NAME (both nodes, and the namespace)
     robot = ros_parameter_names(args.ros_args).get("robot_name") or args.robot
     try:
@@ -87,24 +73,11 @@ def run(args) -> int:
     except ValueError as exc:
         print(f"xsarm-twist sim: error: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=args.ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    runner = Runner(fast=args.fast)
-    try:
-        def kw(**params):
-            out = runner.node_kwargs()
-            out["parameter_overrides"] += node_parameters(args, **params)
-            return out
 
-        # in namespace /ROBOT, as Interbotix's launch file starts xs_sdk and robot_state_publisher
-        # (-r __ns:=... in the ROS arguments moves both)
-        arm = runner.add(ArmSimNode(namespace=robot, **kw(
-            robot_name=robot, profile=args.profile, rate_hz=float(args.rate),
-            mode_configs=args.mode_config, motor_configs=args.motor_config,
-            command_timeout_s=float(args.command_timeout))))
-        runner.add(StatePublisherNode(namespace=robot, **kw(robot_name=robot, publish_frequency=float(args.tf_rate))))
-        ns = arm.arm_ns
+    def banner(info) -> None:
+        ns = info.arm_ns
         print(
-            f"PX100 simulator running (profile {arm.profile.name}, {arm.profile.rate_hz:g} Hz joint states, "
+            f"PX100 simulator running (profile {info.profile}, {info.rate_hz:g} Hz joint states, "
             f"TF cap {args.tf_rate:g} Hz, {'sim clock on /clock' if args.fast else 'real time'}, "
             f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, frames {robot}/...).\n"
             f"  publishes  {ns}/joint_states  /tf  /tf_static" + ("  /clock" if args.fast else "") + "\n"
@@ -116,10 +89,10 @@ def run(args) -> int:
             + "Ctrl-C to stop.",
             flush=True,
         )
-        reason = runner.run(duration_s=args.duration)
-        print(f"simulator stopped ({reason})")
-    finally:
-        runner.shutdown()
-        if rclpy.ok():
-            rclpy.shutdown()
+
+    reason = run_sim(args.ros_args, robot=robot, profile=args.profile, rate_hz=float(args.rate),
+                     tf_rate_hz=float(args.tf_rate), mode_config=args.mode_config, motor_config=args.motor_config,
+                     command_timeout_s=float(args.command_timeout), fast=args.fast, duration_s=args.duration,
+                     on_ready=banner)
+    print(f"simulator stopped ({reason})")
     return 0

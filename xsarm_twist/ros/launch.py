@@ -1,0 +1,352 @@
+"""Start the nodes for the ``xsarm-twist`` subcommands: the only place a command reaches rclpy.
+
+The commands in :mod:`xsarm_twist.commands` parse and check their arguments, then call one of
+these: :func:`run_sim` (arm simulator + state publisher), :func:`run_monitor`, :func:`run_record`,
+:func:`run_demo` (the whole pipeline on the lock-stepped clock). Each initialises ROS, runs, and
+shuts ROS down again, also after an error. :func:`node_parameters` turns a command's options into
+parameter overrides that leave out what the command line's ``--ros-args`` set, and
+:func:`local_dds_for_demo` keeps a self-contained run's DDS traffic on this machine.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from xsarm_twist.ros import node_utils
+
+# ------------------------------------------------------------------------------ parameters
+
+
+def _flatten(prefix: str, value, out: set[str]) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out.add(prefix)
+
+
+def ros_parameter_names(ros_args: Sequence[str]) -> dict[str, str]:
+    """Parameters the ROS arguments set: ``-p NAME:=VALUE`` (value text) and the names in every
+    ``--params-file`` (value ``""``; an unreadable file is left for rclpy to report)."""
+    found: dict[str, str] = {}
+    ros_args = list(ros_args)
+    for flag, arg in zip(ros_args, ros_args[1:]):
+        if flag in ("-p", "--param") and ":=" in arg:
+            name, value = arg.split(":=", 1)
+            found[name.rsplit(":", 1)[-1]] = value
+        elif flag == "--params-file":
+            try:
+                import yaml
+
+                with open(arg, encoding="utf-8") as f:
+                    doc = yaml.safe_load(f)
+            except Exception:  # noqa: BLE001 - unreadable or not YAML: rclpy reports it
+                continue
+            names: set[str] = set()
+            for section in (doc or {}).values() if isinstance(doc, dict) else ():
+                if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
+                    _flatten("", section["ros__parameters"], names)
+            found.update({n: found.get(n, "") for n in names})
+    return found
+
+
+def node_parameters(ros_args: Sequence[str], **values) -> list[Parameter]:
+    """``rclpy`` Parameters for a node from a command's options, leaving out those ``ros_args`` set
+    (ROS arguments win: rclpy would otherwise let code overrides beat them)."""
+    given = ros_parameter_names(ros_args)
+    return [Parameter(name, value=value) for name, value in values.items() if name not in given]
+
+
+# ------------------------------------------------------------------------------ discovery
+
+
+def knows_discovery_range() -> bool:
+    """True when the installed ROS 2 reads ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (Iron and newer);
+    False for Humble, which knows only ``ROS_LOCALHOST_ONLY``."""
+    distro = os.environ.get("ROS_DISTRO", "").lower()
+    if distro:
+        return distro not in ("foxy", "galactic", "humble")
+    try:  # rclpy's event_handler module came with Iron, with the discovery range
+        return importlib.util.find_spec("rclpy.event_handler") is not None
+    except ImportError:
+        return True
+
+
+def local_dds_for_demo() -> None:
+    """Keep a self-contained run's DDS on this machine, in a domain of its own unless one was chosen.
+
+    Only the embedded ``demo`` calls this; every other command leaves the discovery settings as the
+    user set them (an arm may be on another computer). Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE``
+    (Iron and newer) and, where the distribution knows only that (Humble), ``ROS_LOCALHOST_ONLY``.
+    It must run before ROS is initialised.
+    """
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    if not knows_discovery_range():
+        os.environ["ROS_LOCALHOST_ONLY"] = "1"
+
+
+# ------------------------------------------------------------------------------ sim
+
+
+@dataclass(frozen=True)
+class SimInfo:
+    """What ``run_sim`` started, for the command's banner."""
+
+    arm_ns: str
+    profile: str
+    rate_hz: float
+
+
+def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float, tf_rate_hz: float,
+            mode_config: str = "", motor_config: str = "", command_timeout_s: float = 0.0, fast: bool = False,
+            duration_s: float | None = None, on_ready: Callable[[SimInfo], None] | None = None) -> str:
+    """Run the embedded PX100 (arm node + state publisher) in namespace ``/<robot>`` until stopped.
+
+    Args:
+        ros_args: ``--ros-args ...`` of the command line (they win over the values here).
+        robot: Robot name (namespace and frame prefix).
+        profile: Servo profile name (:data:`xsarm_twist.core.contract.PROFILE_NAMES`).
+        rate_hz: Joint-state rate [Hz]; 0 means the profile's.
+        tf_rate_hz: The state publisher's cap [Hz].
+        mode_config: Interbotix mode config file ("" = ours).
+        motor_config: Interbotix motor config file ("" = ours).
+        command_timeout_s: Zero a velocity goal not renewed for this long [s]; 0 = never.
+        fast: Lock-stepped sim clock on ``/clock`` instead of real time.
+        duration_s: Stop after this long [s] (None: until a stop signal).
+        on_ready: Called once both nodes exist.
+
+    Returns:
+        Why the run ended (:meth:`xsarm_twist.ros.runner.Runner.run`).
+    """
+    from xsarm_twist.ros.arm_node import ArmSimNode
+    from xsarm_twist.ros.runner import Runner
+    from xsarm_twist.ros.state_publisher import StatePublisherNode
+
+    rclpy.init(args=list(ros_args), signal_handler_options=SignalHandlerOptions.NO)
+    runner = Runner(fast=fast)
+    try:
+        def kw(**params):
+            out = runner.node_kwargs()
+            out["parameter_overrides"] += node_parameters(ros_args, **params)
+            return out
+
+        # in namespace /ROBOT, as Interbotix's launch file starts xs_sdk and robot_state_publisher
+        # (-r __ns:=... in the ROS arguments moves both)
+        arm = runner.add(ArmSimNode(namespace=robot, **kw(
+            robot_name=robot, profile=profile, rate_hz=float(rate_hz),
+            mode_configs=mode_config, motor_configs=motor_config,
+            command_timeout_s=float(command_timeout_s))))
+        runner.add(StatePublisherNode(namespace=robot, **kw(robot_name=robot, publish_frequency=float(tf_rate_hz))))
+        if on_ready is not None:
+            on_ready(SimInfo(arm.arm_ns, arm.profile.name, arm.profile.rate_hz))
+        return runner.run(duration_s=duration_s)
+    finally:
+        runner.shutdown()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+# ------------------------------------------------------------------------------ monitor
+
+
+def run_monitor(ros_args: Sequence[str], **params) -> int:
+    """Run the twist monitor node alone until stopped; ``params`` are its parameters. Returns the exit code."""
+    from xsarm_twist.ros.monitor_node import TwistMonitorNode
+
+    overrides = node_parameters(ros_args, **params)
+    return node_utils.run_node(lambda: TwistMonitorNode(parameter_overrides=overrides), args=list(ros_args))
+
+
+# ------------------------------------------------------------------------------ record
+
+
+def _message_class(type_name: str) -> type:
+    """``pkg/msg/Type`` → the generated Python class."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def resolve_topics(node, wanted: list[str], known: dict[str, type], timeout_s: float = 3.0) -> dict[str, type]:
+    """Topic → message class for ``wanted``: from ``known``, else from the ROS graph.
+
+    Raises:
+        ValueError: A topic not in ``known`` has no publisher within ``timeout_s``, or several types.
+    """
+    out = {t: known[t] for t in wanted if t in known}
+    pending = [t for t in wanted if t not in known]
+    deadline = time.monotonic() + timeout_s
+    while pending:
+        graph = dict(node.get_topic_names_and_types())
+        for topic in list(pending):
+            types = graph.get(topic)
+            if types:
+                if len(types) > 1:
+                    raise ValueError(f"{topic} is published with several types: {types}")
+                out[topic] = _message_class(types[0])
+                pending.remove(topic)
+        if pending and time.monotonic() > deadline:
+            raise ValueError(
+                f"cannot learn the type of {pending}: no publisher seen within {timeout_s:.0f} s "
+                f"(known without a publisher: {sorted(known)})"
+            )
+        if pending:
+            time.sleep(0.1)
+    return {t: out[t] for t in wanted}
+
+
+@dataclass
+class RecordResult:
+    """How ``run_record`` ended.
+
+    Attributes:
+        code: The exit code of the node's run (0 = ended normally).
+        started: Whether the recorder node was created.
+        error: Why the topics could not be resolved (None when they were).
+        counts: Messages recorded per topic.
+        write_errors: Messages that could not be written.
+    """
+
+    code: int
+    started: bool = False
+    error: str | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+    write_errors: int = 0
+
+    @property
+    def total_messages(self) -> int:
+        return sum(self.counts.values())
+
+
+def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[str] | None = None,
+               metadata: dict[str, str] | None = None, use_sim_time: bool = False, duration_s: float | None = None,
+               progress: Callable[[float, int], None] | None = None) -> RecordResult:
+    """Record a live system's topics to the MCAP file ``out`` until a stop signal or ``duration_s``.
+
+    Args:
+        ros_args: ``--ros-args ...`` of the command line.
+        out: The MCAP file to write.
+        robot: Robot name; the default topics are those of a monitor in the namespace the ROS
+            arguments give (``-r __ns:=/arm1``).
+        topics: Topics to record (None: the run's topics, :func:`xsarm_twist.ros.recorder.default_topics`).
+        metadata: Key/value pairs for the file's metadata record.
+        use_sim_time: Stamp with ``/clock``.
+        duration_s: Wall time to record [s] (None: until a stop signal).
+        progress: Called every 5 s of wall time with (elapsed [s], messages so far).
+    """
+    from xsarm_twist.ros.recorder import RecorderNode, default_topics
+
+    state: dict = {"recorder": None, "error": None}
+
+    def make_node():
+        probe = rclpy.create_node("xsarm_twist_record_probe")
+        try:
+            known = default_topics(robot, probe.get_namespace())
+            chosen = resolve_topics(probe, topics, known) if topics else known
+        except ValueError as exc:
+            state["error"] = str(exc)
+            raise
+        finally:
+            probe.destroy_node()
+        params = node_parameters(ros_args, use_sim_time=bool(use_sim_time))
+        node = RecorderNode(out, chosen, metadata=dict(metadata or {}), parameter_overrides=params)
+        state["recorder"] = node
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        t0 = time.monotonic()
+        if progress is not None:
+            node.create_timer(5.0, lambda: progress(time.monotonic() - t0, node.total_messages()), clock=wall)
+        if duration_s is not None:
+            # Wall clock: a duration means seconds of recording, also when stamps follow /clock.
+            node.create_timer(duration_s, lambda: setattr(node, "finished", True), clock=wall)
+        return node
+
+    # every stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) ends the spin; close() writes the footer
+    code = node_utils.run_node(make_node, args=list(ros_args), on_exit=lambda node: node.close())
+    recorder = state["recorder"]
+    if recorder is None:
+        return RecordResult(code=code, error=state["error"])
+    return RecordResult(code=code, started=True, counts=dict(recorder.message_counts),
+                        write_errors=recorder.write_errors)
+
+
+# ------------------------------------------------------------------------------ demo
+
+
+def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float, estimator: str,
+             qdot_source: str, fast: bool, dance_file: str | None = None, metadata: dict[str, str] | None = None,
+             progress: Callable[[str, float, float, int], None] | None = None) -> dict:
+    """Run the arm simulator, state publisher, monitor, recorder and dance commander in one process.
+
+    Args:
+        mcap_path: The recording to write.
+        profile: Servo profile name.
+        rate_hz: Joint-state rate [Hz].
+        tf_rate_hz: The state publisher's cap [Hz].
+        estimator: The monitor's estimator.
+        qdot_source: The monitor's joint-velocity source.
+        fast: Lock-stepped sim clock instead of real time.
+        dance_file: The dance (None: the handout's).
+        metadata: The recording's metadata record.
+        progress: Called as the run goes with (phase or state, elapsed [s], dance duration [s], comparisons).
+
+    Returns:
+        Facts about the run: why it ended, the commander's state and refusal, the safety filter's
+        interventions, mechanical stops hit, the live comparisons, wall time [s], the file and the
+        message counts.
+    """
+    from xsarm_twist.core.model import px100_model
+    from xsarm_twist.ros.arm_node import ArmSimNode
+    from xsarm_twist.ros.dance_node import DanceCommanderNode
+    from xsarm_twist.ros.monitor_node import TwistMonitorNode
+    from xsarm_twist.ros.recorder import RecorderNode
+    from xsarm_twist.ros.runner import Runner
+    from xsarm_twist.ros.state_publisher import StatePublisherNode
+
+    model = px100_model()
+    rclpy.init(args=[])
+    runner = Runner(fast=fast)
+    try:
+        kw = runner.node_kwargs
+        arm = runner.add(ArmSimNode(namespace="px100", **kw(profile=profile, rate_hz=float(rate_hz))))
+        runner.add(StatePublisherNode(namespace="px100", **kw(publish_frequency=float(tf_rate_hz))))
+        monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=estimator, qdot_source=qdot_source)))
+        recorder = runner.add(RecorderNode(str(mcap_path), metadata=dict(metadata or {}), **kw()))
+        dance_params = {"dance_file": str(dance_file)} if dance_file else {}
+        commander = runner.add(DanceCommanderNode(model=model, **kw(**dance_params)))
+        total = commander.dance.duration
+        t_wall = time.monotonic()
+
+        def on_progress(elapsed: float) -> None:
+            if progress:
+                progress(commander.phase or commander.state, elapsed, total, monitor.comparisons)
+
+        reason = runner.run(until=lambda: commander.finished, duration_s=total + 30.0,
+                            wall_timeout_s=max(120.0, 3 * total + 30), on_progress=on_progress)
+        if reason == "done" and commander.state == "done":
+            runner.run(duration_s=0.3, wall_timeout_s=10.0)  # let the last samples reach the recorder
+        wall = time.monotonic() - t_wall
+        return {
+            "reason": reason,
+            "commander_state": commander.state,
+            "refusal": commander.refusal,
+            "filter_flags": dict(commander.filter_flags),
+            "stop_events": [f"{e.joint} {e.limit} at {e.time:.2f} s" for e in arm.stop_events],
+            "live_comparisons": monitor.comparisons,
+            "wall_s": wall,
+            "mcap": str(mcap_path),
+            "counts": dict(recorder.message_counts),
+        }
+    finally:
+        runner.shutdown()
+        if rclpy.ok():
+            rclpy.shutdown()
