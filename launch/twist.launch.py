@@ -9,7 +9,7 @@ then:
 
     ros2 launch xsarm_twist twist.launch.py                      # monitor only
     ros2 launch xsarm_twist twist.launch.py dance:=true          # monitor + handout dance
-    ros2 launch xsarm_twist twist.launch.py dance:=true dance_file:=/abs/path/wave.yaml estimator:=classroom
+    ros2 launch xsarm_twist twist.launch.py dance:=true dance_file:=/abs/path/wave.yaml estimator:=classroom_timer
 
 Several arms: one launch per arm, each pushed into the arm's namespace (the monitor then uses
 /arm1/joint_states and publishes /arm1/end_eff_vel, /arm1/vel_err, /arm1/twist/*):
@@ -31,7 +31,7 @@ def generate_launch_description():
     args = [
         DeclareLaunchArgument("robot_name", default_value="px100"),
         DeclareLaunchArgument("estimator", default_value="log_midpoint",
-                              description="log_midpoint | midpoint_inverse | central | classroom"),
+                              description="log_midpoint | midpoint_inverse | central | classroom | classroom_timer"),
         DeclareLaunchArgument("qdot_source", default_value=DEFAULT_QDOT_SOURCE, description=" | ".join(QDOT_SOURCES)),
         DeclareLaunchArgument("namespace", default_value="",
                               description="namespace of the nodes; empty: the root, with the arm under /<robot_name>"),

@@ -95,7 +95,7 @@ def test_a_static_shortcut_of_the_arm_chain_is_reported(model):
 
 def test_classroom_ticks(model):
     period = 0.1
-    mon = TwistMonitor(model, "classroom", classroom_period_s=period)
+    mon = TwistMonitor(model, "classroom_timer", classroom_period_s=period)
     assert [s.kind for s in mon.tick(T0).skips] == [Skip.NO_JOINT_STATE]
     q1, _ = q_of(0.0)
     q2, _ = q_of(0.05)
@@ -124,7 +124,11 @@ def test_bad_configuration_and_misuse(model):
         TwistMonitor(model, "nonsense")
     with pytest.raises(RuntimeError, match="classroom"):
         TwistMonitor(model).tick(T0)
-    with pytest.raises(ValueError, match="classroom timer"):
-        TwistMonitor(model, "central", classroom_timer=True)
-    event_driven = TwistMonitor(model, "classroom", classroom_timer=False)
+    with pytest.raises(TypeError):
+        TwistMonitor(model, "central", classroom_timer=True)  # the method is named by the estimator alone
+    event_driven = TwistMonitor(model, "classroom")  # the handout's formula on every TF sample
     assert not event_driven.classroom and isinstance(event_driven.comparator, TwistComparator)
+    with pytest.raises(RuntimeError, match="classroom_timer"):
+        event_driven.tick(T0)
+    timer = TwistMonitor(model, "classroom_timer")
+    assert timer.classroom and isinstance(timer.comparator, ClassroomComparator)

@@ -98,6 +98,7 @@ def run_node(path, estimator: str, events) -> dict[str, list]:
             out = {n: s.messages for n, s in sinks.items()}
             out.update({f"contrib_{j}": s.messages for j, s in node.pub_contrib.items()})
             out["count"] = node.comparisons
+            out["timer"] = node.classroom
             return out
         finally:
             node.destroy_node()
@@ -107,7 +108,7 @@ def twist(msg) -> np.ndarray:
     return np.array([msg.angular.x, msg.angular.y, msg.angular.z, msg.linear.x, msg.linear.y, msg.linear.z])
 
 
-@pytest.mark.parametrize("estimator", ["log_midpoint", "classroom"])
+@pytest.mark.parametrize("estimator", ["log_midpoint", "classroom", "classroom_timer"])
 def test_live_node_equals_offline_replay(recording, estimator):
     model = px100_model()
     events = events_from_recording(read_recording(recording), model)
@@ -115,8 +116,9 @@ def test_live_node_equals_offline_replay(recording, estimator):
     live = run_node(recording, estimator, events)
     assert len(offline) > 50  # the demo's 11 s give ~200 (10 Hz classroom: ~110)
     assert live["count"] == len(offline)
+    assert live["timer"] is (estimator == "classroom_timer")  # the 10 Hz timer exactly for classroom_timer
     for name in live:
-        if name != "count":
+        if name not in ("count", "timer"):
             assert len(live[name]) == len(offline), name
     for k, c in enumerate(offline):
         assert np.array_equal(twist(live["pub_end_eff_vel"][k]), c.V_measured_world)

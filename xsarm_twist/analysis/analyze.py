@@ -45,7 +45,7 @@ class Analysis:
 
     Attributes:
         summary: The ``summary.json`` dict.
-        series: ``{estimator: main series, "classroom": timer baseline}`` as from build_summary
+        series: ``{estimator: main series, "classroom_timer": timer baseline}`` as from build_summary
             (what :func:`~xsarm_twist.analysis.report.write_report` takes).
         by_estimator: Event-driven replays per estimator name of ESTIMATORS.
     """

@@ -17,8 +17,10 @@ import numpy as np
 from xsarm_twist.analysis.metrics import TwistSeries, summarize
 from xsarm_twist.core.comparison import Comparison
 from xsarm_twist.core.model import RobotModel, px100_model
+from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.monitor import (
     CLASSROOM_PERIOD_S,
+    CLASSROOM_TIMER,
     DEFAULT_ESTIMATOR,
     WORLD_FRAME,
     JointSample,
@@ -132,12 +134,15 @@ def replay(
 ) -> TwistSeries:
     """Run the event-driven monitor over logged messages; return its comparisons by stamp.
 
-    ``estimator="classroom"`` applies the classroom formula to every pose sample here; the
-    handout's timer method is :func:`replay_classroom`.
+    ``estimator="classroom"`` applies the classroom formula to every pose sample; the handout's
+    timer method (``classroom_timer``) is :func:`replay_classroom`.
     """
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"replay runs an event-driven estimator, one of {ESTIMATORS}, got {estimator!r} "
+                         f"(the handout's timer method is replay_classroom)")
     model = model or px100_model()
     monitor = TwistMonitor(model, estimator, qdot_source, world_frame=world_frame, ee_frame=ee_frame,
-                           base_frame=base_frame, classroom_timer=False)
+                           base_frame=base_frame)
     out = run_monitor(monitor, list(events))
     out.sort(key=lambda c: c.stamp_ns)
     return TwistSeries.from_comparisons(out, estimator=estimator, qdot_source=qdot_source)
@@ -156,12 +161,12 @@ def replay_classroom(
     dt and multiplies by ``T_k⁻¹``; the Jacobian uses the latest joint state (its velocities, or the
     secant of its last two positions when it has none)."""
     model = model or px100_model()
-    monitor = TwistMonitor(model, "classroom", world_frame=world_frame, ee_frame=ee_frame,
+    monitor = TwistMonitor(model, CLASSROOM_TIMER, world_frame=world_frame, ee_frame=ee_frame,
                            base_frame=base_frame, classroom_period_s=period_s)
     out = run_monitor(monitor, list(events))
     if not out:
-        return TwistSeries.empty(model.n, "classroom")
-    return TwistSeries.from_comparisons(out, estimator="classroom", qdot_source="measured")
+        return TwistSeries.empty(model.n, CLASSROOM_TIMER)
+    return TwistSeries.from_comparisons(out, estimator=CLASSROOM_TIMER, qdot_source="measured")
 
 
 def build_summary(rec, estimator: str = DEFAULT_ESTIMATOR, qdot_source: str = "positions", profile: str | None = None,
@@ -169,7 +174,7 @@ def build_summary(rec, estimator: str = DEFAULT_ESTIMATOR, qdot_source: str = "p
     """The ``summary.json`` contract for a recording, and the series behind it.
 
     Returns:
-        (summary, series) where series maps ``estimator`` and ``classroom`` to their TwistSeries.
+        (summary, series) where series maps ``estimator`` and ``classroom_timer`` to their TwistSeries.
     """
     model = model or px100_model()
     events = events_from_recording(rec, model)
@@ -197,5 +202,5 @@ def build_summary(rec, estimator: str = DEFAULT_ESTIMATOR, qdot_source: str = "p
         part: (b[f"rms_error_{part}"] / o[f"rms_error_{part}"]) if o[f"rms_error_{part}"] > 0 else None
         for part in ("angular", "linear")
     }
-    return summary, {estimator: main, "classroom": classroom}
+    return summary, {estimator: main, CLASSROOM_TIMER: classroom}
 

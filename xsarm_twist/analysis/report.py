@@ -667,7 +667,7 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
         summary: The ``summary.json`` dict (from the demo or :func:`~xsarm_twist.analysis.analyze.analyze_recording`);
             its ``estimators``, ``qdot_sources`` and ``timing`` blocks are computed when absent
             (the dict itself is not modified).
-        series: ``{summary["estimator"]: main series, "classroom": classroom_timer baseline}``.
+        series: ``{summary["estimator"]: main series, "classroom_timer": the handout's timer baseline}``.
         out_dir: Folder for report.html and the PNGs.
         sweep: A sweep result dict (``SweepResult.as_dict()``); default ``summary["sweep"]``, else a
             quick sweep on the servo model (~0.3 s).
@@ -684,7 +684,7 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
     summary = dict(summary)
     est = summary["estimator"]
     main = series[est]
-    timer = series.get("classroom")
+    timer = series.get("classroom_timer")
     phases, origin = list(rec.phases), rec.origin_ns
     if sweep is None:
         sweep = summary.get("sweep")

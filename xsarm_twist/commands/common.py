@@ -9,15 +9,17 @@ import math
 JOINTS = ("waist", "shoulder", "elbow", "wrist_angle")
 
 
-def add_twist_options(p: argparse.ArgumentParser, from_recording: bool = False) -> None:
+def add_twist_options(p: argparse.ArgumentParser, from_recording: bool = False, timer: bool = False) -> None:
     """Add ``--estimator`` and ``--qdot-source`` (choices from the core's own lists).
 
     Args:
         p: The subcommand's parser.
         from_recording: Default to None, meaning "what the recording was made with" (``analyze``).
+        timer: Offer ``classroom_timer`` too, the handout's 10 Hz timer node (``monitor``).
     """
     from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, QDOT_SOURCES
     from xsarm_twist.core.estimators import ESTIMATORS
+    from xsarm_twist.core.monitor import MONITOR_ESTIMATORS
 
     if from_recording:
         est_default, qd_default = None, None
@@ -25,9 +27,10 @@ def add_twist_options(p: argparse.ArgumentParser, from_recording: bool = False) 
     else:
         est_default, qd_default = "log_midpoint", DEFAULT_QDOT_SOURCE
         est_note, qd_note = "log_midpoint", DEFAULT_QDOT_SOURCE
-    p.add_argument("--estimator", choices=ESTIMATORS, default=est_default,
-                   help=f"how the measured twist is derived from TF; classroom = the handout's method "
-                        f"(default: {est_note})")
+    timer_note = "; classroom_timer = the handout's whole node (10 Hz timer, fixed dt = 0.1 s)" if timer else ""
+    p.add_argument("--estimator", choices=MONITOR_ESTIMATORS if timer else ESTIMATORS, default=est_default,
+                   help=f"how the measured twist is derived from TF; classroom = the handout's forward "
+                        f"difference on every TF sample{timer_note} (default: {est_note})")
     p.add_argument("--qdot-source", choices=QDOT_SOURCES, default=qd_default,
                    help="joint velocities for J_s q̇: positions = secant of the joint positions over the pose "
                         "interval, measured = the velocities the joint states report, auto = measured when "
@@ -101,7 +104,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 def add_ros_options(p: argparse.ArgumentParser) -> None:
     """Mark a subcommand as one that starts a ROS node: it then takes ``--ros-args ...`` at the end,
-    passed to ``rclpy.init`` (``-r __ns:=/arm1``, ``-p estimator:=classroom``, ``--params-file F``)."""
+    passed to ``rclpy.init`` (``-r __ns:=/arm1``, ``-p estimator:=classroom_timer``, ``--params-file F``)."""
     p.set_defaults(ros_args=[], takes_ros_args=True)
     p.epilog = ((p.epilog + " ") if p.epilog else "") + (
         "ROS arguments go last: --ros-args -r __ns:=/arm1 -p NAME:=VALUE (they win over this command's options).")

@@ -16,7 +16,7 @@ from xsarm_twist.commands.common import add_ros_options, add_twist_options, robo
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("monitor", help="run the twist monitor node (measured vs Jacobian twist)",
                               description=__doc__.splitlines()[0].split(": ", 1)[1])
-    add_twist_options(p)
+    add_twist_options(p, timer=True)
     p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")

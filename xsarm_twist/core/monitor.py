@@ -8,7 +8,7 @@
   handed to the comparator, rather than assumed to be identity;
 - the event-driven comparator (:class:`~xsarm_twist.core.comparison.TwistComparator`), fed by the
   graph's watch of ``world ← ee``: one comparison per new sample of the chain;
-- or, with ``estimator="classroom"``, the handout's timer state: the latest two joint states (for
+- or, with ``estimator="classroom_timer"``, the handout's timer state: the latest two joint states (for
   the secant when they carry no velocities) and a
   :class:`~xsarm_twist.core.comparison.ClassroomComparator` that :meth:`TwistMonitor.tick` drives.
 
@@ -49,6 +49,11 @@ DEFAULT_ROBOT = contract.DEFAULT_ROBOT
 WORLD_FRAME = contract.WORLD_FRAME
 #: The estimator the monitor uses unless told otherwise.
 DEFAULT_ESTIMATOR = "log_midpoint"
+#: The handout's whole node: the ``classroom`` formula on a timer, latest transform, fixed dt.
+CLASSROOM_TIMER = "classroom_timer"
+#: Every method the monitor runs: the event-driven estimators (one comparison per new TF sample,
+#: ``classroom`` among them) and the handout's timer method.
+MONITOR_ESTIMATORS = (*ESTIMATORS, CLASSROOM_TIMER)
 #: The classroom method's timer period and fixed dt [s] (the handout's 10 Hz).
 CLASSROOM_PERIOD_S = 0.1
 #: A joint state older than this when a pose arrives means the data is stale [s].
@@ -130,17 +135,16 @@ class TwistMonitor:
 
     Args:
         model: The arm.
-        estimator: One of :data:`xsarm_twist.core.estimators.ESTIMATORS`; ``classroom`` is the
-            handout's timer method (drive it with :meth:`tick` every ``classroom_period_s``).
+        estimator: One of :data:`MONITOR_ESTIMATORS`: an event-driven estimator of
+            :data:`xsarm_twist.core.estimators.ESTIMATORS` (``classroom`` is the handout's formula on
+            every TF sample), or ``classroom_timer``, the handout's timer method (drive it with
+            :meth:`tick` every ``classroom_period_s``).
         qdot_source: ``positions``, ``measured`` or ``auto`` (see :mod:`xsarm_twist.core.comparison`).
         robot: The robot's name; it names the default frames and the fixed chain.
         world_frame: The frame twists are expressed in.
         ee_frame: The end effector; default ``<robot>/ee_gripper_link``.
         base_frame: The arm's base; default ``<robot>/base_link``.
         classroom_period_s: The classroom timer's period and fixed dt [s].
-        classroom_timer: Run the handout's timer method (:meth:`tick`) rather than the event-driven
-            comparator. Default: exactly when ``estimator`` is ``classroom``, as the node does; the
-            replay passes False to apply the classroom formula to every TF sample instead.
         stale_s: A pose whose newest joint state is older than this [s] is reported as stale.
 
     Raises:
@@ -158,11 +162,10 @@ class TwistMonitor:
         ee_frame: str | None = None,
         base_frame: str | None = None,
         classroom_period_s: float = CLASSROOM_PERIOD_S,
-        classroom_timer: bool | None = None,
         stale_s: float = STALE_S,
     ):
-        if estimator not in ESTIMATORS:
-            raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+        if estimator not in MONITOR_ESTIMATORS:
+            raise ValueError(f"estimator must be one of {MONITOR_ESTIMATORS}, got {estimator!r}")
         self.model = model
         self.estimator = estimator
         self.world_frame = world_frame
@@ -176,9 +179,7 @@ class TwistMonitor:
         #: ``T_world_base`` once read from TF (4×4), else None (the comparator then uses the model's).
         self.T_world_base: np.ndarray | None = None
         #: True in the handout's timer mode (drive it with :meth:`tick`).
-        self.classroom = estimator == "classroom" if classroom_timer is None else bool(classroom_timer)
-        if self.classroom and estimator != "classroom":
-            raise ValueError(f"the classroom timer uses the classroom estimator, not {estimator!r}")
+        self.classroom = estimator == CLASSROOM_TIMER
         self.comparator: TwistComparator | ClassroomComparator
         self._step: MonitorStep | None = None
         if self.classroom:
@@ -224,7 +225,7 @@ class TwistMonitor:
             RuntimeError: The monitor is not in classroom mode.
         """
         if not self.classroom:
-            raise RuntimeError("tick() drives the classroom estimator only")
+            raise RuntimeError("tick() drives the classroom_timer method only")
         step = self._begin(now_ns)
         s = self.latest_state
         if s is None:

@@ -3,8 +3,9 @@
 Subscribes ``/<robot>/joint_states``, ``/tf`` and ``/tf_static``. Each new sample of the chain
 ``world_frame → ee_frame`` (one per TF message of robot_state_publisher) yields one comparison at
 the midpoint of its interval, with dt from the stamps and q, q̇ taken at that same instant
-(:class:`xsarm_twist.core.comparison.TwistComparator`). ``estimator:=classroom`` instead
-reproduces the course handout: a 10 Hz timer, the latest transform, a fixed 0.1 s.
+(:class:`xsarm_twist.core.comparison.TwistComparator`); ``estimator:=classroom`` does that with the
+handout's forward difference. ``estimator:=classroom_timer`` instead reproduces the course
+handout's whole node: a 10 Hz timer, the latest transform, a fixed 0.1 s.
 
 Publishes (twists are (ω, v) in ``world_frame`` coordinates):
 
@@ -243,7 +244,7 @@ class TwistMonitorNode(Node):
 
 
 def main(args=None) -> int:
-    """Entry point ``twist_node``: ``ros2 run xsarm_twist twist_node --ros-args -p estimator:=classroom``."""
+    """Entry point ``twist_node``: ``ros2 run xsarm_twist twist_node --ros-args -p estimator:=classroom_timer``."""
     return run_node(TwistMonitorNode, args=args)
 
 
