@@ -16,8 +16,8 @@ import numpy as np
 
 from xsarm_twist.analysis.metrics import TwistSeries, summarize
 from xsarm_twist.core.comparison import Comparison
-from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.estimators import ESTIMATORS
+from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.monitor import (
     CLASSROOM_PERIOD_S,
     CLASSROOM_TIMER,
