@@ -132,3 +132,22 @@ def test_bad_configuration_and_misuse(model):
         event_driven.tick(T0)
     timer = TwistMonitor(model, "classroom_timer")
     assert timer.classroom and isinstance(timer.comparator, ClassroomComparator)
+
+
+def test_joint_state_silence_counts_on_the_receivers_clock():
+    from xsarm_twist.core.monitor import JointStateSilence
+
+    s = 1_000_000_000
+    w = JointStateSilence(None, 2.0)
+    assert w.due(0) is None  # a clock not running yet (sim time before /clock) counts nothing
+    assert w.due(10 * s) is None  # the first check with a running clock starts the count
+    assert w.due(11 * s) is None and w.due(12 * s) == 2.0
+    assert w.due(13 * s) is None and w.due(14 * s) == 4.0  # once per period while it lasts
+    assert w.due(5 * s) is None  # the clock jumped back (a sim clock took over): count again
+    assert w.due(6 * s) is None and w.due(7 * s) == 2.0
+    w.joint_state(7 * s)
+    assert w.seen and w.due(8 * s) is None and w.due(9 * s) == 2.0
+    assert JointStateSilence(s, 0.0).due(100 * s) is None  # 0: never
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="warn_after_s"):
+            JointStateSilence(s, bad)

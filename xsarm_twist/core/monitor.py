@@ -58,6 +58,8 @@ MONITOR_ESTIMATORS = (*ESTIMATORS, CLASSROOM_TIMER)
 CLASSROOM_PERIOD_S = 0.1
 #: A joint state older than this when a pose arrives means the data is stale [s].
 STALE_S = 0.5
+#: Without a joint state for this long the monitor says so, at most once per this period [s].
+NO_JOINT_STATES_WARN_S = 5.0
 #: The URDF frames are named with this prefix; a robot_name other than it renames them.
 _URDF_PREFIX = "px100/"
 
@@ -111,6 +113,62 @@ class JointSample:
     q: np.ndarray
     qdot: np.ndarray | None
     missing: tuple[str, ...] = ()
+
+
+class JointStateSilence:
+    """When to say that no joint states arrive: from the start, or since the last one.
+
+    The monitor compares nothing without joint states, so silence on them is silence on
+    ``/vel_err``; this tells the node when to say why, on the receiver's clock ``now_ns``: once the
+    silence reaches ``warn_after_s``, and then at most once per ``warn_after_s``. A clock that is not
+    running yet (0, sim time before ``/clock``) counts nothing, and a clock that jumps back (a sim
+    clock taking over) starts the count again from there.
+
+    Args:
+        start_ns: The receiver's clock when listening began [ns]; None or 0: at the first check.
+        warn_after_s: Silence worth a warning, and the shortest time between two [s]; 0 = never warn.
+
+    Raises:
+        ValueError: ``warn_after_s`` negative or not finite.
+
+    Example:
+        >>> w = JointStateSilence(1_000_000_000, 5.0)
+        >>> w.due(5_000_000_000), w.due(6_000_000_000), w.due(7_000_000_000)
+        (None, 5.0, None)
+        >>> w.joint_state(8_000_000_000); w.due(12_000_000_000)
+    """
+
+    def __init__(self, start_ns: int | None, warn_after_s: float = NO_JOINT_STATES_WARN_S):
+        warn_after_s = float(warn_after_s)
+        if not (np.isfinite(warn_after_s) and warn_after_s >= 0):
+            raise ValueError(f"warn_after_s must be finite and >= 0 [s], got {warn_after_s!r}")
+        self._warn_ns = int(round(warn_after_s * 1e9))
+        self._since_ns: int | None = int(start_ns) if start_ns else None
+        self._last_warned_ns: int | None = None
+        #: Whether any joint state has arrived.
+        self.seen = False
+
+    def joint_state(self, now_ns: int) -> None:
+        """A joint state arrived at ``now_ns``."""
+        self._since_ns = int(now_ns)
+        self.seen = True
+        self._last_warned_ns = None
+
+    def due(self, now_ns: int) -> float | None:
+        """The silence to report at ``now_ns`` [s], or None (not long enough, or said recently)."""
+        now_ns = int(now_ns)
+        if self._warn_ns == 0 or now_ns <= 0:
+            return None
+        if self._since_ns is None or now_ns < self._since_ns:
+            self._since_ns, self._last_warned_ns = now_ns, None
+            return None
+        silent_ns = now_ns - self._since_ns
+        if silent_ns < self._warn_ns:
+            return None
+        if self._last_warned_ns is not None and now_ns - self._last_warned_ns < self._warn_ns:
+            return None
+        self._last_warned_ns = now_ns
+        return silent_ns * 1e-9
 
 
 @dataclass

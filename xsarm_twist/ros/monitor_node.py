@@ -44,8 +44,10 @@ from xsarm_twist.core.monitor import (  # noqa: F401 - arm_chain_parents and STA
     CLASSROOM_PERIOD_S,
     DEFAULT_ESTIMATOR,
     DEFAULT_ROBOT,
+    NO_JOINT_STATES_WARN_S,
     STALE_S,
     WORLD_FRAME,
+    JointStateSilence,
     MonitorStep,
     TwistMonitor,
     arm_chain_parents,
@@ -90,6 +92,7 @@ class TwistMonitorNode(Node):
         self.qdot_source = declare(self, "qdot_source", DEFAULT_QDOT_SOURCE)
         self.classroom_period = float(declare(self, "classroom_period", CLASSROOM_PERIOD_S))
         self.singular_warn = float(declare(self, "singular_warn_rad", contract.NEAR_SINGULAR_RAD))
+        no_js_warn = float(declare(self, "joint_state_warn_s", NO_JOINT_STATES_WARN_S))
         #: With parameter measure_latency: per TF message that completed a comparison, the times
         #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
         self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None
@@ -119,7 +122,13 @@ class TwistMonitorNode(Node):
             j: quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_CONTRIBUTION}/{j}", OUTPUT_QOS)
             for j in self.joint_names
         }
-        self.create_subscription(JointState, f"{ns}/{contract.JOINT_STATES}", self._on_joint_state, STATE_QOS)
+        self.joint_states_topic = f"{ns}/{contract.JOINT_STATES}"
+        self.create_subscription(JointState, self.joint_states_topic, self._on_joint_state, STATE_QOS)
+        #: Says when joint states do not arrive (checked on each TF message and on a timer).
+        self.joint_state_silence = JointStateSilence(self._now_ns(), no_js_warn)
+        self._tf_seen = False
+        if no_js_warn > 0:  # checked 4 times per period (at least once a second): said within 1/4 of it
+            self.create_timer(min(1.0, no_js_warn / 4), self._check_joint_states)
         self.create_subscription(TFMessage, contract.TF, self._on_tf, TF_QOS)
         self.create_subscription(TFMessage, contract.TF_STATIC, self._on_tf_static, TF_STATIC_QOS)
         self.get_logger().info(
@@ -143,6 +152,7 @@ class TwistMonitorNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_joint_state(self, msg: JointState) -> None:
+        self.joint_state_silence.joint_state(self._now_ns())
         try:
             s = joint_sample(msg, self.joint_names)
         except MessageError as exc:
@@ -150,7 +160,20 @@ class TwistMonitorNode(Node):
             return
         self._handle(self._guard(lambda: self.monitor.add_joint_state(s, self._now_ns())))
 
+    def _check_joint_states(self) -> None:
+        silent = self.joint_state_silence.due(self._now_ns())
+        if silent is None:
+            return
+        since = "since the last one" if self.joint_state_silence.seen else "since start-up"
+        tf = "TF arrives, so the arm's state publisher runs" if self._tf_seen else "no TF either"
+        self.get_logger().warning(
+            f"no joint states on {self.joint_states_topic} for {silent:.0f} s ({since}; {tf}): nothing to "
+            f"compare, nothing on {self.pub_vel_err.topic_name}. Is the arm's driver running in this "
+            f"namespace and ROS_DOMAIN_ID?")
+
     def _on_tf(self, msg: TFMessage) -> None:
+        self._tf_seen = True
+        self._check_joint_states()
         if self.latency_log is None:
             self._handle(self._guard(lambda: self.monitor.add_tf(tf_message_items(msg), self._now_ns())))
             return
