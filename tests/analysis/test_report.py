@@ -14,9 +14,9 @@ import xml.dom.minidom
 import pytest
 
 from tests.analysis.helpers import png_size
-from xsarm_twist.analysis.evaluate import build_summary
+from xsarm_twist.analysis.analyze import complete_analysis, summarize_recording
 from xsarm_twist.analysis.recording import read_recording
-from xsarm_twist.analysis.report import SECTIONS, interpret, write_report
+from xsarm_twist.analysis.report import SECTIONS, interpret, start_figures, write_report
 from xsarm_twist.analysis.timing import stream_timing
 from xsarm_twist.core.model import px100_model
 
@@ -25,15 +25,20 @@ pytestmark = pytest.mark.timeout(120)
 
 @pytest.fixture(scope="module")
 def report(demo_run, tmp_path_factory):
-    """The report exactly as the demo makes it: the demo's summary dict and build_summary's series."""
+    """The report exactly as the demo makes it: its analysis, summarised then completed, rendered."""
     rec = read_recording(demo_run / "run.mcap")
     demo = json.loads((demo_run / "summary.json").read_text())
-    summary, series = build_summary(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
-                                    profile=demo["profile"])
+    analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                                   profile=demo["profile"])
+    summary = analysis.summary
     before = copy.deepcopy(summary)
     out = tmp_path_factory.mktemp("report")
-    path = write_report(rec, summary, series, out)
+    with pytest.raises(ValueError, match="complete"):
+        write_report(analysis, out)  # the report renders; it computes nothing
+    full = complete_analysis(analysis, out_dir=out)
     assert summary == before  # the caller's dict is left alone
+    assert {"estimators", "qdot_sources", "timing"} <= set(full.summary) and full.static is not None
+    path = write_report(full, out)
     return path, path.read_text(encoding="utf-8"), rec, summary
 
 
@@ -132,8 +137,8 @@ def test_hostile_phase_names_render_as_text_and_stay_escaped(demo_run, tmp_path)
     assert rec.phases
     names = [r"$\frac{$", "<script>alert(1)</script>", "$x$ & <b>bold</b>"]
     rec = dataclasses.replace(rec, phases=[(t, names[k % len(names)]) for k, (t, _) in enumerate(rec.phases)])
-    summary, series = build_summary(rec, estimator="log_midpoint", qdot_source="positions", profile="hardware")
-    html = write_report(rec, summary, series, tmp_path).read_text(encoding="utf-8")
+    analysis = summarize_recording(rec, estimator="log_midpoint", qdot_source="positions", profile="hardware")
+    html = write_report(complete_analysis(analysis, out_dir=tmp_path), tmp_path).read_text(encoding="utf-8")
     assert "<script" not in html.lower() and "<b>bold" not in html
     assert escape(names[1]) in html and escape(names[0]) in html
     assert len(re.findall(r"<img ", html)) == 5  # every figure drew
@@ -145,10 +150,12 @@ def test_the_helper_processes_give_the_same_report(report, tmp_path):
 
     _, html, rec, summary = report
     demo = json.loads((rec.path.parent / "summary.json").read_text())
-    _, series = build_summary(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
-                              profile=demo["profile"])
-    with ReportWorker(tmp_path) as worker:
-        path = write_report(rec, summary, series, tmp_path, worker=worker)
+    analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                                   profile=demo["profile"])
+    with ReportWorker(tmp_path) as worker:  # as the demo does it
+        figures = start_figures(analysis, tmp_path, worker)
+        full = complete_analysis(analysis, static=worker.static_parts(), out_dir=tmp_path)
+        path = write_report(full, tmp_path, figures=figures)
     other = path.read_text(encoding="utf-8")
 
     def strip(text):  # the generation time differs, and so do the PNGs' bytes only if the drawing did
@@ -174,7 +181,7 @@ def test_cached_parts_are_keyed_by_the_model_and_can_be_switched_off(tmp_path, m
 
     import numpy as np
 
-    from xsarm_twist.analysis import report as R
+    from xsarm_twist.analysis import analyze as R
 
     monkeypatch.setenv("XSARM_TWIST_CACHE", str(tmp_path / "cache"))
     model = px100_model()

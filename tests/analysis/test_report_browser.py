@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from xsarm_twist.analysis.evaluate import build_summary
+from xsarm_twist.analysis.analyze import complete_analysis, summarize_recording
 from xsarm_twist.analysis.recording import read_recording
 from xsarm_twist.analysis.report import write_report
 
@@ -127,9 +127,10 @@ def page(browser, demo_run, tmp_path_factory):
     """The demo's report loaded in a page; yields (DevTools client, report path, console problems)."""
     rec = read_recording(demo_run / "run.mcap")
     demo = json.loads((demo_run / "summary.json").read_text())
-    summary, series = build_summary(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
-                                    profile=demo["profile"])
-    report = write_report(rec, summary, series, tmp_path_factory.mktemp("browser-report"))
+    analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                                   profile=demo["profile"])
+    out = tmp_path_factory.mktemp("browser-report")
+    report = write_report(complete_analysis(analysis, out_dir=out), out)
     with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/list", timeout=10) as r:
         targets = [t for t in json.load(r) if t.get("type") == "page"]
     assert targets, "no page target in the browser"

@@ -15,18 +15,22 @@ estimator and q̇ source), then replays the same messages through every estimato
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from xsarm_twist.analysis.evaluate import build_summary, events_from_recording, replay
 from xsarm_twist.analysis.metrics import STILL_ANGULAR, STILL_LINEAR, TwistSeries, summarize
 from xsarm_twist.analysis.recording import RecordingError
 from xsarm_twist.analysis.timing import stream_timing
+from xsarm_twist.core import contract
 from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, QDOT_SOURCES
 from xsarm_twist.core.estimators import ESTIMATORS
 from xsarm_twist.core.model import RobotModel, px100_model
 
-__all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze_recording", "estimator_overview",
+__all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze_recording", "summarize_recording",
+           "complete_analysis", "static_parts", "CACHE_ENV", "estimator_overview",
            "qdot_source_overview", "known_qdot_overalls", "default_estimator", "default_qdot_source", "pooled_overall",
            "replay_many"]
 
@@ -41,18 +45,66 @@ ESTIMATOR_DESCRIPTIONS = {
 
 @dataclass
 class Analysis:
-    """The result of :func:`analyze_recording`.
+    """Everything a run's report shows, computed once: the demo and ``analyze`` build it, the
+    report (:func:`xsarm_twist.analysis.report.write_report`) only renders it.
+
+    Built in two steps so that the demo can print its table before the rest is computed:
+    :func:`summarize_recording` (the ``summary.json`` contract and its series), then
+    :func:`complete_analysis` (every estimator, the q̇ sources, the timing, and the parts that do
+    not depend on the recording). :func:`analyze_recording` does the first and the estimator part
+    of the second.
 
     Attributes:
         summary: The ``summary.json`` dict.
-        series: ``{estimator: main series, "classroom_timer": timer baseline}`` as from build_summary
-            (what :func:`~xsarm_twist.analysis.report.write_report` takes).
-        by_estimator: Event-driven replays per estimator name of ESTIMATORS.
+        series: ``{estimator: main series, "classroom_timer": timer baseline}`` as from build_summary.
+        by_estimator: Event-driven replays per estimator name of ESTIMATORS (those computed).
+        rec: The :class:`~xsarm_twist.analysis.recording.Recording` analysed.
+        model: The robot.
+        static: The recording-independent parts, from :func:`static_parts` (None until completed).
     """
 
     summary: dict
     series: dict[str, TwistSeries]
     by_estimator: dict[str, TwistSeries] = field(default_factory=dict)
+    rec: object = None
+    model: RobotModel | None = None
+    static: dict | None = None
+
+    @property
+    def estimator(self) -> str:
+        """The main estimator's name."""
+        return self.summary["estimator"]
+
+    @property
+    def main(self) -> TwistSeries:
+        """The main estimator's series."""
+        return self.series[self.estimator]
+
+    @property
+    def timer(self) -> TwistSeries | None:
+        """The handout's timer method on the same messages (None when not computed)."""
+        return self.series.get("classroom_timer")
+
+    @property
+    def complete(self) -> bool:
+        """Whether everything the report shows is here."""
+        return self.static is not None and all(self.summary.get(k) for k in ("estimators", "qdot_sources", "timing"))
+
+    @property
+    def safety_thresholds(self) -> dict[str, float]:
+        """The straight-arm distances [rad] the safety filter and the monitor act on, by what they do."""
+        from xsarm_twist.core.safety import SafetyConfig
+
+        fields = SafetyConfig.__dataclass_fields__
+        return {"safety filter slows down": float(fields["singularity_slowdown"].default),
+                "safety filter stops": float(fields["singularity_stop"].default),
+                "monitor flags near-singular": contract.NEAR_SINGULAR_RAD}
+
+    @property
+    def min_straight_arm_distance(self) -> float | None:
+        """The smallest straight-arm distance along the main series [rad] (None without comparisons)."""
+        main = self.main
+        return float(main.straight_arm_distance.min()) if len(main) else None
 
 
 def default_estimator(rec) -> str:
@@ -156,9 +208,54 @@ def known_qdot_overalls(summary: dict) -> dict[str, dict]:
     return known
 
 
+def summarize_recording(rec, estimator: str = "log_midpoint", qdot_source: str = DEFAULT_QDOT_SOURCE,
+                        profile: str | None = None, model: RobotModel | None = None) -> Analysis:
+    """The first step of an :class:`Analysis`: the ``summary.json`` contract and its series
+    (:func:`~xsarm_twist.analysis.evaluate.build_summary`), what the demo's table shows."""
+    model = model or px100_model()
+    summary, series = build_summary(rec, estimator=estimator, qdot_source=qdot_source, profile=profile, model=model)
+    return Analysis(summary, series, rec=rec, model=model)
+
+
+def complete_analysis(analysis: Analysis, static: dict | None = None, out_dir: str | Path | None = None,
+                      events=None) -> Analysis:
+    """The rest of an :class:`Analysis`: what its summary lacks of the estimator overview, the q̇
+    sources and the timing, and the recording-independent parts.
+
+    Args:
+        analysis: From :func:`summarize_recording` or :func:`analyze_recording`.
+        static: :func:`static_parts` already prepared (by a helper process); computed when None.
+        out_dir: Folder for ``sweep.png`` when the static parts are computed here.
+        events: Pre-merged events of the recording (computed when needed and None).
+
+    Returns:
+        A new Analysis with a new summary dict; the given one is left as it is.
+    """
+    rec, model = analysis.rec, analysis.model or px100_model()
+    summary = dict(analysis.summary)
+    est = summary["estimator"]
+    qsrc = summary.get("qdot_source", "positions")
+    if summary.get("estimators") is None or summary.get("qdot_sources") is None:
+        events = events if events is not None else events_from_recording(rec, model)
+        if summary.get("estimators") is None:
+            summary["estimators"], _ = estimator_overview(rec, qsrc, model, events, known={est: analysis.main},
+                                                          baseline=summary["baseline_classroom"])
+        if summary.get("qdot_sources") is None:
+            summary["qdot_sources"] = {"estimator": est,
+                                       **qdot_source_overview(rec, est, model, events, known_qdot_overalls(summary))}
+    if static is None:
+        if out_dir is None:
+            raise ValueError("complete_analysis: give out_dir (for sweep.png) or the prepared static parts")
+        static = static_parts(out_dir, model, summary.get("sweep"))
+    if not summary.get("timing"):
+        summary["timing"] = stream_timing(rec, model)
+    return dataclasses.replace(analysis, summary=summary, model=model, static=static)
+
+
 def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None = None,
                       profile: str | None = None, model: RobotModel | None = None) -> Analysis:
-    """Analyse a recording (see the module docstring).
+    """Analyse a recording (see the module docstring): :func:`summarize_recording` and the overview
+    of every estimator and q̇ source; :func:`complete_analysis` adds the static parts for a report.
 
     Args:
         rec: A :class:`~xsarm_twist.analysis.recording.Recording`.
@@ -181,8 +278,8 @@ def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None
     if qdot_source == "measured" and rec.joint_states.velocity is None:
         raise ValueError(f"{rec.path}: the joint states carry no velocities (the Interbotix simulator sends none); "
                          "use qdot source 'positions' or 'auto'")
-    summary, series = build_summary(rec, estimator=estimator, qdot_source=qdot_source, profile=profile, model=model)
-    main = series[estimator]
+    analysis = summarize_recording(rec, estimator, qdot_source, profile, model)
+    summary, main = analysis.summary, analysis.main
     if not len(main):
         raise RecordingError(
             f"{rec.path}: no comparisons: the TF messages never give {model.world_frame} -> {model.ee_frame} "
@@ -196,7 +293,8 @@ def analyze_recording(rec, estimator: str | None = None, qdot_source: str | None
     summary["timing"] = stream_timing(rec, model)
     summary["warnings"] = list(rec.warnings)
     summary["truncated"] = bool(rec.truncated)
-    return Analysis(summary, series, by_estimator)
+    analysis.by_estimator = by_estimator
+    return analysis
 
 
 def pooled_overall(overalls: list[dict], name: str = "all runs") -> dict:
@@ -236,3 +334,143 @@ def pooled_overall(overalls: list[dict], name: str = "all runs") -> dict:
         out[f"rms_twist_{part}"] = t
         out[f"relative_error_{part}"] = e / t if e is not None and t is not None and t > still else None
     return out
+
+
+# ------------------------------------------------------------------------------ the static parts
+def _equations(model: RobotModel) -> list[tuple[str, str, str]]:
+    from xsarm_twist.analysis import derive
+    from xsarm_twist.analysis.mathml import method_equations
+
+    return method_equations(model, derive.format_mathml(derive.symbolic_jacobian_space(model)))
+
+
+def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: dict | None = None) -> dict:
+    """The parts of a report that do not depend on the recording.
+
+    Args:
+        out_dir: Folder for ``sweep.png``.
+        model: The robot (default PX100).
+        sweep: A sweep result dict to plot; default a quick sweep on the servo model (~0.3 s).
+
+    Returns:
+        ``{"equations": [(heading, explanation, MathML)], "sweep": dict, "sweep_png": str}``
+        (plain data: it crosses a process boundary).
+    """
+    import os
+
+    from xsarm_twist.analysis import plots
+
+    model = model or px100_model()
+    final = Path(out_dir) / "sweep.png"
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.with_name(f".sweep-{os.getpid()}.png")  # a helper and this process may both draw it
+    cached_png = None
+    if sweep is None:
+        sweep = _cached("sweep", model, lambda: _default_sweep(model))
+        cached_png = _cache_path("sweep-png", model, ".png")
+    if cached_png is not None and cached_png.is_file():
+        tmp.write_bytes(cached_png.read_bytes())
+    else:
+        plots.plot_sweep(sweep, tmp)
+        if cached_png is not None:
+            try:
+                cached_png.parent.mkdir(parents=True, exist_ok=True)
+                cpy = cached_png.with_name(f".{cached_png.name}.{os.getpid()}")
+                cpy.write_bytes(tmp.read_bytes())
+                os.replace(cpy, cached_png)
+            except OSError:
+                pass
+    os.replace(tmp, final)
+    equations = [tuple(e) for e in _cached("equations", model, lambda: _equations(model))]
+    return {"equations": equations, "sweep": sweep, "sweep_png": str(final)}
+
+
+def _default_sweep(model: RobotModel) -> dict:
+    from xsarm_twist.analysis.sweep import run_sweep
+
+    return run_sweep(model=model).as_dict()
+
+
+CACHE_ENV = "XSARM_TWIST_CACHE"
+"""Environment variable: the folder for cached report parts; ``off`` disables the cache."""
+
+
+def _cache_dir() -> Path | None:
+    import os
+
+    where = os.environ.get(CACHE_ENV, "")
+    if where.lower() in ("off", "0", "no", "none"):
+        return None
+    if where:
+        return Path(where)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "xsarm_twist"
+
+
+def _cache_key(name: str, model: RobotModel) -> str:
+    """A digest of everything a cached part depends on: the model's numbers, the package's source
+    (every .py file of xsarm_twist: any code change is a new key) and the numeric libraries' versions."""
+    import hashlib
+
+    import numpy as np
+
+    import xsarm_twist
+
+    h = hashlib.sha256(name.encode())
+    for arr in (model.S_space, model.M_base_ee):
+        h.update(np.ascontiguousarray(np.asarray(arr, dtype=float)).tobytes())
+    h.update(repr((model.name, tuple(model.joint_names))).encode())
+    root = Path(xsarm_twist.__file__).parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    try:
+        from importlib.metadata import version
+
+        h.update(repr([version(p) for p in ("numpy", "sympy", "scipy", "matplotlib") if _has_dist(p)]).encode())
+    except Exception:  # pragma: no cover - metadata of a broken install
+        pass
+    return h.hexdigest()[:32]
+
+
+def _has_dist(name: str) -> bool:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        version(name)
+        return True
+    except PackageNotFoundError:
+        return False
+
+
+def _cache_path(name: str, model: RobotModel, suffix: str) -> Path | None:
+    folder = _cache_dir()
+    return None if folder is None else folder / f"{name}-{_cache_key(name, model)}{suffix}"
+
+
+def _cached(name: str, model: RobotModel, compute):
+    """A JSON-able part of the report from the cache, else computed and stored (best effort).
+
+    The closed-form J_s (sympy, ~1.5 s) and the servo-model sweep (~0.5 s) depend only on the model
+    and the code, never on the recording: they are computed once per code version.
+    """
+    import json
+    import os
+
+    folder = _cache_dir()
+    path = _cache_path(name, model, ".json")
+    if path is not None and path.is_file():
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            pass
+    value = compute()
+    if path is not None:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}")
+            tmp.write_text(json.dumps(value), encoding="utf-8")
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    return value

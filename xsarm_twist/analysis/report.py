@@ -1,6 +1,6 @@
 """The HTML report of a run: one self-contained file that reads offline.
 
-:func:`write_report` writes ``report.html`` and the PNGs it embeds into a folder. The HTML holds
+:func:`write_report` renders ``report.html`` and the PNGs it embeds into a folder. The HTML holds
 everything: images as base64 ``data:`` URIs, equations as MathML (rendered natively by the
 browser, no MathJax, no web fonts, a font stack with OpenType MATH tables so that fences stretch
 and accents sit on their letters), styles inline, no scripts. It is rendered from one jinja2
@@ -19,9 +19,12 @@ the report's own fragments are marked safe. Sections:
    differencing window, q̇ source — each justified with this run's measured numbers.
 6. Recording: the file, its topics and any warnings.
 
-The parts that do not depend on the recording (the closed-form J_s, which needs sympy, and the
-sweep with its plot) can be prepared in a helper process while a run is still going:
-:class:`ReportWorker` (the demo starts one before its nodes).
+Nothing is computed here: :class:`~xsarm_twist.analysis.analyze.Analysis` holds the numbers
+(:func:`~xsarm_twist.analysis.analyze.complete_analysis`), and this module renders them: the
+template, and the figures drawn from the analysis's series (:func:`start_figures`). The parts that
+do not depend on the recording (the closed-form J_s, which needs sympy, and the sweep with its
+plot) can be prepared in a helper process while a run is still going: :class:`ReportWorker` (the
+demo starts one before its nodes).
 """
 
 from __future__ import annotations
@@ -36,11 +39,12 @@ from pathlib import Path
 from jinja2 import Environment, StrictUndefined
 from markupsafe import Markup
 
-from xsarm_twist.analysis.metrics import TwistSeries, format_percent
+from xsarm_twist.analysis.analyze import static_parts
+from xsarm_twist.analysis.metrics import format_percent
 from xsarm_twist.core import contract
 from xsarm_twist.core.model import RobotModel, px100_model
 
-__all__ = ["write_report", "interpret", "SECTIONS", "ReportWorker", "static_parts", "ESTIMATOR_LABELS"]
+__all__ = ["write_report", "start_figures", "Figures", "interpret", "SECTIONS", "ReportWorker", "ESTIMATOR_LABELS"]
 
 SECTIONS = ("Summary", "What the numbers mean", "Plots", "Method", "Engineering choices", "Recording")
 """Headings of the report's sections, in order."""
@@ -402,146 +406,6 @@ def _nearest_sweep(sweep: dict | None, rate_hz: float | None, est: str) -> dict 
     return {"rate_hz": r, "ours": rows[est]["rms_error_relative"], "classroom": rows["classroom"]["rms_error_relative"]}
 
 
-# ------------------------------------------------------------------------------ the parts
-def _equations(model: RobotModel) -> list[tuple[str, str, str]]:
-    from xsarm_twist.analysis import derive
-    from xsarm_twist.analysis.mathml import method_equations
-
-    return method_equations(model, derive.format_mathml(derive.symbolic_jacobian_space(model)))
-
-
-def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: dict | None = None) -> dict:
-    """The parts of a report that do not depend on the recording.
-
-    Args:
-        out_dir: Folder for ``sweep.png``.
-        model: The robot (default PX100).
-        sweep: A sweep result dict to plot; default a quick sweep on the servo model (~0.3 s).
-
-    Returns:
-        ``{"equations": [(heading, explanation, MathML)], "sweep": dict, "sweep_png": str}``
-        (plain data: it crosses a process boundary).
-    """
-    import os
-
-    from xsarm_twist.analysis import plots
-
-    model = model or px100_model()
-    final = Path(out_dir) / "sweep.png"
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.with_name(f".sweep-{os.getpid()}.png")  # a helper and this process may both draw it
-    cached_png = None
-    if sweep is None:
-        sweep = _cached("sweep", model, lambda: _default_sweep(model))
-        cached_png = _cache_path("sweep-png", model, ".png")
-    if cached_png is not None and cached_png.is_file():
-        tmp.write_bytes(cached_png.read_bytes())
-    else:
-        plots.plot_sweep(sweep, tmp)
-        if cached_png is not None:
-            try:
-                cached_png.parent.mkdir(parents=True, exist_ok=True)
-                cpy = cached_png.with_name(f".{cached_png.name}.{os.getpid()}")
-                cpy.write_bytes(tmp.read_bytes())
-                os.replace(cpy, cached_png)
-            except OSError:
-                pass
-    os.replace(tmp, final)
-    equations = [tuple(e) for e in _cached("equations", model, lambda: _equations(model))]
-    return {"equations": equations, "sweep": sweep, "sweep_png": str(final)}
-
-
-def _default_sweep(model: RobotModel) -> dict:
-    from xsarm_twist.analysis.sweep import run_sweep
-
-    return run_sweep(model=model).as_dict()
-
-
-CACHE_ENV = "XSARM_TWIST_CACHE"
-"""Environment variable: the folder for cached report parts; ``off`` disables the cache."""
-
-
-def _cache_dir() -> Path | None:
-    import os
-
-    where = os.environ.get(CACHE_ENV, "")
-    if where.lower() in ("off", "0", "no", "none"):
-        return None
-    if where:
-        return Path(where)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "xsarm_twist"
-
-
-def _cache_key(name: str, model: RobotModel) -> str:
-    """A digest of everything a cached part depends on: the model's numbers, the package's source
-    (every .py file of xsarm_twist: any code change is a new key) and the numeric libraries' versions."""
-    import hashlib
-
-    import numpy as np
-
-    import xsarm_twist
-
-    h = hashlib.sha256(name.encode())
-    for arr in (model.S_space, model.M_base_ee):
-        h.update(np.ascontiguousarray(np.asarray(arr, dtype=float)).tobytes())
-    h.update(repr((model.name, tuple(model.joint_names))).encode())
-    root = Path(xsarm_twist.__file__).parent
-    for f in sorted(root.rglob("*.py")):
-        h.update(str(f.relative_to(root)).encode())
-        h.update(f.read_bytes())
-    try:
-        from importlib.metadata import version
-
-        h.update(repr([version(p) for p in ("numpy", "sympy", "scipy", "matplotlib") if _has_dist(p)]).encode())
-    except Exception:  # pragma: no cover - metadata of a broken install
-        pass
-    return h.hexdigest()[:32]
-
-
-def _has_dist(name: str) -> bool:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        version(name)
-        return True
-    except PackageNotFoundError:
-        return False
-
-
-def _cache_path(name: str, model: RobotModel, suffix: str) -> Path | None:
-    folder = _cache_dir()
-    return None if folder is None else folder / f"{name}-{_cache_key(name, model)}{suffix}"
-
-
-def _cached(name: str, model: RobotModel, compute):
-    """A JSON-able part of the report from the cache, else computed and stored (best effort).
-
-    The closed-form J_s (sympy, ~1.5 s) and the servo-model sweep (~0.5 s) depend only on the model
-    and the code, never on the recording: they are computed once per code version.
-    """
-    import json
-    import os
-
-    folder = _cache_dir()
-    path = _cache_path(name, model, ".json")
-    if path is not None and path.is_file():
-        try:
-            return json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            pass
-    value = compute()
-    if path is not None:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f".{path.name}.{os.getpid()}")
-            tmp.write_text(json.dumps(value), encoding="utf-8")
-            os.replace(tmp, path)
-        except OSError:
-            pass
-    return value
-
-
 def _lower_priority() -> None:
     """Initializer of the helper processes: run at a lower CPU priority than the nodes (POSIX nice 10)."""
     import os
@@ -560,23 +424,6 @@ def _warm() -> bool:
     return True
 
 
-def _overviews(rec, summary: dict, main: TwistSeries, model: RobotModel) -> tuple[dict, dict]:
-    """The ``estimators`` and ``qdot_sources`` blocks of a summary that lacks them."""
-    from xsarm_twist.analysis.analyze import estimator_overview, known_qdot_overalls, qdot_source_overview
-    from xsarm_twist.analysis.evaluate import events_from_recording
-
-    est = summary["estimator"]
-    events = events_from_recording(rec, model)
-    qsrc = summary.get("qdot_source", "positions")
-    ests = summary.get("estimators")
-    if ests is None:
-        ests, _ = estimator_overview(rec, qsrc, model, events, known={est: main}, baseline=summary["baseline_classroom"])
-    qs = summary.get("qdot_sources")
-    if qs is None:
-        qs = {"estimator": est, **qdot_source_overview(rec, est, model, events, known_qdot_overalls(summary))}
-    return ests, qs
-
-
 def _draw(kind: str, args: tuple, kwargs: dict) -> str:
     """Draw one figure by name (runs in this process or in a :class:`ReportWorker`)."""
     from xsarm_twist.analysis import plots
@@ -591,8 +438,9 @@ class ReportWorker:
     lock-stepped clock must not wait for a CPU it holds), prepares the parts that do not depend on
     the recording (J_s in closed form, the sweep and its plot; cached after the first run); the
     other, at normal priority, imports matplotlib and the analysis while the run goes, so that the
-    figures are drawn at once after it. Pass it to :func:`write_report`, which hands both the
-    figures (and computes the estimator overview itself), then :meth:`close` it. Uses the ``spawn``
+    figures are drawn at once after it. Pass it to :func:`start_figures`, take the prepared parts
+    with :meth:`static_parts` for :func:`~xsarm_twist.analysis.analyze.complete_analysis` (which
+    computes the estimator overview in this process meanwhile), then :meth:`close` it. Uses the ``spawn``
     start method: no state of a running ROS process is inherited. Work a helper has not started
     when it is needed, or that fails there, is done in the calling process.
 
@@ -610,8 +458,15 @@ class ReportWorker:
         self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
         self._pools = (self._drawing, self._background)
         self.static: Future = self._background.submit(static_parts, str(out_dir), model)
+        self._out_dir, self._model = out_dir, model
         self._warm = self._drawing.submit(_warm)  # starts the process and its imports now
         self._turn = 0
+
+    def static_parts(self, sweep: dict | None = None) -> dict:
+        """The prepared static parts (computed here instead when the helper has not started them, or
+        for a ``sweep`` other than the default)."""
+        return _result(self.static if sweep is None else None,
+                       lambda: static_parts(self._out_dir, self._model, sweep))
 
     def draw(self, kind: str, *args, **kwargs) -> Future:
         """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments),
@@ -656,47 +511,13 @@ def _result(fut: Future | None, fallback):
     return fallback()
 
 
-# ------------------------------------------------------------------------------ entry point
-def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: str | Path, *,
-                 sweep: dict | None = None, animation: str | Path | None = None,
-                 model: RobotModel | None = None, worker: ReportWorker | None = None) -> Path:
-    """Write ``out_dir/report.html`` (self-contained) and its PNGs; return the HTML's path.
-
-    Args:
-        rec: The :class:`~xsarm_twist.analysis.recording.Recording`.
-        summary: The ``summary.json`` dict (from the demo or :func:`~xsarm_twist.analysis.analyze.analyze_recording`);
-            its ``estimators``, ``qdot_sources`` and ``timing`` blocks are computed when absent
-            (the dict itself is not modified).
-        series: ``{summary["estimator"]: main series, "classroom_timer": the handout's timer baseline}``.
-        out_dir: Folder for report.html and the PNGs.
-        sweep: A sweep result dict (``SweepResult.as_dict()``); default ``summary["sweep"]``, else a
-            quick sweep on the servo model (~0.3 s).
-        animation: A GIF to embed (from :func:`~xsarm_twist.analysis.animation.animate_series`).
-        model: The robot (default PX100).
-        worker: A :class:`ReportWorker` started for this folder: its prepared parts are used and
-            the figures drawn there while this process computes the rest.
-    """
-    from xsarm_twist.analysis.mathml import MATH_FONTS, estimator_formula
-
-    model = model or px100_model()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = dict(summary)
-    est = summary["estimator"]
-    main = series[est]
-    timer = series.get("classroom_timer")
-    phases, origin = list(rec.phases), rec.origin_ns
-    if sweep is None:
-        sweep = summary.get("sweep")
-
-    from xsarm_twist.core.safety import SafetyConfig
-
-    fields = SafetyConfig.__dataclass_fields__
-    thresholds = {"safety filter slows down": float(fields["singularity_slowdown"].default),
-                  "safety filter stops": float(fields["singularity_stop"].default),
-                  "monitor flags near-singular": contract.NEAR_SINGULAR_RAD}
+# ------------------------------------------------------------------------------ entry points
+def _figure_specs(analysis, out: Path) -> list[tuple[str, tuple, dict, str]]:
+    """(plots function, arguments, keyword arguments, caption) of every figure drawn from the run."""
+    est, main, timer, model = analysis.estimator, analysis.main, analysis.timer, analysis.model or px100_model()
+    phases, origin = list(analysis.rec.phases), analysis.rec.origin_ns
     error_series = {est: main, **({"classroom_timer": timer} if timer is not None and len(timer) else {})}
-    specs = [
+    return [
         ("plot_twist_components", (main, str(out / "twist.png"), phases, origin), {},
          f"Each component of the twist measured from TF ({est}, line) and J_s(q) q̇ (dots), in world coordinates: "
          "ω in rad/s, v in m/s."),
@@ -707,33 +528,70 @@ def write_report(rec, summary: dict, series: dict[str, TwistSeries], out_dir: st
          "Each joint's contribution J_i q̇_i (column i of J_s times q̇_i) to ω_s [rad/s] and to the tool point "
          "velocity ṗ [m/s]: its size (left) and its signed component along the total (right; the joints' lines add "
          "up to the dashed total)."),
-        ("plot_manipulability", (main, model, str(out / "manipulability.png"), phases, origin, thresholds), {},
+        ("plot_manipulability", (main, model, str(out / "manipulability.png"), phases, origin,
+                                 analysis.safety_thresholds), {},
          "Yoshikawa manipulability and condition number of J_b along the path, and the elbow's distance from the "
          "straight-arm singularity [rad] with the thresholds the safety filter and the monitor use."),
     ]
-    # the overview and the figures go to the helpers first, so that they work while this process
-    # computes the rest
-    futures = [worker.draw(kind, *args, **kw) if worker is not None else None for kind, args, kw, _ in specs]
-    if "estimators" not in summary or "qdot_sources" not in summary:
-        summary["estimators"], summary["qdot_sources"] = _overviews(rec, summary, main, model)
-    static = _result(worker.static if worker is not None and sweep is None else None,
-                     lambda: static_parts(out, model, sweep))
-    if not summary.get("timing"):
-        from xsarm_twist.analysis.timing import stream_timing
 
-        summary["timing"] = stream_timing(rec, model)
+
+class Figures:
+    """The run's figures, being drawn (by :func:`start_figures`); :meth:`images` waits for them."""
+
+    def __init__(self, specs, futures):
+        self._specs, self._futures = specs, futures
+
+    def images(self) -> list[dict]:
+        """The drawn figures as embeddable images, in order (drawn here what a helper did not)."""
+        return [_image(_result(f, lambda k=kind, a=args, kw=kw: _draw(k, a, kw)), caption)
+                for f, (kind, args, kw, caption) in zip(self._futures, self._specs)]
+
+
+def start_figures(analysis, out_dir: str | Path, worker: ReportWorker | None = None) -> Figures:
+    """Start drawing the run's figures into ``out_dir`` from ``analysis``'s series (in the worker's
+    processes when one is given, so that they draw while this process completes the analysis)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = _figure_specs(analysis, out)
+    return Figures(specs, [worker.draw(kind, *args, **kw) if worker is not None else None
+                           for kind, args, kw, _ in specs])
+
+
+def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None = None,
+                 figures: Figures | None = None) -> Path:
+    """Render ``out_dir/report.html`` (self-contained) from a complete analysis; return the HTML's path.
+
+    Nothing is computed here: the numbers, the overview, the timing, the sweep and the equations all
+    come from ``analysis`` (:func:`~xsarm_twist.analysis.analyze.complete_analysis`); the figures
+    are drawn from its series.
+
+    Args:
+        analysis: A complete :class:`~xsarm_twist.analysis.analyze.Analysis`.
+        out_dir: Folder for report.html and the PNGs.
+        animation: A GIF to embed (from :func:`~xsarm_twist.analysis.animation.animate_series`).
+        figures: The figures from :func:`start_figures` (drawn now when None).
+
+    Raises:
+        ValueError: The analysis is not complete.
+    """
+    from xsarm_twist.analysis.mathml import MATH_FONTS, estimator_formula
+
+    if not analysis.complete:
+        raise ValueError("write_report renders a complete analysis: call complete_analysis first")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rec, model, summary, static = analysis.rec, analysis.model or px100_model(), analysis.summary, analysis.static
+    est = analysis.estimator
     timing = summary["timing"]
     sweep = static["sweep"]
-
-    figures = [_image(_result(f, lambda k=kind, a=args, kw=kw: _draw(k, a, kw)), caption)
-               for f, (kind, args, kw, caption) in zip(futures, specs)]
+    figures = (figures or start_figures(analysis, out)).images()
     figures.append(_image(static["sweep_png"], "RMS error against the exact twist versus sampling period for each "
                                                "estimator (servo model, smooth motion; xsarm-twist sweep), log–log, "
                                                "[rad/s] and [m/s]; the legends give the fitted orders."))
     if animation is not None and Path(animation).exists():
         figures.append(_image(animation, "The arm as a stick figure (URDF chain) doing the dance; arrows: ω_s and "
                                          "the end-effector point velocity ṗ at the gripper, v_s at the base origin."))
-    min_dist = float(main.straight_arm_distance.min()) if len(main) else None
+    min_dist = analysis.min_straight_arm_distance
 
     o, b = summary["overall"], summary["baseline_classroom"]
     base = {p["name"]: p for p in b.get("phases", [])}

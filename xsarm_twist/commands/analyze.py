@@ -136,11 +136,13 @@ def _analyze_one(args, inp, out, quiet: bool) -> tuple[dict, object]:
                                    phases=rec.phases, origin_ns=rec.origin_ns, max_frames=args.animation_frames)
         summary["animation"] = str(animation)
     if not args.no_report:
-        from xsarm_twist.analysis.report import write_report
+        from xsarm_twist.analysis.analyze import complete_analysis
+        from xsarm_twist.analysis.report import start_figures, write_report
 
         if not quiet:
             _say(args, "plots and report")
-        report = write_report(rec, summary, analysis.series, out, animation=animation)
+        figures = start_figures(analysis, out)
+        report = write_report(complete_analysis(analysis, out_dir=out), out, animation=animation, figures=figures)
         summary["report"] = str(report)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return summary, report

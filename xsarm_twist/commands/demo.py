@@ -158,7 +158,7 @@ def _start_report_worker(args):
 
 
 def _run(args, progress, worker) -> int:
-    from xsarm_twist.analysis.evaluate import build_summary
+    from xsarm_twist.analysis.analyze import summarize_recording
     from xsarm_twist.analysis.recording import RecordingError, read_recording
     from xsarm_twist.core.choreography import DanceError
 
@@ -174,11 +174,12 @@ def _run(args, progress, worker) -> int:
         return 1
     try:
         rec = read_recording(facts["mcap"])
-        summary, series = build_summary(rec, estimator=args.estimator, qdot_source=args.qdot_source,
-                                        profile=args.profile)
+        analysis = summarize_recording(rec, estimator=args.estimator, qdot_source=args.qdot_source,
+                                       profile=args.profile)
     except (RecordingError, ValueError) as exc:
         print(f"xsarm-twist demo: error: {exc}", file=sys.stderr)
         return 1
+    summary = analysis.summary
     summary["run"] = facts
     out = Path(args.out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
@@ -193,11 +194,16 @@ def _run(args, progress, worker) -> int:
     report_path = None
     if not args.no_report:
         try:
-            from xsarm_twist.analysis.report import write_report
+            from xsarm_twist.analysis.analyze import complete_analysis
+            from xsarm_twist.analysis.report import start_figures, write_report
         except ImportError:
             write_report = None
         if write_report is not None:
-            report_path = write_report(rec, summary, series, out, worker=worker)
+            # the figures draw in the helpers while this process completes the analysis
+            figures = start_figures(analysis, out, worker)
+            full = complete_analysis(analysis, static=worker.static_parts() if worker is not None else None,
+                                     out_dir=out)
+            report_path = write_report(full, out, figures=figures)
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
         return 0
