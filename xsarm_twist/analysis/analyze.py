@@ -35,12 +35,13 @@ __all__ = ["DEFAULT_QDOT_SOURCE", "ESTIMATOR_DESCRIPTIONS", "Analysis", "analyze
            "replay_many"]
 
 ESTIMATOR_DESCRIPTIONS = {
-    "log_midpoint": "log(T_k T_{k-1}^-1)/dt stamped at the interval midpoint, dt from the stamps (order 2)",
-    "midpoint_inverse": "(T_k - T_{k-1})/dt ((T_k + T_{k-1})/2)^-1 at the midpoint (order 2)",
-    "central": "(T_{k+1} - T_{k-1})/(t_{k+1} - t_{k-1}) T_k^-1 stamped at t_k (order 2)",
-    "classroom": "(T_k - T_{k-1})/dt T_k^-1 stamped at t_k, on every TF sample, dt from the stamps (order 1)",
-    "classroom_timer": "the handout's node: 10 Hz timer, latest transform, fixed dt = 0.1 s (baseline_classroom)",
+    "log_midpoint": "matrix log of the pose step, stamped at the interval's midpoint; order 2",
+    "midpoint_inverse": "pose step times the inverse of the mean pose, at the midpoint; order 2",
+    "central": "symmetric difference over two intervals, at the middle sample; order 2",
+    "classroom": "forward difference on every TF sample, Δt from the stamps, stamped at the end; order 1",
+    "classroom_timer": "the handout's node: 10 Hz timer, latest transform, fixed Δt = 0.1 s; order 1",
 }
+"""One line per estimator variant, by the name the table, summary.json, the report and the CLI all use."""
 
 
 @dataclass

@@ -57,10 +57,6 @@ def sup(base: str, s: str) -> str:
     return f"<msup>{base}{s}</msup>"
 
 
-def subsup(base: str, s: str, p: str) -> str:
-    return f"<msubsup>{base}{s}{p}</msubsup>"
-
-
 def frac(a: str, b: str) -> str:
     return f"<mfrac>{a}{b}</mfrac>"
 

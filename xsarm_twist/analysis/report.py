@@ -39,7 +39,7 @@ from pathlib import Path
 from jinja2 import Environment, StrictUndefined
 from markupsafe import Markup
 
-from xsarm_twist.analysis.analyze import static_parts
+from xsarm_twist.analysis.analyze import ESTIMATOR_DESCRIPTIONS, static_parts
 from xsarm_twist.analysis.metrics import format_percent
 from xsarm_twist.core import contract
 from xsarm_twist.core.model import RobotModel, px100_model
@@ -49,14 +49,8 @@ __all__ = ["write_report", "start_figures", "Figures", "interpret", "SECTIONS", 
 SECTIONS = ("Summary", "What the numbers mean", "Plots", "Method", "Engineering choices", "Recording")
 """Headings of the report's sections, in order."""
 
-ESTIMATOR_LABELS = {
-    "log_midpoint": "matrix log of the pose step, stamped at the interval's midpoint; order 2",
-    "midpoint_inverse": "pose step times the inverse of the mean pose, at the midpoint; order 2",
-    "central": "symmetric difference over two intervals, at the middle sample; order 2",
-    "classroom": "forward difference on every TF sample, Δt from the stamps, stamped at the end; order 1",
-    "classroom_timer": "the handout's node: 10 Hz timer, latest transform, fixed Δt = 0.1 s; order 1",
-}
-"""One line per estimator variant, by the name the table, summary.json and the CLI all use."""
+ESTIMATOR_LABELS = ESTIMATOR_DESCRIPTIONS
+"""The estimator table's descriptions: :data:`xsarm_twist.analysis.analyze.ESTIMATOR_DESCRIPTIONS`."""
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0;color:#1d1d1f;

@@ -81,7 +81,7 @@ def _fmt(v, unit_scale=1.0, digits=3) -> str:
     return f"{v * unit_scale:.{digits}g}"
 
 
-def format_table(summary: dict) -> str:
+def format_phase_table(summary: dict) -> str:
     """The per-phase error table, ours beside the classroom baseline."""
     base = {p["name"]: p for p in summary["baseline_classroom"]["phases"]}
     head = (f"{'phase':<12} {'t [s]':>11} {'n':>5} | {'RMS err ω':>10} {'max ω':>9} {'rel ω':>7} "
@@ -184,7 +184,7 @@ def _run(args, progress, worker) -> int:
     out = Path(args.out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     if not args.json:  # the table first: the report takes a moment more
-        print(format_table(summary))
+        print(format_phase_table(summary))
         print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
               f"{facts['live_comparisons']} live comparisons; safety filter: "
               f"{facts['filter_flags'] or 'no interventions'}")

@@ -75,7 +75,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def format_table(d: dict) -> str:
+def format_sweep_table(d: dict) -> str:
     lines = [f"RMS error against the exact twist, {d['duration_s']:g} s smooth motion "
              f"(RMS |w_s| {d['rms_twist_angular']:.3g} rad/s, |v_s| {d['rms_twist_linear']:.3g} m/s)", ""]
     rates = d["rates_hz"]
@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(d))
     else:
-        print(format_table(d))
+        print(format_sweep_table(d))
         if args.out:
             print(f"\nwrote {Path(args.out) / 'sweep.png'} and {Path(args.out) / 'sweep.json'}")
     return 0

@@ -10,7 +10,6 @@ Quaternions in ROS messages are (x, y, z, w).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -127,12 +126,3 @@ def twist_from_msg(msg: Twist) -> np.ndarray:
     return np.array(
         [msg.angular.x, msg.angular.y, msg.angular.z, msg.linear.x, msg.linear.y, msg.linear.z], dtype=float
     )
-
-
-def finite_floats(values: Sequence[float], what: str) -> list[float]:
-    """Return values as floats, or raise MessageError naming ``what`` if one is NaN or inf."""
-    out = [float(v) for v in values]
-    bad = [i for i, v in enumerate(out) if not math.isfinite(v)]
-    if bad:
-        raise MessageError(f"{what}: non-finite value at index {bad}")
-    return out
