@@ -136,11 +136,13 @@ def _analyze_one(args, inp, out, quiet: bool) -> tuple[dict, object]:
                                    phases=rec.phases, origin_ns=rec.origin_ns, max_frames=args.animation_frames)
         summary["animation"] = str(animation)
     if not args.no_report:
-        from xsarm_twist.analysis.report import write_report
+        from xsarm_twist.analysis.analyze import complete_analysis
+        from xsarm_twist.analysis.report import start_figures, write_report
 
         if not quiet:
             _say(args, "plots and report")
-        report = write_report(rec, summary, analysis.series, out, animation=animation)
+        figures = start_figures(analysis, out)
+        report = write_report(complete_analysis(analysis, out_dir=out), out, animation=animation, figures=figures)
         summary["report"] = str(report)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return summary, report
@@ -195,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
 
     from xsarm_twist.analysis.analyze import pooled_overall
     from xsarm_twist.analysis.bag_metadata import BagError, resolve_recordings
-    from xsarm_twist.commands.demo import format_table
+    from xsarm_twist.commands.demo import format_phase_table
 
     if not 2 <= args.animation_frames <= 120:
         print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)
@@ -218,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps(summary, indent=2, default=float))
             return 0
-        print(format_table(summary))
+        print(format_phase_table(summary))
         print(format_estimators(summary))
         print(f"\nwrote {out / 'summary.json'}" + (f" and {report}" if report else ""))
         return 0

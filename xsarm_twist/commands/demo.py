@@ -14,12 +14,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
-from xsarm_twist.commands.common import add_twist_options, input_file, local_dds_for_demo, output_dir, rate_hz
+from xsarm_twist.commands.common import add_twist_options, input_file, output_dir, rate_hz
+from xsarm_twist.core import contract
 
-PROFILES = ("hardware", "interbotix-sim", "ideal")
+PROFILES = contract.PROFILE_NAMES
 
 
 def _description() -> str:
@@ -57,15 +57,7 @@ def run_pipeline(args, progress=None, dance=None) -> dict:
 
     ``dance`` is the parsed dance (:func:`preflight`); None: the commander reads ``args.dance``.
     """
-    import rclpy
-
-    from xsarm_twist.core.model import px100_model
-    from xsarm_twist.ros.arm_node import ArmSimNode
-    from xsarm_twist.ros.dance_node import DanceCommanderNode
-    from xsarm_twist.ros.monitor_node import TwistMonitorNode
-    from xsarm_twist.ros.recorder import RecorderNode
-    from xsarm_twist.ros.runner import Runner
-    from xsarm_twist.ros.state_publisher import StatePublisherNode
+    from xsarm_twist.ros.launch import run_demo
     from xsarm_twist.sim.servo import get_profile
 
     out = Path(args.out)
@@ -77,50 +69,11 @@ def run_pipeline(args, progress=None, dance=None) -> dict:
     profile = get_profile(args.profile)
     rate = args.rate or profile.rate_hz
     tf_rate = args.tf_rate if args.tf_rate is not None else (rate if args.profile == "ideal" else 20.0)
-    model = px100_model()
-
-    rclpy.init(args=[])
-    runner = Runner(fast=args.fast)
-    try:
-        kw = runner.node_kwargs
-        arm = runner.add(ArmSimNode(namespace="px100", **kw(profile=args.profile, rate_hz=float(rate))))
-        runner.add(StatePublisherNode(namespace="px100", **kw(publish_frequency=float(tf_rate))))
-        monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=args.estimator,
-                                                                 qdot_source=args.qdot_source)))
-        recorder = runner.add(RecorderNode(
-            str(mcap_path), metadata={"profile": args.profile, "estimator": args.estimator, "qdot_source": args.qdot_source,
-                                      "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)},
-            **kw()))
-        dance_params = {"dance_file": str(args.dance)} if args.dance else {}
-        commander = runner.add(DanceCommanderNode(model=model, dance=dance, **kw(**dance_params)))
-        total = commander.dance.duration
-        t_wall = time.monotonic()
-
-        def on_progress(elapsed: float) -> None:
-            if progress:
-                progress(commander.phase or commander.state, elapsed, total, monitor.comparisons)
-
-        reason = runner.run(until=lambda: commander.finished, duration_s=total + 30.0,
-                            wall_timeout_s=max(120.0, 3 * total + 30), on_progress=on_progress)
-        if reason == "done" and commander.state == "done":
-            runner.run(duration_s=0.3, wall_timeout_s=10.0)  # let the last samples reach the recorder
-        wall = time.monotonic() - t_wall
-        facts = {
-            "reason": reason,
-            "commander_state": commander.state,
-            "refusal": commander.refusal,
-            "filter_flags": dict(commander.filter_flags),
-            "stop_events": [f"{e.joint} {e.limit} at {e.time:.2f} s" for e in arm.stop_events],
-            "live_comparisons": monitor.comparisons,
-            "wall_s": wall,
-            "mcap": str(mcap_path),
-            "counts": dict(recorder.message_counts),
-        }
-    finally:
-        runner.shutdown()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return facts
+    metadata = {"profile": args.profile, "estimator": args.estimator, "qdot_source": args.qdot_source,
+                "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)}
+    return run_demo(str(mcap_path), profile=args.profile, rate_hz=float(rate), tf_rate_hz=float(tf_rate),
+                    estimator=args.estimator, qdot_source=args.qdot_source, fast=args.fast,
+                    dance_file=args.dance, dance=dance, metadata=metadata, progress=progress)
 
 
 def _fmt(v, unit_scale=1.0, digits=3) -> str:
@@ -131,7 +84,7 @@ def _fmt(v, unit_scale=1.0, digits=3) -> str:
     return f"{v * unit_scale:.{digits}g}"
 
 
-def format_table(summary: dict) -> str:
+def format_phase_table(summary: dict) -> str:
     """The per-phase error table, ours beside the classroom baseline."""
     base = {p["name"]: p for p in summary["baseline_classroom"]["phases"]}
     head = (f"{'phase':<12} {'t [s]':>11} {'n':>5} | {'RMS err ω':>10} {'max ω':>9} {'rel ω':>7} "
@@ -166,6 +119,8 @@ def format_table(summary: dict) -> str:
 
 
 def run(args) -> int:
+    from xsarm_twist.ros.launch import local_dds_for_demo
+
     local_dds_for_demo()
 
     def progress(phase, elapsed, total, n):
@@ -228,7 +183,7 @@ def preflight(path=None):
 
 
 def _run(args, progress, worker, dance=None) -> int:
-    from xsarm_twist.analysis.evaluate import build_summary
+    from xsarm_twist.analysis.analyze import summarize_recording
     from xsarm_twist.analysis.recording import RecordingError, read_recording
     from xsarm_twist.core.dance import DanceError
 
@@ -244,16 +199,17 @@ def _run(args, progress, worker, dance=None) -> int:
         return 1
     try:
         rec = read_recording(facts["mcap"])
-        summary, series = build_summary(rec, estimator=args.estimator, qdot_source=args.qdot_source,
-                                        profile=args.profile)
+        analysis = summarize_recording(rec, estimator=args.estimator, qdot_source=args.qdot_source,
+                                       profile=args.profile)
     except (RecordingError, ValueError) as exc:
         print(f"xsarm-twist demo: error: {exc}", file=sys.stderr)
         return 1
+    summary = analysis.summary
     summary["run"] = facts
     out = Path(args.out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     if not args.json:  # the table first: the report takes a moment more
-        print(format_table(summary))
+        print(format_phase_table(summary))
         print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
               f"{facts['live_comparisons']} live comparisons; safety filter: "
               f"{facts['filter_flags'] or 'no interventions'}")
@@ -263,11 +219,16 @@ def _run(args, progress, worker, dance=None) -> int:
     report_path = None
     if not args.no_report:
         try:
-            from xsarm_twist.analysis.report import write_report
+            from xsarm_twist.analysis.analyze import complete_analysis
+            from xsarm_twist.analysis.report import start_figures, write_report
         except ImportError:
             write_report = None
         if write_report is not None:
-            report_path = write_report(rec, summary, series, out, worker=worker)
+            # the figures draw in the helpers while this process completes the analysis
+            figures = start_figures(analysis, out, worker)
+            full = complete_analysis(analysis, static=worker.static_parts() if worker is not None else None,
+                                     out_dir=out)
+            report_path = write_report(full, out, figures=figures)
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
         return 0

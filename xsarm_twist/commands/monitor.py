@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import argparse
 
-from xsarm_twist.commands.common import add_ros_options, add_twist_options, node_parameters, robot_name
+from xsarm_twist.commands.common import add_ros_options, add_twist_options, robot_name
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("monitor", help="run the twist monitor node (measured vs Jacobian twist)",
                               description=__doc__.splitlines()[0].split(": ", 1)[1])
-    add_twist_options(p)
+    add_twist_options(p, timer=True)
     p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: frames ROBOT/..., the arm under /ROBOT unless --ros-args -r __ns:=... (default px100)")
     p.add_argument("--use-sim-time", action="store_true", help="follow /clock (with xsarm-twist sim --fast)")
@@ -26,9 +26,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from xsarm_twist.ros.monitor_node import TwistMonitorNode
-    from xsarm_twist.ros.node_utils import run_node
+    from xsarm_twist.ros.launch import run_monitor
 
-    params = node_parameters(args, estimator=args.estimator, qdot_source=args.qdot_source, robot_name=args.robot,
-                             use_sim_time=bool(args.use_sim_time))
-    return run_node(lambda: TwistMonitorNode(parameter_overrides=params), args=args.ros_args)
+    return run_monitor(args.ros_args, estimator=args.estimator, qdot_source=args.qdot_source, robot_name=args.robot,
+                       use_sim_time=bool(args.use_sim_time))

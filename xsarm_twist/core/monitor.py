@@ -8,7 +8,7 @@
   handed to the comparator, rather than assumed to be identity;
 - the event-driven comparator (:class:`~xsarm_twist.core.comparison.TwistComparator`), fed by the
   graph's watch of ``world ← ee``: one comparison per new sample of the chain;
-- or, with ``estimator="classroom"``, the handout's timer state: the latest two joint states (for
+- or, with ``estimator="classroom_timer"``, the handout's timer state: the latest two joint states (for
   the secant when they carry no velocities) and a
   :class:`~xsarm_twist.core.comparison.ClassroomComparator` that :meth:`TwistMonitor.tick` drives.
 
@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.comparison import (
     DEFAULT_QDOT_SOURCE,
     ClassroomComparator,
@@ -37,33 +38,40 @@ from xsarm_twist.core.comparison import (
     TwistComparator,
 )
 from xsarm_twist.core.estimators import ESTIMATORS
-from xsarm_twist.core.model import PX100_WORLD_FRAME, RobotModel
+from xsarm_twist.core.model import RobotModel
 from xsarm_twist.core.tf_graph import TfError, TfGraph, TransformItem
 from xsarm_twist.core.urdf import Urdf, UrdfError
 from xsarm_twist.resources import data_path
 
 #: The robot's default name; its frames are ``<robot>/...``.
-DEFAULT_ROBOT = "px100"
+DEFAULT_ROBOT = contract.DEFAULT_ROBOT
 #: The fixed frame the twists are expressed in (the model's).
-WORLD_FRAME = PX100_WORLD_FRAME
+WORLD_FRAME = contract.WORLD_FRAME
 #: The estimator the monitor uses unless told otherwise.
 DEFAULT_ESTIMATOR = "log_midpoint"
+#: The handout's whole node: the ``classroom`` formula on a timer, latest transform, fixed dt.
+CLASSROOM_TIMER = "classroom_timer"
+#: Every method the monitor runs: the event-driven estimators (one comparison per new TF sample,
+#: ``classroom`` among them) and the handout's timer method.
+MONITOR_ESTIMATORS = (*ESTIMATORS, CLASSROOM_TIMER)
 #: The classroom method's timer period and fixed dt [s] (the handout's 10 Hz).
 CLASSROOM_PERIOD_S = 0.1
 #: A joint state older than this when a pose arrives means the data is stale [s].
 STALE_S = 0.5
+#: Without a joint state for this long the monitor says so, at most once per this period [s].
+NO_JOINT_STATES_WARN_S = 5.0
 #: The URDF frames are named with this prefix; a robot_name other than it renames them.
 _URDF_PREFIX = "px100/"
 
 
 def ee_frame_of(robot: str = DEFAULT_ROBOT) -> str:
     """The end-effector frame of robot ``robot`` (the handout's ``ee_gripper_link``)."""
-    return f"{robot}/ee_gripper_link"
+    return contract.ee_frame(robot)
 
 
 def base_frame_of(robot: str = DEFAULT_ROBOT) -> str:
     """The base frame of robot ``robot``."""
-    return f"{robot}/base_link"
+    return contract.base_frame(robot)
 
 
 def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, str]:
@@ -107,6 +115,62 @@ class JointSample:
     missing: tuple[str, ...] = ()
 
 
+class JointStateSilence:
+    """When to say that no joint states arrive: from the start, or since the last one.
+
+    The monitor compares nothing without joint states, so silence on them is silence on
+    ``/vel_err``; this tells the node when to say why, on the receiver's clock ``now_ns``: once the
+    silence reaches ``warn_after_s``, and then at most once per ``warn_after_s``. A clock that is not
+    running yet (0, sim time before ``/clock``) counts nothing, and a clock that jumps back (a sim
+    clock taking over) starts the count again from there.
+
+    Args:
+        start_ns: The receiver's clock when listening began [ns]; None or 0: at the first check.
+        warn_after_s: Silence worth a warning, and the shortest time between two [s]; 0 = never warn.
+
+    Raises:
+        ValueError: ``warn_after_s`` negative or not finite.
+
+    Example:
+        >>> w = JointStateSilence(1_000_000_000, 5.0)
+        >>> w.due(5_000_000_000), w.due(6_000_000_000), w.due(7_000_000_000)
+        (None, 5.0, None)
+        >>> w.joint_state(8_000_000_000); w.due(12_000_000_000)
+    """
+
+    def __init__(self, start_ns: int | None, warn_after_s: float = NO_JOINT_STATES_WARN_S):
+        warn_after_s = float(warn_after_s)
+        if not (np.isfinite(warn_after_s) and warn_after_s >= 0):
+            raise ValueError(f"warn_after_s must be finite and >= 0 [s], got {warn_after_s!r}")
+        self._warn_ns = int(round(warn_after_s * 1e9))
+        self._since_ns: int | None = int(start_ns) if start_ns else None
+        self._last_warned_ns: int | None = None
+        #: Whether any joint state has arrived.
+        self.seen = False
+
+    def joint_state(self, now_ns: int) -> None:
+        """A joint state arrived at ``now_ns``."""
+        self._since_ns = int(now_ns)
+        self.seen = True
+        self._last_warned_ns = None
+
+    def due(self, now_ns: int) -> float | None:
+        """The silence to report at ``now_ns`` [s], or None (not long enough, or said recently)."""
+        now_ns = int(now_ns)
+        if self._warn_ns == 0 or now_ns <= 0:
+            return None
+        if self._since_ns is None or now_ns < self._since_ns:
+            self._since_ns, self._last_warned_ns = now_ns, None
+            return None
+        silent_ns = now_ns - self._since_ns
+        if silent_ns < self._warn_ns:
+            return None
+        if self._last_warned_ns is not None and now_ns - self._last_warned_ns < self._warn_ns:
+            return None
+        self._last_warned_ns = now_ns
+        return silent_ns * 1e-9
+
+
 @dataclass
 class MonitorStep:
     """What one input to :class:`TwistMonitor` produced.
@@ -129,17 +193,16 @@ class TwistMonitor:
 
     Args:
         model: The arm.
-        estimator: One of :data:`xsarm_twist.core.estimators.ESTIMATORS`; ``classroom`` is the
-            handout's timer method (drive it with :meth:`tick` every ``classroom_period_s``).
+        estimator: One of :data:`MONITOR_ESTIMATORS`: an event-driven estimator of
+            :data:`xsarm_twist.core.estimators.ESTIMATORS` (``classroom`` is the handout's formula on
+            every TF sample), or ``classroom_timer``, the handout's timer method (drive it with
+            :meth:`tick` every ``classroom_period_s``).
         qdot_source: ``positions``, ``measured`` or ``auto`` (see :mod:`xsarm_twist.core.comparison`).
         robot: The robot's name; it names the default frames and the fixed chain.
         world_frame: The frame twists are expressed in.
         ee_frame: The end effector; default ``<robot>/ee_gripper_link``.
         base_frame: The arm's base; default ``<robot>/base_link``.
         classroom_period_s: The classroom timer's period and fixed dt [s].
-        classroom_timer: Run the handout's timer method (:meth:`tick`) rather than the event-driven
-            comparator. Default: exactly when ``estimator`` is ``classroom``, as the node does; the
-            replay passes False to apply the classroom formula to every TF sample instead.
         stale_s: A pose whose newest joint state is older than this [s] is reported as stale.
 
     Raises:
@@ -157,11 +220,10 @@ class TwistMonitor:
         ee_frame: str | None = None,
         base_frame: str | None = None,
         classroom_period_s: float = CLASSROOM_PERIOD_S,
-        classroom_timer: bool | None = None,
         stale_s: float = STALE_S,
     ):
-        if estimator not in ESTIMATORS:
-            raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+        if estimator not in MONITOR_ESTIMATORS:
+            raise ValueError(f"estimator must be one of {MONITOR_ESTIMATORS}, got {estimator!r}")
         self.model = model
         self.estimator = estimator
         self.world_frame = world_frame
@@ -175,9 +237,7 @@ class TwistMonitor:
         #: ``T_world_base`` once read from TF (4×4), else None (the comparator then uses the model's).
         self.T_world_base: np.ndarray | None = None
         #: True in the handout's timer mode (drive it with :meth:`tick`).
-        self.classroom = estimator == "classroom" if classroom_timer is None else bool(classroom_timer)
-        if self.classroom and estimator != "classroom":
-            raise ValueError(f"the classroom timer uses the classroom estimator, not {estimator!r}")
+        self.classroom = estimator == CLASSROOM_TIMER
         self.comparator: TwistComparator | ClassroomComparator
         self._step: MonitorStep | None = None
         if self.classroom:
@@ -223,7 +283,7 @@ class TwistMonitor:
             RuntimeError: The monitor is not in classroom mode.
         """
         if not self.classroom:
-            raise RuntimeError("tick() drives the classroom estimator only")
+            raise RuntimeError("tick() drives the classroom_timer method only")
         step = self._begin(now_ns)
         s = self.latest_state
         if s is None:

@@ -3,8 +3,9 @@
 Subscribes ``/<robot>/joint_states``, ``/tf`` and ``/tf_static``. Each new sample of the chain
 ``world_frame → ee_frame`` (one per TF message of robot_state_publisher) yields one comparison at
 the midpoint of its interval, with dt from the stamps and q, q̇ taken at that same instant
-(:class:`xsarm_twist.core.comparison.TwistComparator`). ``estimator:=classroom`` instead
-reproduces the course handout: a 10 Hz timer, the latest transform, a fixed 0.1 s.
+(:class:`xsarm_twist.core.comparison.TwistComparator`); ``estimator:=classroom`` does that with the
+handout's forward difference. ``estimator:=classroom_timer`` instead reproduces the course
+handout's whole node: a 10 Hz timer, the latest transform, a fixed 0.1 s.
 
 Publishes (twists are (ω, v) in ``world_frame`` coordinates):
 
@@ -36,14 +37,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from tf2_msgs.msg import TFMessage
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, ROUTINE_SKIPS, Comparison, NoComparison, Skip
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.monitor import (  # noqa: F401 - arm_chain_parents and STALE_S re-exported
     CLASSROOM_PERIOD_S,
     DEFAULT_ESTIMATOR,
     DEFAULT_ROBOT,
+    NO_JOINT_STATES_WARN_S,
     STALE_S,
     WORLD_FRAME,
+    JointStateSilence,
     MonitorStep,
     TwistMonitor,
     arm_chain_parents,
@@ -87,7 +91,8 @@ class TwistMonitorNode(Node):
         self.estimator = declare(self, "estimator", DEFAULT_ESTIMATOR)
         self.qdot_source = declare(self, "qdot_source", DEFAULT_QDOT_SOURCE)
         self.classroom_period = float(declare(self, "classroom_period", CLASSROOM_PERIOD_S))
-        self.singular_warn = float(declare(self, "singular_warn_rad", 0.05))
+        self.singular_warn = float(declare(self, "singular_warn_rad", contract.NEAR_SINGULAR_RAD))
+        no_js_warn = float(declare(self, "joint_state_warn_s", NO_JOINT_STATES_WARN_S))
         #: With parameter measure_latency: per TF message that completed a comparison, the times
         #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
         self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None
@@ -106,20 +111,26 @@ class TwistMonitorNode(Node):
 
         ns = arm_namespace(self, self.robot)  # /<robot> in the root namespace, else the node's own
         # the handout's names, relative: /end_eff_vel and /vel_err in the root namespace
-        self.pub_end_eff_vel = quiet_publisher(self, Twist, "end_eff_vel", OUTPUT_QOS)
-        self.pub_vel_err = quiet_publisher(self, Twist, "vel_err", OUTPUT_QOS)
-        self.pub_measured = quiet_publisher(self, TwistStamped, f"{ns}/twist/measured", OUTPUT_QOS)
-        self.pub_jacobian = quiet_publisher(self, TwistStamped, f"{ns}/twist/jacobian", OUTPUT_QOS)
-        self.pub_error = quiet_publisher(self, TwistStamped, f"{ns}/twist/error", OUTPUT_QOS)
-        self.pub_pdot = quiet_publisher(self, Vector3Stamped, f"{ns}/ee_point_velocity", OUTPUT_QOS)
-        self.pub_manip = quiet_publisher(self, Float64MultiArray, f"{ns}/manipulability", OUTPUT_QOS)
+        self.pub_end_eff_vel = quiet_publisher(self, Twist, contract.HANDOUT_TWIST, OUTPUT_QOS)
+        self.pub_vel_err = quiet_publisher(self, Twist, contract.HANDOUT_ERROR, OUTPUT_QOS)
+        self.pub_measured = quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_MEASURED}", OUTPUT_QOS)
+        self.pub_jacobian = quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_JACOBIAN}", OUTPUT_QOS)
+        self.pub_error = quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_ERROR}", OUTPUT_QOS)
+        self.pub_pdot = quiet_publisher(self, Vector3Stamped, f"{ns}/{contract.EE_POINT_VELOCITY}", OUTPUT_QOS)
+        self.pub_manip = quiet_publisher(self, Float64MultiArray, f"{ns}/{contract.MANIPULABILITY}", OUTPUT_QOS)
         self.pub_contrib = {
-            j: quiet_publisher(self, TwistStamped, f"{ns}/twist/contribution/{j}", OUTPUT_QOS)
+            j: quiet_publisher(self, TwistStamped, f"{ns}/{contract.TWIST_CONTRIBUTION}/{j}", OUTPUT_QOS)
             for j in self.joint_names
         }
-        self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
-        self.create_subscription(TFMessage, "/tf", self._on_tf, TF_QOS)
-        self.create_subscription(TFMessage, "/tf_static", self._on_tf_static, TF_STATIC_QOS)
+        self.joint_states_topic = f"{ns}/{contract.JOINT_STATES}"
+        self.create_subscription(JointState, self.joint_states_topic, self._on_joint_state, STATE_QOS)
+        #: Says when joint states do not arrive (checked on each TF message and on a timer).
+        self.joint_state_silence = JointStateSilence(self._now_ns(), no_js_warn)
+        self._tf_seen = False
+        if no_js_warn > 0:  # checked 4 times per period (at least once a second): said within 1/4 of it
+            self.create_timer(min(1.0, no_js_warn / 4), self._check_joint_states)
+        self.create_subscription(TFMessage, contract.TF, self._on_tf, TF_QOS)
+        self.create_subscription(TFMessage, contract.TF_STATIC, self._on_tf_static, TF_STATIC_QOS)
         self.get_logger().info(
             f"twist monitor: {self.world_frame} <- {self.ee_frame}, estimator {self.estimator}, "
             f"qdot from {self.qdot_source}; joint states from {ns}/joint_states; publishing "
@@ -141,6 +152,7 @@ class TwistMonitorNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_joint_state(self, msg: JointState) -> None:
+        self.joint_state_silence.joint_state(self._now_ns())
         try:
             s = joint_sample(msg, self.joint_names)
         except MessageError as exc:
@@ -148,7 +160,20 @@ class TwistMonitorNode(Node):
             return
         self._handle(self._guard(lambda: self.monitor.add_joint_state(s, self._now_ns())))
 
+    def _check_joint_states(self) -> None:
+        silent = self.joint_state_silence.due(self._now_ns())
+        if silent is None:
+            return
+        since = "since the last one" if self.joint_state_silence.seen else "since start-up"
+        tf = "TF arrives, so the arm's state publisher runs" if self._tf_seen else "no TF either"
+        self.get_logger().warning(
+            f"no joint states on {self.joint_states_topic} for {silent:.0f} s ({since}; {tf}): nothing to "
+            f"compare, nothing on {self.pub_vel_err.topic_name}. Is the arm's driver running in this "
+            f"namespace and ROS_DOMAIN_ID?")
+
     def _on_tf(self, msg: TFMessage) -> None:
+        self._tf_seen = True
+        self._check_joint_states()
         if self.latency_log is None:
             self._handle(self._guard(lambda: self.monitor.add_tf(tf_message_items(msg), self._now_ns())))
             return
@@ -242,7 +267,7 @@ class TwistMonitorNode(Node):
 
 
 def main(args=None) -> int:
-    """Entry point ``twist_node``: ``ros2 run xsarm_twist twist_node --ros-args -p estimator:=classroom``."""
+    """Entry point ``twist_node``: ``ros2 run xsarm_twist twist_node --ros-args -p estimator:=classroom_timer``."""
     return run_node(TwistMonitorNode, args=args)
 
 
