@@ -88,15 +88,16 @@ def process(cmd: list[str], env_extra: dict | None = None):
 
 
 @contextlib.contextmanager
-def spinning(ctx, name: str):
-    """A node of the test's own, spun in a background thread (real time) until the block ends."""
+def spinning_nodes(ctx, nodes):
+    """Spin the given nodes in one background thread (real time) until the block ends; then
+    remove and destroy them."""
     import threading
 
     from rclpy.executors import SingleThreadedExecutor
 
-    node = rclpy.create_node(name, context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+    for n in nodes:
+        ex.add_node(n)
     stop = threading.Event()
 
     def spin():
@@ -106,12 +107,20 @@ def spinning(ctx, name: str):
     th = threading.Thread(target=spin, daemon=True)
     th.start()
     try:
-        yield node
+        yield nodes
     finally:
         stop.set()
         th.join(timeout=5)
-        ex.remove_node(node)
-        node.destroy_node()
+        for n in nodes:
+            ex.remove_node(n)
+            n.destroy_node()
+
+
+@contextlib.contextmanager
+def spinning(ctx, name: str):
+    """A node of the test's own, spun in a background thread (real time) until the block ends."""
+    with spinning_nodes(ctx, [rclpy.create_node(name, context=ctx)]) as (node,):
+        yield node
 
 
 def local_dds_env() -> dict:

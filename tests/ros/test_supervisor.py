@@ -12,17 +12,15 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import threading
 import time
 
 import numpy as np
 import pytest
 from interbotix_xs_msgs.msg import JointGroupCommand
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from tests.ros.helpers import local_dds_env, process, ros_context
+from tests.ros.helpers import local_dds_env, process, ros_context, spinning_nodes
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import ArmSimNode
 from xsarm_twist.ros.supervisor_node import SupervisorNode
@@ -80,18 +78,7 @@ def _run(modes: str, command: list[float], with_arm: bool = True):
             Parameter("timeout_s", value=TIMEOUT_S)])
         rec = Recorder(context=ctx)
         nodes += [sup, rec]
-        ex = SingleThreadedExecutor(context=ctx)
-        for n in nodes:
-            ex.add_node(n)
-        stop = threading.Event()
-
-        def spin():
-            while not stop.is_set():
-                ex.spin_once(timeout_sec=0.01)
-
-        th = threading.Thread(target=spin, daemon=True)
-        th.start()
-        try:
+        with spinning_nodes(ctx, nodes):
             if with_arm:
                 assert _wait(lambda: sup.watchdog is not None, 15.0), "supervisor never learned the group"
             script = [sys.executable, "-c", COMMANDER, *[str(v) for v in command]]
@@ -110,12 +97,6 @@ def _run(modes: str, command: list[float], with_arm: bool = True):
                 result["still"] = np.max(np.abs(arm.bank.true_positions() - q1))
                 result["velocities"] = arm.bank.true_velocities().copy()
             return result
-        finally:
-            stop.set()
-            th.join(timeout=5)
-            for n in nodes:
-                ex.remove_node(n)
-                n.destroy_node()
 
 
 def test_killed_velocity_commander_is_zeroed_and_the_arm_stops():

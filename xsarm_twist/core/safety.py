@@ -2,7 +2,7 @@
 
 In velocity mode nothing else stops a PX100 joint at its limit: neither the Interbotix driver,
 nor its simulator, nor the servos (their position limits apply only in position mode), and a servo
-keeps its last goal velocity when its client dies (``research/pitfalls.md`` 11). Every velocity
+keeps its last goal velocity when its client dies (docs/method.md, pitfall 11). Every velocity
 command therefore passes :meth:`SafetyFilter.filter`, which applies these rules in order:
 
 1. ``nonfinite``: a NaN or infinite command, joint position, state age, singularity measure or
