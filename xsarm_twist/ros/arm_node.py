@@ -154,18 +154,23 @@ class ArmSimNode(Node):
         self.stop_events: list = []
         ns = self.arm_ns  # every name of the xs_sdk contract is under it
         self.pub = quiet_publisher(self, JointState, f"{ns}/{contract.JOINT_STATES}", STATE_QOS)
-        self.create_subscription(JointGroupCommand, f"{ns}/commands/joint_group", self._on_group, STATE_QOS)
-        self.create_subscription(JointSingleCommand, f"{ns}/commands/joint_single", self._on_single, STATE_QOS)
         self.create_subscription(
-            JointTrajectoryCommand, f"{ns}/commands/joint_trajectory", self._on_trajectory, STATE_QOS
+            JointGroupCommand, f"{ns}/{contract.JOINT_GROUP_COMMAND}", self._on_group, STATE_QOS
         )
-        self.create_service(OperatingModes, f"{ns}/set_operating_modes", self._srv_modes)
-        self.create_service(RobotInfo, f"{ns}/get_robot_info", self._srv_info)
-        self.create_service(TorqueEnable, f"{ns}/torque_enable", self._srv_torque)
-        self.create_service(Reboot, f"{ns}/reboot_motors", self._srv_reboot)
-        self.create_service(MotorGains, f"{ns}/set_motor_pid_gains", self._srv_gains)
-        self.create_service(RegisterValues, f"{ns}/set_motor_registers", self._srv_set_registers)
-        self.create_service(RegisterValues, f"{ns}/get_motor_registers", self._srv_get_registers)
+        self.create_subscription(
+            JointSingleCommand, f"{ns}/{contract.JOINT_SINGLE_COMMAND}", self._on_single, STATE_QOS
+        )
+        self.create_subscription(
+            JointTrajectoryCommand, f"{ns}/{contract.JOINT_TRAJECTORY_COMMAND}", self._on_trajectory,
+            STATE_QOS,
+        )
+        self.create_service(OperatingModes, f"{ns}/{contract.SET_OPERATING_MODES}", self._srv_modes)
+        self.create_service(RobotInfo, f"{ns}/{contract.GET_ROBOT_INFO}", self._srv_info)
+        self.create_service(TorqueEnable, f"{ns}/{contract.TORQUE_ENABLE}", self._srv_torque)
+        self.create_service(Reboot, f"{ns}/{contract.REBOOT_MOTORS}", self._srv_reboot)
+        self.create_service(MotorGains, f"{ns}/{contract.SET_MOTOR_PID_GAINS}", self._srv_gains)
+        self.create_service(RegisterValues, f"{ns}/{contract.SET_MOTOR_REGISTERS}", self._srv_set_registers)
+        self.create_service(RegisterValues, f"{ns}/{contract.GET_MOTOR_REGISTERS}", self._srv_get_registers)
         self._last_step_ns: int | None = None
         self.create_timer(1.0 / self.profile.rate_hz, self._tick)
         self.get_logger().info(

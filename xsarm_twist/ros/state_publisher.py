@@ -159,7 +159,9 @@ class StatePublisherNode(Node):
         self.tf_pub = quiet_publisher(self, TFMessage, contract.TF, TF_QOS)
         self.tf_static_pub = quiet_publisher(self, TFMessage, contract.TF_STATIC, TF_STATIC_QOS)
         ns = arm_namespace(self, self.robot)
-        self.description_pub = self.create_publisher(String, f"{ns}/robot_description", DESCRIPTION_QOS)
+        self.description_pub = self.create_publisher(
+            String, f"{ns}/{contract.ROBOT_DESCRIPTION}", DESCRIPTION_QOS
+        )
         self.description_pub.publish(String(data=description))
         self.create_subscription(JointState, f"{ns}/{contract.JOINT_STATES}", self._on_joint_state, STATE_QOS)
         self._static_sim_time: bool | None = None  # the clock kind of the last /tf_static

@@ -44,7 +44,7 @@ class SupervisorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("arm_supervisor", **kwargs)
         robot = str(declare(self, "robot_name", "px100"))
-        self.group = str(declare(self, "group", "arm"))
+        self.group = str(declare(self, "group", contract.ARM_GROUP))
         timeout = float(declare(self, "timeout_s", contract.SUPERVISOR_TIMEOUT_S))
         rate = float(declare(self, "check_rate_hz", 50.0))
         if not (math.isfinite(timeout) and timeout > 0):
@@ -56,12 +56,19 @@ class SupervisorNode(Node):
         self.watchdog: CommandWatchdog | None = None  # built from the group's joints (get_robot_info)
         self._throttle = Throttle(self)
         self.zeros_sent = 0
-        self.info_client = self.create_client(RobotInfo, f"{prefix}get_robot_info")
-        self.pub = self.create_publisher(JointGroupCommand, f"{prefix}commands/joint_group", STATE_QOS)
-        self.create_subscription(JointGroupCommand, f"{prefix}commands/joint_group", self._on_group, STATE_QOS)
-        self.create_subscription(JointSingleCommand, f"{prefix}commands/joint_single", self._on_single, STATE_QOS)
+        self.info_client = self.create_client(RobotInfo, f"{prefix}{contract.GET_ROBOT_INFO}")
+        self.pub = self.create_publisher(
+            JointGroupCommand, f"{prefix}{contract.JOINT_GROUP_COMMAND}", STATE_QOS
+        )
         self.create_subscription(
-            JointTrajectoryCommand, f"{prefix}commands/joint_trajectory", self._on_trajectory, STATE_QOS
+            JointGroupCommand, f"{prefix}{contract.JOINT_GROUP_COMMAND}", self._on_group, STATE_QOS
+        )
+        self.create_subscription(
+            JointSingleCommand, f"{prefix}{contract.JOINT_SINGLE_COMMAND}", self._on_single, STATE_QOS
+        )
+        self.create_subscription(
+            JointTrajectoryCommand, f"{prefix}{contract.JOINT_TRAJECTORY_COMMAND}", self._on_trajectory,
+            STATE_QOS,
         )
         self._pending = None  # the get_robot_info future in flight
         self._pending_since = 0.0
