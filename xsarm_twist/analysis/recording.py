@@ -197,7 +197,8 @@ _READ_ROLES = ("joint_states", "tf", "tf_static", "phases", "measured", "jacobia
 
 
 def _topic_names(robot: str) -> dict[str, str]:
-    return {role: contract.run_topics(f"/{robot}")[role][0] for role in _READ_ROLES}
+    run = contract.run_topics(f"/{robot}")
+    return {role: run[role][0] for role in _READ_ROLES}
 
 
 #: The message type each decoded role must have (short forms ``pkg/Type`` are accepted too).

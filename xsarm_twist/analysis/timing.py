@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.model import RobotModel
 
 __all__ = ["stream_rate", "tf_pose_stamps", "classroom_window_factors", "velocity_ramp", "stream_timing"]
@@ -156,7 +157,7 @@ def stream_timing(rec, model: RobotModel) -> dict:
     js = rec.joint_states
     logs, stamps = tf_pose_stamps(rec, model)
     duration = rec.duration_s
-    commands = rec.topics.get(f"/{rec.robot}/commands/joint_group", 0)
+    commands = rec.topics.get(contract.resolve_topic(contract.JOINT_GROUP_COMMAND, f"/{rec.robot}"), 0)
     return {
         "joint_states": stream_rate(js.stamps_ns) if len(js) else None,
         "tf": stream_rate(np.sort(stamps)) if stamps.size else None,
