@@ -22,13 +22,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from xsarm_twist.commands.common import add_twist_options, output_dir
+from xsarm_twist.commands.common import add_twist_options, doc_description, output_dir
 
 PROG = "xsarm-twist analyze"
-
-
-def _capitalized(text: str) -> str:
-    return text[:1].upper() + text[1:]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -36,7 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "analyze",
         help="re-evaluate recordings (bag folders or MCAP files) with every estimator; summary.json and report.html",
-        description=_capitalized(" ".join(" ".join(__doc__.split("\n\n")[:2]).split(": ", 1)[1].split())),
+        description=doc_description(__doc__),
     )
     p.add_argument("recordings", nargs="+", metavar="RUN",
                    help="a rosbag2 bag folder (metadata.yaml beside .mcap storage), an .mcap file, or several of "

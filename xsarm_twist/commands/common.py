@@ -9,6 +9,14 @@ import math
 JOINTS = ("waist", "shoulder", "elbow", "wrist_angle")
 
 
+def doc_description(doc: str) -> str:
+    """A subcommand's ``--help`` description from its module docstring: the summary after its
+    ``"``xsarm-twist cmd``: "`` and the whole first paragraph, unwrapped, first letter capitalized."""
+    summary, body = doc.split("\n\n", 2)[:2]
+    text = " ".join((summary.split(": ", 1)[1] + " " + body).split())
+    return text[:1].upper() + text[1:]
+
+
 def add_twist_options(p: argparse.ArgumentParser, from_recording: bool = False, timer: bool = False) -> None:
     """Add ``--estimator`` and ``--qdot-source`` (choices from the core's own lists).
 

@@ -16,24 +16,17 @@ import json
 import sys
 from pathlib import Path
 
-from xsarm_twist.commands.common import add_twist_options, input_file, output_dir, rate_hz
+from xsarm_twist.commands.common import add_twist_options, doc_description, input_file, output_dir, rate_hz
 from xsarm_twist.core import contract
 
 PROFILES = contract.PROFILE_NAMES
-
-
-def _description() -> str:
-    """The module docstring for --help: its summary and its whole first paragraph, unwrapped."""
-    summary, body = __doc__.split("\n\n", 2)[:2]
-    text = summary.split(": ", 1)[1] + " " + " ".join(body.split())
-    return text[:1].upper() + text[1:]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "demo",
         help="run the handout dance on the embedded PX100 and report the twist error",
-        description=_description(),
+        description=doc_description(__doc__),
     )
     p.add_argument("--profile", choices=PROFILES, default="hardware",
                    help="simulator profile: the real arm as far as known (default), the Interbotix simulator, "

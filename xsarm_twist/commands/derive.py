@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 
-
-def _capitalized(text: str) -> str:
-    return text[:1].upper() + text[1:]
+from xsarm_twist.commands.common import doc_description
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -27,8 +25,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "derive",
         help="the PX100's space Jacobian J_s(q) in closed form (sympy)",
-        description=_capitalized(__doc__.split("\n\n")[0].split(": ", 1)[1] + " "
-                                 + " ".join(__doc__.split("\n\n")[1].split())),
+        description=doc_description(__doc__),
     )
     fmt = p.add_mutually_exclusive_group()
     fmt.add_argument("--latex", action="store_true", help="print LaTeX (a bmatrix)")
