@@ -384,15 +384,6 @@ class SafetyFilter:
             return np.zeros(self.config.n_joints)
         return np.array([st[0] for st in self._states[0]])
 
-    def stopping_distance(self) -> np.ndarray:
-        """How far [rad] each joint would still move (signed) if zero were commanded now; the
-        larger of the servo variants."""
-        out = np.zeros(self.config.n_joints)
-        for servo, states in zip(self._variants, self._states):
-            d = np.array([servo.rest_distance(*st) for st in states])
-            out = np.where(np.abs(d) > np.abs(out), d, out)
-        return out
-
     def filter(self, qdot_cmd: Any, q: Any, state_age: float | None,
                singularity_measure: float | None = None, dt: float | None = None,
                singularity_gradient: Any = None) -> FilterResult:
