@@ -80,12 +80,15 @@ def test_switch_modes_leaves_a_position_mode_arm_where_it_stopped(interrupt, tmp
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT],
                          ids=lambda s: signal.Signals(s).name)
 def test_every_stop_signal_is_followed_by_zero_within_100_ms_and_the_arm_at_rest(sig, tmp_path):
+    """Real processes in real time: the simulator and the commander, stopped mid-dance (pitfall 11)."""
     dance = _write(tmp_path, LONG)
     env = local_dds_env()
-    seen, states = [], []
-    with process(cli("sim", "--profile", "ideal"), env), ros_context() as ctx, \
+    seen, states, velocities = [], [], []
+    with process(cli("sim", "--profile", "ideal"), env) as sim, ros_context() as ctx, \
             spinning(ctx, "observer") as node:
         _observe(node, seen, states)
+        node.create_subscription(JointState, "/px100/joint_states",
+                                 lambda m: velocities.append(np.array(m.velocity[:4])), 10)
         assert _wait(lambda: states, 20), "simulator did not come up"
         with process(cli("dance", dance), env) as dancer:
             assert _wait(lambda: any(c[1][0] != 0 for c in seen), 20), "the dance did not start"
@@ -99,7 +102,9 @@ def test_every_stop_signal_is_followed_by_zero_within_100_ms_and_the_arm_at_rest
         assert zeros[0] - t_sig < 0.1
         assert not any(any(c) for t, c in seen if t > zeros[0]), "a nonzero command after the zeros"
         assert _held_after(states, time.monotonic() - 0.4, 0.4) <= 1e-9, "the arm is still moving"
+        assert np.all(velocities[-1] == 0.0), f"the arm reports a velocity: {velocities[-1]}"
         assert dancer.returncode == 0
+    assert sim.returncode is not None
 
 
 @pytest.mark.timeout(60)

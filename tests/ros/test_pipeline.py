@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import signal
-import time
 
 import numpy as np
 import pytest
@@ -19,11 +16,8 @@ from tests.ros.helpers import (
     Probe,
     cli,
     fast_runner,
-    local_dds_env,
-    process,
     ros_context,
     run_sim_until,
-    spinning,
 )
 from xsarm_twist.analysis.evaluate import events_from_recording, replay, replay_classroom
 from xsarm_twist.analysis.recording import read_recording
@@ -323,42 +317,6 @@ def test_stale_joint_states_trigger_zero_commands(tmp_path):
         assert all(not any(m.cmd) for m in msgs[first_zero:]) and len(msgs) - first_zero >= 2
         assert cmd.filter_flags.get("stale", 0) > 0
         assert runner.now_ns - t_stop >= 4e8
-
-
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_to_the_commander_mid_dance_is_followed_by_a_zero_command_within_100_ms(sig, tmp_path):
-    """Real processes in real time: the simulator and the commander, killed mid-dance (pitfall 11)."""
-    dance = _write(tmp_path, "name: long\njoints: [waist, shoulder, elbow, wrist_angle]\nsegments:\n"
-                             "  - {name: turn, duration: 8.0, velocity: [0.3, 0, 0, 0]}\n")
-    env = local_dds_env()
-    seen, states = [], []
-    with process(cli("sim", "--profile", "ideal"), env) as sim, ros_context() as ctx, \
-            spinning(ctx, "observer") as node:
-        node.create_subscription(JointGroupCommand, "/px100/commands/joint_group",
-                                 lambda m: seen.append((time.monotonic(), list(m.cmd))), 10)
-        node.create_subscription(JointState, "/px100/joint_states", states.append, 10)
-        deadline = time.monotonic() + 20
-        while not states and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert states, "simulator did not come up"
-        with process(cli("dance", dance), env) as dancer:
-            deadline = time.monotonic() + 20
-            while not any(c[1][0] != 0 for c in seen) and time.monotonic() < deadline:
-                time.sleep(0.02)
-            assert any(c[1][0] != 0 for c in seen), "the dance did not start"
-            time.sleep(0.5)
-            t_sig = time.monotonic()
-            os.killpg(dancer.pid, sig)
-            dancer.wait(timeout=10)
-            time.sleep(0.3)
-        zeros = [t for t, c in seen if t >= t_sig and not any(c)]
-        assert zeros, f"no zero command after the signal; last commands {seen[-3:]}"
-        assert zeros[0] - t_sig < 0.1
-        assert dancer.returncode == 0
-        time.sleep(0.2)
-        v = np.array(states[-1].velocity[:4])
-        assert np.all(v == 0.0), f"the arm is still moving: {v}"
-    assert sim.returncode is not None
 
 
 def test_fast_runs_are_deterministic(hardware_demo, tmp_path):
