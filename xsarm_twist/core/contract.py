@@ -140,6 +140,14 @@ PROFILE_NAMES = ("hardware", "interbotix-sim", "ideal")
 LIMIT_MARGIN_RAD = 0.05
 #: A dance whose predicted straight-arm distance falls below this is refused [rad].
 SINGULARITY_THRESHOLD_RAD = 0.15
+#: A twist dance whose gripper point (ee_gripper_link origin) would go below this height in world is
+#: refused: the plane of the arm's base, the table it stands on [m].
+WORKSPACE_FLOOR_M = 0.0
+#: A twist dance whose predicted point path error |p_ref - p| would exceed this is refused: the
+#: reference leaves what the arm can reach or follow (ten times the circle's RMS target) [m].
+PATH_ERROR_LIMIT_M = 0.005
+#: Likewise for the pitch error |θ_ref - θ| [rad].
+PITCH_ERROR_LIMIT_RAD = 0.05
 #: The monitor flags (and the report marks) a pose closer than this to the straight arm [rad].
 NEAR_SINGULAR_RAD = 0.05
 #: The commander zeroes its command when the newest joint state is older than this [s].

@@ -8,6 +8,8 @@ The package, by concept:
 - :mod:`~xsarm_twist.core.dance.expressions`: the safe expression language of the velocities;
 - :mod:`~xsarm_twist.core.dance.parsing`: files and mappings into a validated dance
   (:func:`load_dance`, :func:`parse_dance_text`, :func:`parse_dance`);
+- :mod:`~xsarm_twist.core.dance.player`: the commands tick by tick from the measured q, twist
+  segments by resolved rate (:class:`DancePlayer`), shared by the prediction and the commander;
 - :mod:`~xsarm_twist.core.dance.prediction`: the motion it produces through the servo ramp
   (:func:`predict_trajectory`, :class:`Prediction`, :class:`Approach`);
 - :mod:`~xsarm_twist.core.dance.checks`: the verdict (:func:`check_dance_on_arm`, the only
@@ -40,6 +42,7 @@ from xsarm_twist.core.dance.model import (
     DanceCommand,
     DanceError,
     Segment,
+    TwistSpec,
     command_schedule,
     command_times,
 )
@@ -50,6 +53,7 @@ from xsarm_twist.core.dance.parsing import (
     parse_dance,
     parse_dance_text,
 )
+from xsarm_twist.core.dance.player import DancePlayer, TickCommand
 from xsarm_twist.core.dance.prediction import Approach, Prediction, predict_trajectory
 
 __all__ = [
@@ -64,11 +68,14 @@ __all__ = [
     "Dance",
     "DanceCommand",
     "DanceError",
+    "DancePlayer",
     "DanceRefused",
     "Expression",
     "ExpressionError",
     "Prediction",
     "Segment",
+    "TickCommand",
+    "TwistSpec",
     "Verdict",
     "Violation",
     "check_dance_on_arm",

@@ -24,7 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from xsarm_twist.core.contract import LIMIT_MARGIN_RAD, SINGULARITY_THRESHOLD_RAD
+from xsarm_twist.core.contract import (
+    LIMIT_MARGIN_RAD,
+    PATH_ERROR_LIMIT_M,
+    PITCH_ERROR_LIMIT_RAD,
+    SINGULARITY_THRESHOLD_RAD,
+    WORKSPACE_FLOOR_M,
+)
 from xsarm_twist.core.dance.model import Dance, DanceError
 from xsarm_twist.core.dance.prediction import Approach, Prediction, _measure_all, predict_trajectory
 from xsarm_twist.core.safety import ServoRamp
@@ -54,8 +60,10 @@ class Violation:
 
     Attributes:
         kind: ``"lower"``, ``"upper"`` (position within ``margin`` of or beyond a limit),
-            ``"velocity"`` (|command| above vmax) or ``"singularity"`` (measure below threshold).
-        joint: The joint's name; None for ``"singularity"``.
+            ``"velocity"`` (|command| above vmax), ``"singularity"`` (measure below threshold),
+            and for twist segments ``"workspace"`` (the gripper point below the floor),
+            ``"path"`` (point path error above its limit [m]) or ``"pitch"`` (pitch error [rad]).
+        joint: The joint's name; None for the others.
         t: First sample in violation [s since the dance started].
         t_end: Last sample in violation [s].
         segment_index: Segment active at ``t`` (-1: after the end, while the servos ramp down).
@@ -90,7 +98,8 @@ def _episodes(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
                      singularity_measure: Callable[[np.ndarray], float] | None = None,
-                     singularity_threshold: float = SINGULARITY_THRESHOLD_RAD
+                     singularity_threshold: float = SINGULARITY_THRESHOLD_RAD,
+                     height: Callable[[np.ndarray], float] | None = None,
                      ) -> list[Violation]:
     """List every rule a predicted motion breaks.
 
@@ -109,6 +118,10 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
         singularity_measure: Maps joint positions (n,) [rad] to a distance-like measure that is
             0 at a singularity, or None to skip that rule.
         singularity_threshold: Smallest accepted measure (its units).
+        height: Maps joint positions (n,) [rad] to the gripper point's height in world [m], or
+            None: then the twist rules (floor :data:`WORKSPACE_FLOOR_M`, path error
+            :data:`PATH_ERROR_LIMIT_M`, pitch error :data:`PITCH_ERROR_LIMIT_RAD`) are skipped.
+            They apply during twist segments only.
 
     Returns:
         The violations in time order; empty if the motion breaks no rule.
@@ -125,17 +138,21 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
     out: list[Violation] = []
 
     def add(kind: str, joint: str | None, values: np.ndarray, excess: np.ndarray, bound: float,
-            what: str, unit: str) -> None:
+            what: str, unit: str, times: np.ndarray | None = None, segments: np.ndarray | None = None,
+            place: Callable[[int], str] | None = None) -> None:
+        times = p.t if times is None else times
+        segments = p.segment if segments is None else segments
         for first, last in _episodes(excess > 0.0):
             k = first + int(np.argmax(excess[first:last + 1]))
-            i = int(p.segment[first])
+            i = int(segments[first])
             name = p.segment_name(i)
             where = f"in segment {i} '{name}'" if i >= 0 else "after the end (servo ramp-down)"
-            t0, t1, tw = float(p.t[first]), float(p.t[last]), float(p.t[k])
+            t0, t1, tw = float(times[first]), float(times[last]), float(times[k])
             value, worst = float(values[k]), float(excess[k])
             u = f" {unit}" if unit else ""
+            at = "" if place is None else f", {place(k)}"
             message = (f"{what} from t={t0:.3f} s to t={t1:.3f} s, starting {where}; worst "
-                       f"{value:.4f}{u} at t={tw:.3f} s ({worst:.4f}{u} too far)")
+                       f"{value:.4f}{u} at t={tw:.3f} s{at} ({worst:.4f}{u} too far)")
             out.append(Violation(kind, joint, t0, t1, i, name, tw, value, bound, worst, message))
 
     for j, joint in enumerate(p.joints):
@@ -161,9 +178,36 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
         m = _measure_all(singularity_measure, p.q)
         add("singularity", None, m, thr - m, thr, "the arm would come closer to the singularity "
             f"than the threshold {thr:g} of its measure", "")
+    if height is not None and p.twist_ticks:
+        twist_seg = np.array([s.is_twist for s in p.dance.segments])
+        in_twist = (p.segment >= 0) & twist_seg[np.maximum(p.segment, 0)]
+        z = np.array([float(height(row)) if inside else np.inf for row, inside in zip(p.q, in_twist)])
+
+        def sample_place(k: int) -> str:
+            return "q = (" + ", ".join(f"{v:.3f}" for v in p.q[k]) + ") rad"
+
+        add("workspace", None, z, WORKSPACE_FLOOR_M - z, WORKSPACE_FLOOR_M, "the gripper point "
+            f"would go below the workspace floor z = {WORKSPACE_FLOOR_M:g} m", "m", place=sample_place)
+        ticks = p.twist_ticks
+        tt = np.array([tk.t for tk in ticks])
+        ts = np.array([tk.segment_index for tk in ticks])
+        e_p = np.array([tk.twist.position_error_m for tk in ticks])
+        e_th = np.array([abs(tk.twist.pitch_error_rad) for tk in ticks])
+
+        def tick_place(k: int) -> str:
+            x = ticks[k].twist.x_reference
+            return f"reference point ({x[0]:.4f}, {x[1]:.4f}, {x[2]:.4f}) m in world"
+
+        add("path", None, e_p, e_p - PATH_ERROR_LIMIT_M, PATH_ERROR_LIMIT_M, "the gripper point "
+            f"would leave its path by more than {PATH_ERROR_LIMIT_M:g} m (outside what the arm can "
+            "reach or follow)", "m", tt, ts, tick_place)
+        add("pitch", None, e_th, e_th - PITCH_ERROR_LIMIT_RAD, PITCH_ERROR_LIMIT_RAD, "the gripper "
+            f"pitch would leave its path by more than {PITCH_ERROR_LIMIT_RAD:g} rad", "rad", tt, ts,
+            tick_place)
     if not out:
         for variant in p.variants:
-            for v in check_prediction(variant, margin, singularity_measure, singularity_threshold):
+            for v in check_prediction(variant, margin, singularity_measure, singularity_threshold,
+                                      height):
                 out.append(Violation(v.kind, v.joint, v.t, v.t_end, v.segment_index, v.segment_name,
                                      v.t_worst, v.value, v.bound, v.excess,
                                      v.message + " (servo without goal truncation)"))
@@ -172,13 +216,14 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
 
 
 def _predict_all(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any, dt: float,
-                 accel_time_s: float, servo: ServoRamp | None) -> Prediction:
+                 accel_time_s: float, servo: ServoRamp | None, model: Any = None) -> Prediction:
     """The prediction, with the untruncated servo as a variant when the servo truncates goals
     (the arm may be a simulator that does not; truncation can add distance on a reversal)."""
-    main = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s, servo)
+    main = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s, servo, model=model)
     if main.servo is None or main.servo.velocity_resolution is None:
         return main
-    plain = predict_trajectory(dance, q0, lower, upper, vmax, dt, 0.0, main.servo, quantize=False)
+    plain = predict_trajectory(dance, q0, lower, upper, vmax, dt, 0.0, main.servo, quantize=False,
+                               model=model)
     return dataclasses.replace(main, variants=(plain,))
 
 
@@ -283,7 +328,8 @@ def check_dance_on_arm(dance: Dance, model: Any, q0: Any, *, margin: float = LIM
     lower = np.asarray(model.lower, dtype=float)
     upper = np.asarray(model.upper, dtype=float)
     vmax = np.asarray(model.velocity_limits, dtype=float)
-    prediction = _predict_all(ordered, q0, lower, upper, vmax, dt, 0.0, servo)
+    prediction = _predict_all(ordered, q0, lower, upper, vmax, dt, 0.0, servo,
+                              model if ordered.has_twist else None)
 
     def measure(q: np.ndarray) -> float:
         return float(straight_arm_distance(q, model))
@@ -291,7 +337,13 @@ def check_dance_on_arm(dance: Dance, model: Any, q0: Any, *, margin: float = LIM
     threshold = float(singularity_threshold)
     if not (math.isfinite(threshold) and threshold >= 0.0):
         raise ValueError(f"singularity_threshold must be >= 0 [rad], got {threshold}")
-    violations = check_prediction(prediction, margin, measure, threshold)
+    height = None
+    if ordered.has_twist:
+        from xsarm_twist.core.resolved_rate import task_pose
+
+        def height(q: np.ndarray) -> float:
+            return float(task_pose(model, q)[2])
+    violations = check_prediction(prediction, margin, measure, threshold, height)
     # the closest over the variants too: the arm may follow any of them, and the check guards all
     closest = min((p.measure_approach(measure) for p in (prediction, *prediction.variants)),
                   key=lambda a: a.distance)

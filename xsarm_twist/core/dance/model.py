@@ -22,8 +22,11 @@ import numpy as np
 
 from xsarm_twist.core.dance.expressions import Expression, ExpressionError
 
-__all__ = ["DEFAULT_RATE_HZ", "MAX_DURATION_S", "MAX_RATE_HZ", "MIN_RATE_HZ", "Dance", "DanceCommand",
-           "DanceError", "Segment", "command_schedule", "command_times"]
+__all__ = ["DEFAULT_RATE_HZ", "MAX_DURATION_S", "MAX_RATE_HZ", "MIN_RATE_HZ", "TWIST_KEYS", "Dance",
+           "DanceCommand", "DanceError", "Segment", "TwistSpec", "command_schedule", "command_times"]
+
+TWIST_KEYS = ("vx", "vy", "vz", "pitch")
+"""The task velocity components of a twist segment, in order [m/s, m/s, m/s, rad/s]."""
 
 DEFAULT_RATE_HZ = 50.0
 """Command rate of a dance that does not set ``rate_hz`` [Hz]."""
@@ -64,6 +67,58 @@ def _error(source: str, what: str, index: int | None = None, name: str | None = 
 
 # ----------------------------------------------------------------------------- the model
 @dataclass(frozen=True)
+class TwistSpec:
+    """What a twist segment asks of the gripper point (``ee_gripper_link`` origin).
+
+    Exactly one of ``expressions`` and ``path`` is set.
+
+    Attributes:
+        frame: Frame of the linear velocity, ``world`` or ``ee`` (the gripper's own axes).
+        expressions: (v_x, v_y, v_z [m/s], pitch rate [rad/s]) as expressions in ``t`` and ``s``,
+            or None for a named path.
+        path_kind: ``circle``, ``square`` or ``line`` for a named path, or None.
+        path_params: The path's parameters as given in the file (SI units), or None.
+    """
+
+    frame: str = "world"
+    expressions: tuple[Expression, ...] | None = None
+    path_kind: str | None = None
+    path_params: tuple[tuple[str, Any], ...] | None = None
+
+    def build_path(self):
+        """Return the named path as a :class:`~xsarm_twist.core.task_paths.TaskPath` (world).
+
+        Raises:
+            ValueError: this spec has no named path, or its parameters are invalid.
+        """
+        from xsarm_twist.core import task_paths
+
+        if self.path_kind is None or self.path_params is None:
+            raise ValueError("this twist segment gives velocities, not a named path")
+        p = dict(self.path_params)
+        if self.path_kind == "circle":
+            return task_paths.circle_path(p["radius"], p["period"], p.get("turns", 1.0),
+                                          p.get("center_direction", (-1.0, 0.0, 0.0)),
+                                          p.get("counterclockwise", True), p.get("ramp", 0.0))
+        if self.path_kind == "square":
+            return task_paths.square_path(p["side"], p["speed"], p.get("first_edge", (0.0, 1.0, 0.0)),
+                                          p.get("counterclockwise", True), p.get("ramp", 0.0))
+        if self.path_kind == "line":
+            return task_paths.line_path(p["delta"], p["speed"], p.get("pitch", 0.0), p.get("ramp", 0.0))
+        raise ValueError(f"unknown path {self.path_kind!r}")
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The ``twist:`` mapping of a dance file that gives this spec."""
+        if self.path_kind is not None:
+            params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in (self.path_params or ())}
+            return {"path": {self.path_kind: params}}
+        out: dict[str, Any] = {k: (e.constant_value if e.is_constant else e.text)
+                               for k, e in zip(TWIST_KEYS, self.expressions or ())}
+        out["frame"] = self.frame
+        return out
+
+
+@dataclass(frozen=True)
 class Segment:
     """One segment of a dance: velocity expressions over ``[t_start, t_end)``.
 
@@ -71,13 +126,23 @@ class Segment:
         name: Its name (not necessarily unique).
         t_start: Start [s since the dance started].
         t_end: End [s since the dance started], exclusive.
-        expressions: One velocity expression per joint of the dance [rad/s].
+        expressions: One velocity expression per joint of the dance [rad/s]; empty for a twist
+            segment.
+        twist: For a twist segment, what the gripper point does (:class:`TwistSpec`); its joint
+            velocities depend on the measured joint positions and are chosen at each tick by
+            :class:`~xsarm_twist.core.dance.player.DancePlayer`. None for a joint segment.
     """
 
     name: str
     t_start: float
     t_end: float
     expressions: tuple[Expression, ...]
+    twist: TwistSpec | None = None
+
+    @property
+    def is_twist(self) -> bool:
+        """True for a twist segment."""
+        return self.twist is not None
 
     @property
     def duration(self) -> float:
@@ -157,7 +222,11 @@ class Dance:
             if abs(seg.t_start - previous) > _TIME_TOL or not seg.t_end > seg.t_start:
                 raise _error(self.source, f"segments must be contiguous from t=0 (got "
                              f"[{seg.t_start}, {seg.t_end}) after {previous})", i, seg.name)
-            if len(seg.expressions) != len(self.joints):
+            if seg.is_twist:
+                if seg.expressions:
+                    raise _error(self.source, "a twist segment has no joint velocities", i, seg.name,
+                                 "velocity")
+            elif len(seg.expressions) != len(self.joints):
                 raise _error(self.source, f"{len(seg.expressions)} expressions for "
                              f"{len(self.joints)} joints", i, seg.name, "velocity")
             previous = seg.t_end
@@ -171,6 +240,11 @@ class Dance:
     @property
     def n_joints(self) -> int:
         return len(self.joints)
+
+    @property
+    def has_twist(self) -> bool:
+        """True if a segment is a twist segment (its commands need the measured q)."""
+        return any(seg.is_twist for seg in self.segments)
 
     def segment_index(self, t: float) -> int:
         """Return the index of the segment active at dance time ``t`` [s], or -1 when done."""
@@ -205,6 +279,8 @@ class Dance:
         if i < 0:
             return DanceCommand(None, np.zeros(self.n_joints))
         seg = self.segments[i]
+        if seg.is_twist:
+            raise self._twist_error(i)
         try:
             return DanceCommand(seg.name, seg.velocity(float(t)))
         except ExpressionError as exc:
@@ -233,11 +309,18 @@ class Dance:
         out = np.zeros((t.size, self.n_joints))
         for i in np.unique(idx[idx >= 0]):
             mask = idx == i
+            if self.segments[i].is_twist:
+                raise self._twist_error(int(i))
             try:
                 out[mask] = self.segments[i].velocities(t[mask])
             except ExpressionError as exc:
                 raise self._runtime_error(int(i), exc) from None
         return out
+
+    def _twist_error(self, i: int) -> DanceError:
+        return _error(self.source, "a twist segment's joint velocities depend on the measured joint "
+                      "positions; play the dance with xsarm_twist.core.dance.DancePlayer", i,
+                      self.segments[i].name, "twist")
 
     def _runtime_error(self, i: int, exc: ExpressionError) -> DanceError:
         seg = self.segments[i]
@@ -261,8 +344,9 @@ class Dance:
         zero = Expression.from_number(0.0)
         segments = tuple(
             Segment(seg.name, seg.t_start, seg.t_end,
+                    () if seg.is_twist else
                     tuple(seg.expressions[self.joints.index(n)] if n in self.joints else zero
-                          for n in names))
+                          for n in names), seg.twist)
             for seg in self.segments)
         return Dance(self.name, names, segments, self.rate_hz, self.description, self.source)
 
@@ -277,7 +361,8 @@ class Dance:
             "joints": list(self.joints),
             "rate_hz": self.rate_hz,
             "segments": [{"name": seg.name, "until": seg.t_end,
-                          "velocity": [value(e) for e in seg.expressions]}
+                          **({"twist": seg.twist.to_mapping()} if seg.twist is not None else
+                             {"velocity": [value(e) for e in seg.expressions]})}
                          for seg in self.segments],
         }
 
@@ -322,7 +407,9 @@ def command_schedule(dance: Dance) -> np.ndarray:
     as the commander does (:meth:`Dance.velocity_at` at each instant).
 
     Raises:
-        DanceError: an expression cannot be evaluated at one of the instants.
+        DanceError: an expression cannot be evaluated at one of the instants, or the dance has a
+            twist segment (its commands depend on the measured q: use
+            :class:`~xsarm_twist.core.dance.player.DancePlayer`).
     """
     times = command_times(dance)
     return np.array([dance.velocity_at(float(t)).qdot for t in times]).reshape(len(times), dance.n_joints)

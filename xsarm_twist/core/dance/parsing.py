@@ -43,6 +43,8 @@ import yaml
 
 from xsarm_twist.core.dance.expressions import Expression, ExpressionError, parse_expression
 from xsarm_twist.core.dance.model import (
+    TWIST_KEYS,
+    TwistSpec,
     _TIME_TOL,
     DEFAULT_RATE_HZ,
     MAX_DURATION_S,
@@ -62,7 +64,16 @@ MAX_FILE_BYTES = 1_000_000
 """Largest accepted dance file [bytes]; aliases and nesting are bounded too (:mod:`xsarm_twist.core.safe_yaml`)."""
 
 _TOP_KEYS = ("name", "description", "joints", "rate_hz", "segments")
-_SEGMENT_KEYS = ("name", "duration", "until", "velocity")
+_SEGMENT_KEYS = ("name", "duration", "until", "velocity", "twist")
+_TWIST_KEYS = (*TWIST_KEYS, "frame", "path")
+_PATH_KEYS = {
+    # name: (required, optional); all SI: m, s, m/s, rad
+    "circle": (("radius", "period"), ("turns", "ramp", "center_direction", "counterclockwise")),
+    "square": (("side", "speed"), ("ramp", "first_edge", "counterclockwise")),
+    "line": (("delta", "speed"), ("pitch", "ramp")),
+}
+_VECTOR_PARAMS = {"center_direction": 3, "first_edge": 3, "delta": 3}
+_BOOL_PARAMS = ("counterclockwise",)
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -258,9 +269,23 @@ def _parse_segment(raw: Any, i: int, t_start: float, joints: tuple[str, ...], ra
     if t_end > MAX_DURATION_S:
         raise _error(source, f"the dance would last {t_end:g} s, longer than the "
                      f"{MAX_DURATION_S:g} s limit", i, name, "duration" if has_duration else "until")
+    if "twist" in raw:
+        if "velocity" in raw:
+            raise _error(source, "give either 'velocity' (joint velocities) or 'twist' (the gripper's "
+                         "motion), not both", i, name, "velocity/twist")
+        seg = Segment(name, t_start, t_end, (), _parse_twist(raw["twist"], source, i, name))
+        if seg.twist is not None and seg.twist.path_kind is not None:
+            path_s = seg.twist.build_path().duration
+            if path_s > seg.duration + _TIME_TOL:
+                raise _error(source, f"the {seg.twist.path_kind} lasts {path_s:g} s, longer than the "
+                             f"segment ({seg.duration:g} s)", i, name, "twist.path")
+        if seg.twist is not None and seg.twist.expressions is not None:
+            _probe(seg, [(f"twist.{k}", None) for k in TWIST_KEYS], rate, source, i,
+                   seg.twist.expressions)
+        return seg
     if "velocity" not in raw:
-        raise _error(source, f"missing: one velocity [rad/s] per joint ({', '.join(joints)})",
-                     i, name, "velocity")
+        raise _error(source, f"missing: one velocity [rad/s] per joint ({', '.join(joints)}), or "
+                     "a 'twist'", i, name, "velocity")
     entries = _velocity_entries(raw["velocity"], joints, source, i, name)
     expressions = []
     for label, value in entries:
@@ -299,8 +324,78 @@ def _expression(value: Any, source: str, i: int, name: str, label: str) -> Expre
         raise _error(source, str(exc), i, name, label) from None
 
 
+def _parse_twist(raw: Any, source: str, i: int, name: str) -> TwistSpec:
+    """A segment's ``twist:`` mapping into a :class:`TwistSpec`."""
+    if not isinstance(raw, Mapping):
+        raise _error(source, f"must be a mapping with keys {', '.join(_TWIST_KEYS)}, got "
+                     f"{describe(raw)}", i, name, "twist")
+    unknown = [k for k in raw if k not in _TWIST_KEYS]
+    if unknown:
+        raise _error(source, f"unknown key(s) {_names(unknown)}; allowed: {', '.join(_TWIST_KEYS)}",
+                     i, name, "twist")
+    frame = raw.get("frame", "world")
+    if frame not in ("world", "ee"):
+        raise _error(source, f"must be 'world' or 'ee', got {describe(frame)}", i, name, "twist.frame")
+    if "path" in raw:
+        given = [k for k in TWIST_KEYS if k in raw]
+        if given:
+            raise _error(source, f"a named path sets the whole motion; remove {_names(given)}", i,
+                         name, "twist.path")
+        if frame != "world":
+            raise _error(source, "a named path is given in world; frame: ee applies only to "
+                         "velocities", i, name, "twist.frame")
+        return _parse_path(raw["path"], source, i, name)
+    if not any(k in raw for k in TWIST_KEYS):
+        raise _error(source, f"give at least one of {', '.join(TWIST_KEYS)} ([m/s] and pitch "
+                     "[rad/s]; the others are 0) or a 'path'", i, name, "twist")
+    expressions = tuple(_expression(raw.get(k, 0), source, i, name, f"twist.{k}") for k in TWIST_KEYS)
+    return TwistSpec(frame, expressions)
+
+
+def _parse_path(raw: Any, source: str, i: int, name: str) -> TwistSpec:
+    kinds = ", ".join(_PATH_KEYS)
+    if not isinstance(raw, Mapping) or len(raw) != 1:
+        raise _error(source, f"must be a mapping with exactly one of {kinds}, got {describe(raw)}",
+                     i, name, "twist.path")
+    kind, params = next(iter(raw.items()))
+    if kind not in _PATH_KEYS:
+        raise _error(source, f"unknown path {describe(kind)}; valid: {kinds}", i, name, "twist.path")
+    label = f"twist.path.{kind}"
+    required, optional = _PATH_KEYS[kind]
+    if not isinstance(params, Mapping):
+        raise _error(source, f"must be a mapping with keys {', '.join(required + optional)}, got "
+                     f"{describe(params)}", i, name, label)
+    unknown = [k for k in params if k not in required + optional]
+    if unknown:
+        raise _error(source, f"unknown key(s) {_names(unknown)}; allowed: "
+                     f"{', '.join(required + optional)}", i, name, label)
+    missing = [k for k in required if k not in params]
+    if missing:
+        raise _error(source, f"missing: {', '.join(missing)}", i, name, label)
+    values: list[tuple[str, Any]] = []
+    for key, value in params.items():
+        where = f"{label}.{key}"
+        if key in _BOOL_PARAMS:
+            if not isinstance(value, bool):
+                raise _error(source, f"must be true or false, got {describe(value)}", i, name, where)
+        elif key in _VECTOR_PARAMS:
+            if not isinstance(value, list) or len(value) != _VECTOR_PARAMS[key]:
+                raise _error(source, f"must be a list of {_VECTOR_PARAMS[key]} numbers, got "
+                             f"{describe(value)}", i, name, where)
+            value = tuple(_number(v, source, i, name, where) for v in value)
+        else:
+            value = _number(value, source, i, name, where)
+        values.append((key, value))
+    spec = TwistSpec("world", None, kind, tuple(values))
+    try:
+        spec.build_path()
+    except ValueError as exc:
+        raise _error(source, str(exc), i, name, label) from None
+    return spec
+
+
 def _probe(seg: Segment, entries: list[tuple[str, Any]], rate: float, source: str,
-           i: int) -> None:
+           i: int, expressions: tuple[Expression, ...] | None = None) -> None:
     """Evaluate each expression at the commander's ticks in the segment (the instants
     :func:`command_times` gives), so domain errors surface on load."""
     k0 = math.ceil(seg.t_start * rate - 1e-9)
@@ -309,7 +404,7 @@ def _probe(seg: Segment, entries: list[tuple[str, Any]], rate: float, source: st
     t = t[(t >= seg.t_start) & (t < seg.t_end)]
     if t.size == 0:
         return
-    for (label, _), e in zip(entries, seg.expressions):
+    for (label, _), e in zip(entries, seg.expressions if expressions is None else expressions):
         if not e.is_constant:
             try:
                 e.evaluate(t, t - seg.t_start)

@@ -16,7 +16,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from xsarm_twist.core.dance.model import Dance, command_schedule, command_times
+from xsarm_twist.core.dance.model import Dance, command_times
+from xsarm_twist.core.dance.player import DancePlayer, TickCommand
 from xsarm_twist.core.safety import ServoRamp
 
 __all__ = ["Approach", "Prediction", "predict_trajectory"]
@@ -59,6 +60,8 @@ class Prediction:
         variants: Further predictions of the same dance from the same start with other servo
             details (e.g. without the goal truncation), checked too; see
             :func:`xsarm_twist.core.dance.check_dance_on_arm`.
+        twist_ticks: The ticks of twist segments with the tracker's step (reference pose, path
+            error, commanded task velocity), in time order; empty for a dance of joint segments.
     """
 
     dance: Dance
@@ -73,6 +76,7 @@ class Prediction:
     accel_time_s: float = 0.0
     servo: ServoRamp | None = None
     variants: tuple[Prediction, ...] = ()
+    twist_ticks: tuple[TickCommand, ...] = ()
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -178,7 +182,8 @@ def _servo_bank(dance: Dance, q0: np.ndarray, servo: ServoRamp | None, quantize:
 
 def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = None,
                        vmax: Any = None, dt: float = 0.002, accel_time_s: float = 0.0,
-                       servo: ServoRamp | None = None, quantize: bool | None = None) -> Prediction:
+                       servo: ServoRamp | None = None, quantize: bool | None = None,
+                       model: Any = None) -> Prediction:
     """Predict the joint motion a dance produces from the current joint positions.
 
     This is what the commander will send and what the servos will do with it: the commands are
@@ -191,6 +196,11 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     (``servo.velocity_resolution``) applies unless ``quantize`` is False. Without a ramp
     (``servo`` None and ``accel_time_s`` 0) the servo follows each command at once. After the
     last tick the prediction continues, commanding zero, until every joint is at rest.
+
+    A twist segment is played by :class:`~xsarm_twist.core.dance.player.DancePlayer`, the
+    commander's own control law, driven at each tick with the predicted joint positions then
+    (the measured q of the commander); the joint velocities it chooses go through the same
+    saturation and servo model.
 
     Samples: every tick, every ``dt`` in between, and each point where a joint turns round
     (its velocity crosses zero), located for constant acceleration between two samples, which
@@ -210,6 +220,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
             [s], >= 0.
         servo: The servos' velocity-mode ramp (:class:`xsarm_twist.core.safety.ServoRamp`).
         quantize: Apply the goal truncation of ``servo`` (default: if it has one).
+        model: The robot model; required for a dance with twist segments (in its joint order).
 
     Returns:
         The :class:`Prediction`.
@@ -248,14 +259,25 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         quantize = servo is not None and servo.velocity_resolution is not None
 
     times = command_times(dance)
-    u_raw = command_schedule(dance)
-    u_sent = u_raw if vmax is None else np.clip(u_raw, -vmax, vmax)
+    player = DancePlayer(dance, model, servo)  # the commander's law, whatever the servo truncates
+    twist_ticks: list[TickCommand] = []
+
+    def command(k: int, q: np.ndarray) -> np.ndarray:
+        tick = player.command(k, q)
+        if tick.twist is not None:
+            twist_ticks.append(tick)
+        return tick.qdot
+
+    def clip(u: np.ndarray) -> np.ndarray:
+        return u if vmax is None else np.clip(u, -vmax, vmax)
+
     period = 1.0 / float(dance.rate_hz)
     substeps = max(1, math.ceil(period / dt - 1e-9))
     h = period / substeps
     bank, names = _servo_bank(dance, q0, servo, bool(quantize))
 
-    t_out, q_out, v_out, u_out, seg_out = [0.0], [q0.copy()], [np.zeros(n)], [u_raw[0]], [0]
+    u_k = command(0, q0) if len(times) else np.zeros(n)
+    t_out, q_out, v_out, u_out, seg_out = [0.0], [q0.copy()], [np.zeros(n)], [u_k], [0]
 
     def sample(t: float, u: np.ndarray, index: int) -> None:
         q, v = bank.true_positions(), bank.true_velocities()
@@ -283,12 +305,15 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
 
     segment_of = dance.segment_indices(times) if len(times) else np.zeros(0, int)
     for k, t_k in enumerate(times):
-        bank.command_many(names, u_sent[k])
-        for i in range(1, substeps + 1):
+        bank.command_many(names, clip(u_k))
+        for i in range(1, substeps):
             bank.step(h)
-            t = float(t_k) + i * h
-            idx = int(segment_of[k]) if i < substeps else int(dance.segment_index(t)) if t < dance.duration else -1
-            sample(t, u_raw[k] if i < substeps else (u_raw[k + 1] if k + 1 < len(times) else np.zeros(n)), idx)
+            sample(float(t_k) + i * h, u_k, int(segment_of[k]))
+        bank.step(h)
+        t = float(t_k) + substeps * h
+        idx = int(dance.segment_index(t)) if t < dance.duration else -1
+        u_k = command(k + 1, bank.true_positions()) if k + 1 < len(times) else np.zeros(n)
+        sample(t, u_k, idx)
     # After the last tick: zeros until every joint is at rest.
     bank.command_many(names, np.zeros(n))
     t = t_out[-1]
@@ -300,4 +325,5 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         sample(t, np.zeros(n), -1)
     return Prediction(dance, np.array(t_out), np.vstack(q_out), np.vstack(v_out), np.vstack(u_out),
                       np.array(seg_out, dtype=int), lower, upper, vmax,
-                      0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo)
+                      0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo,
+                      twist_ticks=tuple(twist_ticks))
