@@ -33,7 +33,7 @@ from xsarm_twist.core.safety import ServoRamp
 
 DANCES = Path(__file__).resolve().parents[3] / "dances"
 SHIPPED = sorted(DANCES.glob("*.yaml"))
-OUR_OWN = [p for p in SHIPPED if p.stem != "handout"]
+OUR_OWN = [p for p in SHIPPED if p.stem not in ("handout", "circle")]  # circle: a twist dance
 
 # PX100 (Interbotix URDF: its joints' velocity limit is pi rad/s).
 NAMES = ("waist", "shoulder", "elbow", "wrist_angle")
@@ -457,7 +457,7 @@ def test_shipped_dances_are_safe_from_the_sleep_pose(path):
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_documented_closest_approaches_are_what_the_predictor_computes(path):
     table, closest = documented_numbers(path)
-    p = predict_trajectory(load_dance(path, NAMES), SLEEP, LOWER, UPPER, VMAX)
+    p = predict_trajectory(load_dance(path, NAMES), SLEEP, LOWER, UPPER, VMAX, model=MODEL)
     clearance = p.limit_clearance()
     assert set(table) == set(NAMES)
     for name, (lo, hi) in table.items():
@@ -509,7 +509,7 @@ def test_planar_height_oracle_matches_the_documented_sleep_pose():
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_dances_keep_the_gripper_above_its_sleep_height(path):
-    p = predict_trajectory(load_dance(path, NAMES), SLEEP, dt=0.01)
+    p = predict_trajectory(load_dance(path, NAMES), SLEEP, dt=0.01, model=MODEL)
     heights = np.array([planar_heights(q) for q in p.q])
     assert heights.min() >= planar_heights(SLEEP)[2] - 1e-6
 
