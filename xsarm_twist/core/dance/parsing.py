@@ -43,16 +43,16 @@ import yaml
 
 from xsarm_twist.core.dance.expressions import Expression, ExpressionError, parse_expression
 from xsarm_twist.core.dance.model import (
-    TWIST_KEYS,
-    TwistSpec,
     _TIME_TOL,
     DEFAULT_RATE_HZ,
     MAX_DURATION_S,
     MAX_RATE_HZ,
     MIN_RATE_HZ,
+    TWIST_KEYS,
     Dance,
     DanceError,
     Segment,
+    TwistSpec,
     _error,
 )
 from xsarm_twist.core.safe_yaml import YamlError, describe, load_yaml

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from xsarm_twist.core.dance.model import Dance, DanceError, _error
 from xsarm_twist.core.dance.expressions import ExpressionError
+from xsarm_twist.core.dance.model import Dance, DanceError, _error
 from xsarm_twist.core.resolved_rate import TrackerStep, TwistTracker, VelocityDither
 from xsarm_twist.core.safety import ServoRamp
 
