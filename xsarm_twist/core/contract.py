@@ -67,6 +67,15 @@ TWIST_CONTRIBUTION = "twist/contribution"
 MANIPULABILITY = "manipulability"
 #: The commander's current segment (std_msgs/String, transient local).
 DANCE_PHASE = "dance/phase"
+#: The commander, in twist segments only, once per tick (relative to the arm's namespace):
+#: the task velocity it asked for (TwistStamped, frame world, stamped at the tick): linear = the
+#: velocity of the ee_gripper_link origin [m/s] (feed-forward + gain x path error, not v_s),
+#: angular.y = the pitch rate [rad/s] (angular.x and .z are 0: not task components);
+TWIST_COMMANDED = "twist/commanded"
+#: the point path error p_ref - p_measured [m] (Vector3Stamped, frame world);
+TWIST_PATH_ERROR = "twist/path_error"
+#: the pitch error θ_ref - θ_measured [rad] (std_msgs/Float64; its stamp is the path error's).
+TWIST_PITCH_ERROR = "twist/pitch_error"
 
 #: The message type of every topic above, by its name in this module (``pkg/msg/Type``).
 TOPIC_TYPES = {
@@ -82,6 +91,9 @@ TOPIC_TYPES = {
     EE_POINT_VELOCITY: "geometry_msgs/msg/Vector3Stamped",
     MANIPULABILITY: "std_msgs/msg/Float64MultiArray",
     DANCE_PHASE: "std_msgs/msg/String",
+    TWIST_COMMANDED: "geometry_msgs/msg/TwistStamped",
+    TWIST_PATH_ERROR: "geometry_msgs/msg/Vector3Stamped",
+    TWIST_PITCH_ERROR: "std_msgs/msg/Float64",
 }
 #: The topics of a run as the recorder records them, in its order: role -> name in this module.
 RUN_TOPICS = {
@@ -97,6 +109,12 @@ RUN_TOPICS = {
     "ee_point_velocity": EE_POINT_VELOCITY,
     "manipulability": MANIPULABILITY,
     "phases": DANCE_PHASE,
+}
+#: The commander's twist-segment topics the recorder records too (after RUN_TOPICS): role -> name.
+TWIST_DANCE_TOPICS = {
+    "twist_commanded": TWIST_COMMANDED,
+    "path_error": TWIST_PATH_ERROR,
+    "pitch_error": TWIST_PITCH_ERROR,
 }
 _HANDOUT_TOPICS = (HANDOUT_TWIST, HANDOUT_ERROR)
 
@@ -126,6 +144,15 @@ def run_topics(arm_ns: str, node_ns: str = "/") -> dict[str, tuple[str, str]]:
     ('/px100/joint_states', 'sensor_msgs/msg/JointState')
     """
     return {role: (resolve_topic(name, arm_ns, node_ns), TOPIC_TYPES[name]) for role, name in RUN_TOPICS.items()}
+
+
+def twist_dance_topics(arm_ns: str) -> dict[str, tuple[str, str]]:
+    """``{role: (absolute topic, message type)}`` of the commander's twist-segment outputs.
+
+    >>> twist_dance_topics("/px100")["twist_commanded"]
+    ('/px100/twist/commanded', 'geometry_msgs/msg/TwistStamped')
+    """
+    return {role: (resolve_topic(name, arm_ns), TOPIC_TYPES[name]) for role, name in TWIST_DANCE_TOPICS.items()}
 
 
 #: The name of the MCAP metadata record our recorder writes and our reader looks for.

@@ -7,8 +7,9 @@ predict the dance from the *current* state through that servo ramp and refuse it
 motion, if it would come within the margin of a joint limit, exceed a velocity limit or come too
 close to the straight arm (:func:`xsarm_twist.core.dance.check_dance_on_arm`, the one check that
 ``xsarm-twist dance --check``, ``singularities`` and ``demo`` use too) → optionally switch the group to velocity mode → play the
-precomputed command schedule (the instants and values the prediction used) through the safety
-filter → zeros, confirmed by the joint states showing the arm at rest → only then, optionally,
+commands at the instants the prediction used, as the prediction computed them
+(:class:`xsarm_twist.core.dance.DancePlayer`: joint segments precomputed, twist segments by resolved
+rate from the measured joint states) through the safety filter → zeros, confirmed by the joint states showing the arm at rest → only then, optionally,
 back to the original mode. After that switch nothing more is sent: in position mode a zero
 would be a goal of 0 rad.
 
@@ -29,7 +30,12 @@ Every way out (end, refusal, SIGINT, SIGTERM, SIGHUP, SIGQUIT, an exception, the
 down) commands zero velocity first (:func:`xsarm_twist.ros.node_utils.run_node`).
 
 Publishes ``/<robot>/commands/joint_group`` (``interbotix_xs_msgs/JointGroupCommand``, group
-``arm``) and the current segment name on ``/<robot>/dance/phase`` (``std_msgs/String``), where
+``arm``) and the current segment name on ``/<robot>/dance/phase`` (``std_msgs/String``); in twist
+segments, at every tick, the task velocity asked for on ``/<robot>/twist/commanded``
+(``TwistStamped``, frame ``world``: linear = velocity of the ee_gripper_link origin [m/s], angular.y
+= the pitch rate [rad/s], angular.x/z = 0), the point path error p_ref − p on
+``/<robot>/twist/path_error`` (``Vector3Stamped`` [m], world) and the pitch error θ_ref − θ on
+``/<robot>/twist/pitch_error`` (``std_msgs/Float64`` [rad]), where
 ``/<robot>`` is ``/<robot_name>`` for a node in the root namespace and the node's namespace otherwise
 (:func:`xsarm_twist.ros.node_utils.arm_prefix`).
 """
@@ -41,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from interbotix_xs_msgs.msg import JointGroupCommand
 from interbotix_xs_msgs.srv import OperatingModes, RegisterValues, RobotInfo
 from rclpy.clock import Clock, ClockType
@@ -48,15 +55,15 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 
 from xsarm_twist.core import contract
 from xsarm_twist.core.contract import LIMIT_MARGIN_RAD
 from xsarm_twist.core.dance import (
     Dance,
     DanceError,
+    DancePlayer,
     check_dance_on_arm,
-    command_schedule,
     command_times,
     load_dance,
 )
@@ -64,7 +71,7 @@ from xsarm_twist.core.kinematics import elbow_singular_angle, straight_arm_dista
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.safety import STALE, SafetyConfig, SafetyFilter, ServoRamp
 from xsarm_twist.resources import data_path
-from xsarm_twist.ros.conversions import MessageError, joint_sample
+from xsarm_twist.ros.conversions import MessageError, joint_sample, ns_to_stamp, twist_stamped
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, run_node
 
 PHASE_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -132,14 +139,21 @@ class DanceCommanderNode(Node):
         self.dance = load_dance(self.dance_file, joint_names=self.joint_names) if dance is None else dance
         if list(self.dance.joints) != self.joint_names:
             self.dance = self.dance.reordered(self.joint_names)
-        # The exact instants and values the prediction uses; the ticks send these and nothing else.
+        # The exact instants the prediction uses; the ticks send the player's commands at these and
+        # nothing else (joint segments: the precomputed values; twist segments: from the joint states).
         self._times = command_times(self.dance)
-        self._schedule = command_schedule(self.dance)
+        self._player: DancePlayer | None = None
+        self._peak_command = 0.0
         self._q3_singular = elbow_singular_angle(self.model)
         self._elbow = self.model.index_of("elbow")
         ns = self.arm_ns = arm_namespace(self, self.robot)  # /<robot> in the root namespace, else the node's
         self.cmd_pub = self.create_publisher(JointGroupCommand, f"{ns}/commands/joint_group", STATE_QOS)
-        self.phase_pub = self.create_publisher(String, f"{ns}/dance/phase", PHASE_QOS)
+        self.phase_pub = self.create_publisher(String, f"{ns}/{contract.DANCE_PHASE}", PHASE_QOS)
+        self.twist_pub = self.create_publisher(TwistStamped, f"{ns}/{contract.TWIST_COMMANDED}", STATE_QOS)
+        self.path_error_pub = self.create_publisher(Vector3Stamped, f"{ns}/{contract.TWIST_PATH_ERROR}", STATE_QOS)
+        self.pitch_error_pub = self.create_publisher(Float64, f"{ns}/{contract.TWIST_PITCH_ERROR}", STATE_QOS)
+        self.twist_ticks = 0
+        self.max_path_error_m = 0.0
         self.create_subscription(JointState, f"{ns}/joint_states", self._on_joint_state, STATE_QOS)
         self.modes_client = self.create_client(OperatingModes, f"{ns}/set_operating_modes")
         self.info_client = self.create_client(RobotInfo, f"{ns}/get_robot_info")
@@ -253,7 +267,7 @@ class DanceCommanderNode(Node):
         dev = self.prediction.deviation(t, q)
         # along the way the ramp may lag the prediction by up to v·τ/2 on an arm without a ramp
         allow = self.tolerance + (self.servo.ramp_duration(0.0, 1.0) if self.servo else 0.0) * \
-            float(np.max(np.abs(self._schedule))) if len(self._schedule) else self.tolerance
+            self._peak_command if len(self._times) else self.tolerance
         j = int(np.argmax(dev))
         if dev[j] > self.max_deviation:
             self.max_deviation = float(dev[j])
@@ -444,6 +458,9 @@ class DanceCommanderNode(Node):
         except DanceError as exc:
             self._refuse(str(exc))
             return
+        self._peak_command = float(np.max(np.abs(self.prediction.qdot_cmd)))
+        # the control law the prediction used, with the same servo ramp
+        self._player = DancePlayer(self.dance, self.model, self.servo)
         self.safety = SafetyFilter(SafetyConfig.from_model(
             self.model, position_margin=self.margin, stale_timeout=self.stale_timeout, servo=self.servo))
         self.get_logger().info(
@@ -512,11 +529,18 @@ class DanceCommanderNode(Node):
         if segment != self.phase:
             self.phase = segment
             self.phase_pub.publish(String(data=segment))
+        try:
+            tick = self._player.command(k, self._q)
+        except (DanceError, ValueError) as exc:
+            self._abort(f"cannot compute the command at t={t:.3f} s ({segment}): {exc}")
+            return
+        if tick.twist is not None:
+            self._publish_twist(now, tick.twist)
         age = self._state_age()
         gradient = np.zeros(len(self.joint_names))
         gradient[self._elbow] = 1.0 if self._q[self._elbow] >= self._q3_singular else -1.0
         result = self.safety.filter(
-            self._schedule[k], self._q, age, singularity_measure=straight_arm_distance(self._q, self.model),
+            tick.qdot, self._q, age, singularity_measure=straight_arm_distance(self._q, self.model),
             dt=self._period, singularity_gradient=gradient)
         for flag in result.flags:
             self.filter_flags[flag] = self.filter_flags.get(flag, 0) + 1
@@ -528,6 +552,21 @@ class DanceCommanderNode(Node):
         if STALE in result.flags:
             self._stale_zeroed += 1
         self._send(result.qdot)
+
+    def _publish_twist(self, now_ns: int, step) -> None:
+        """``twist/commanded`` (world: linear = point velocity [m/s], angular.y = pitch rate
+        [rad/s]), ``twist/path_error`` [m] and ``twist/pitch_error`` [rad], stamped at the tick."""
+        v = step.task_velocity_commanded
+        self.twist_pub.publish(twist_stamped(np.array([0.0, v[3], 0.0, v[0], v[1], v[2]]),
+                                             contract.WORLD_FRAME, now_ns))
+        e = step.path_error
+        err = Vector3Stamped()
+        err.header.stamp, err.header.frame_id = ns_to_stamp(now_ns), contract.WORLD_FRAME
+        err.vector.x, err.vector.y, err.vector.z = (float(x) for x in e[:3])
+        self.path_error_pub.publish(err)
+        self.pitch_error_pub.publish(Float64(data=float(e[3])))
+        self.twist_ticks += 1
+        self.max_path_error_m = max(self.max_path_error_m, step.position_error_m)
 
     def _send(self, qdot, force: bool = False) -> None:
         qdot = np.asarray(qdot, dtype=float)

@@ -31,7 +31,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64, Float64MultiArray, String
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
@@ -63,6 +63,7 @@ _MESSAGE_CLASSES = {
     "geometry_msgs/msg/Twist": Twist,
     "geometry_msgs/msg/TwistStamped": TwistStamped,
     "geometry_msgs/msg/Vector3Stamped": Vector3Stamped,
+    "std_msgs/msg/Float64": Float64,
     "std_msgs/msg/Float64MultiArray": Float64MultiArray,
     "std_msgs/msg/String": String,
 }
@@ -75,10 +76,12 @@ def default_topics(robot: str = contract.DEFAULT_ROBOT, namespace: str = "/") ->
         robot: The robot name (``robot_name`` of the nodes).
         namespace: The namespace the monitor runs in: ``/`` gives ``/<robot>/joint_states`` and the
             handout's ``/end_eff_vel``; ``/arm1`` gives ``/arm1/joint_states`` and ``/arm1/end_eff_vel``
-            (:func:`xsarm_twist.ros.node_utils.arm_prefix`).
+            (:func:`xsarm_twist.ros.node_utils.arm_prefix`); the commander's twist-segment outputs
+            (:func:`xsarm_twist.core.contract.twist_dance_topics`) are included.
     """
-    return {name: _MESSAGE_CLASSES[type_name]
-            for name, type_name in contract.run_topics(arm_prefix(namespace, robot), namespace).values()}
+    arm_ns = arm_prefix(namespace, robot)
+    topics = {**contract.run_topics(arm_ns, namespace), **contract.twist_dance_topics(arm_ns)}
+    return {name: _MESSAGE_CLASSES[type_name] for name, type_name in topics.values()}
 
 
 DEFAULT_TOPICS: dict[str, type] = default_topics()
