@@ -128,6 +128,9 @@ class DanceCommanderNode(Node):
         self.check_period = float(declare(self, "state_check_period_s", 0.02))
         self.max_lag_periods = float(declare(self, "max_tick_lag_periods", 3.0))
         self.probe_timeout = float(declare(self, "probe_timeout_s", 2.0))
+        # twist segments compensate the servo ramp and goal truncation the arm reports; false for
+        # servos that follow every command at once and exactly (the simulator's ideal profile)
+        self.compensate_servo = bool(declare(self, "compensate_servo", True))
         for name, value in (("limit_margin", self.margin), ("stale_timeout_s", self.stale_timeout),
                             ("keepalive_s", self.keepalive), ("prediction_tolerance_rad", self.tolerance),
                             ("state_check_period_s", self.check_period), ("wait_for_state_s", self.wait_timeout)):
@@ -454,13 +457,14 @@ class DanceCommanderNode(Node):
             return
         try:
             self.prediction = check_dance_on_arm(self.dance, self.model, self._q, margin=self.margin,
-                                                 servo=self.servo).raise_if_refused()
+                                                 servo=self.servo, compensate_servo=self.compensate_servo
+                                                 ).raise_if_refused()
         except DanceError as exc:
             self._refuse(str(exc))
             return
         self._peak_command = float(np.max(np.abs(self.prediction.qdot_cmd)))
         # the control law the prediction used, with the same servo ramp
-        self._player = DancePlayer(self.dance, self.model, self.servo)
+        self._player = DancePlayer(self.dance, self.model, self.servo, self.compensate_servo)
         self.safety = SafetyFilter(SafetyConfig.from_model(
             self.model, position_margin=self.margin, stale_timeout=self.stale_timeout, servo=self.servo))
         self.get_logger().info(

@@ -325,6 +325,8 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=estimator, qdot_source=qdot_source)))
         recorder = runner.add(RecorderNode(str(mcap_path), metadata=dict(metadata or {}), **kw()))
         dance_params = {"dance_file": str(dance_file)} if dance_file else {}
+        if profile == "ideal":  # its servos follow every goal at once and exactly: nothing to compensate
+            dance_params["compensate_servo"] = False
         commander = runner.add(DanceCommanderNode(model=model, dance=dance, **kw(**dance_params)))
         total = commander.dance.duration
         t_wall = time.monotonic()

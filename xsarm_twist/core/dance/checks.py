@@ -216,14 +216,16 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
 
 
 def _predict_all(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any, dt: float,
-                 accel_time_s: float, servo: ServoRamp | None, model: Any = None) -> Prediction:
+                 accel_time_s: float, servo: ServoRamp | None, model: Any = None,
+                 compensate_servo: bool = True) -> Prediction:
     """The prediction, with the untruncated servo as a variant when the servo truncates goals
     (the arm may be a simulator that does not; truncation can add distance on a reversal)."""
-    main = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s, servo, model=model)
+    main = predict_trajectory(dance, q0, lower, upper, vmax, dt, accel_time_s, servo, model=model,
+                              compensate_servo=compensate_servo)
     if main.servo is None or main.servo.velocity_resolution is None:
         return main
     plain = predict_trajectory(dance, q0, lower, upper, vmax, dt, 0.0, main.servo, quantize=False,
-                               model=model)
+                               model=model, compensate_servo=compensate_servo)
     return dataclasses.replace(main, variants=(plain,))
 
 
@@ -294,7 +296,7 @@ class Verdict:
 def check_dance_on_arm(dance: Dance, model: Any, q0: Any, *, margin: float = LIMIT_MARGIN_RAD,
                        servo: ServoRamp | None = None,
                        singularity_threshold: float = SINGULARITY_THRESHOLD_RAD,
-                       dt: float = 0.002) -> Verdict:
+                       dt: float = 0.002, compensate_servo: bool = True) -> Verdict:
     """The pre-flight check of a dance on a PX100-like arm; the only one there is.
 
     Predicts the dance from ``q0`` as the commander plays it through ``servo`` (with a goal
@@ -312,6 +314,8 @@ def check_dance_on_arm(dance: Dance, model: Any, q0: Any, *, margin: float = LIM
             or None for servos that follow each command at once.
         singularity_threshold: Smallest accepted straight-arm distance [rad].
         dt: Largest prediction step [s].
+        compensate_servo: Whether the commander compensates ``servo`` in twist segments (see
+            :class:`~xsarm_twist.core.dance.player.DancePlayer`).
 
     Returns:
         The :class:`Verdict`; call :meth:`Verdict.raise_if_refused` to refuse.
@@ -329,7 +333,7 @@ def check_dance_on_arm(dance: Dance, model: Any, q0: Any, *, margin: float = LIM
     upper = np.asarray(model.upper, dtype=float)
     vmax = np.asarray(model.velocity_limits, dtype=float)
     prediction = _predict_all(ordered, q0, lower, upper, vmax, dt, 0.0, servo,
-                              model if ordered.has_twist else None)
+                              model if ordered.has_twist else None, compensate_servo)
 
     def measure(q: np.ndarray) -> float:
         return float(straight_arm_distance(q, model))

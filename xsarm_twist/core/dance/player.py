@@ -64,6 +64,9 @@ class DancePlayer:
         model: The robot model (:class:`~xsarm_twist.core.model.RobotModel`); needed only for twist
             segments (may be None for a dance of joint segments).
         servo: The servos' velocity ramp (sets the dither quantum and the servo lead), or None.
+        compensate_servo: Compensate the servo details ``servo`` describes (the lead for its ramp,
+            the dither for its goal truncation). False for servos known to follow every command
+            at once and exactly whatever their registers say (the simulator's ``ideal`` profile).
 
     Raises:
         ValueError: a twist dance without a model, or whose joints are not the model's joints in
@@ -79,7 +82,8 @@ class DancePlayer:
         [0.0, 0.0, 0.0, 0.0]
     """
 
-    def __init__(self, dance: Dance, model: Any = None, servo: ServoRamp | None = None) -> None:
+    def __init__(self, dance: Dance, model: Any = None, servo: ServoRamp | None = None,
+                 compensate_servo: bool = True) -> None:
         self.dance = dance
         self.model = model
         self.period_s = 1.0 / float(dance.rate_hz)
@@ -91,7 +95,7 @@ class DancePlayer:
                                  f"(use dance.reordered), got {dance.joints}")
         self.servo_lag_s = 0.0
         self._dither: VelocityDither | None = None
-        if servo is not None:
+        if servo is not None and compensate_servo:
             if servo.profile_type == "time" and servo.profile_acceleration > 0:
                 self.servo_lag_s = servo.profile_acceleration / 1000.0
             if servo.velocity_resolution is not None:

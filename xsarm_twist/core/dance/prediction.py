@@ -183,7 +183,7 @@ def _servo_bank(dance: Dance, q0: np.ndarray, servo: ServoRamp | None, quantize:
 def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = None,
                        vmax: Any = None, dt: float = 0.002, accel_time_s: float = 0.0,
                        servo: ServoRamp | None = None, quantize: bool | None = None,
-                       model: Any = None) -> Prediction:
+                       model: Any = None, compensate_servo: bool = True) -> Prediction:
     """Predict the joint motion a dance produces from the current joint positions.
 
     This is what the commander will send and what the servos will do with it: the commands are
@@ -221,6 +221,8 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         servo: The servos' velocity-mode ramp (:class:`xsarm_twist.core.safety.ServoRamp`).
         quantize: Apply the goal truncation of ``servo`` (default: if it has one).
         model: The robot model; required for a dance with twist segments (in its joint order).
+        compensate_servo: Whether the commander compensates ``servo`` in twist segments (see
+            :class:`~xsarm_twist.core.dance.player.DancePlayer`).
 
     Returns:
         The :class:`Prediction`.
@@ -259,7 +261,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         quantize = servo is not None and servo.velocity_resolution is not None
 
     times = command_times(dance)
-    player = DancePlayer(dance, model, servo)  # the commander's law, whatever the servo truncates
+    player = DancePlayer(dance, model, servo, compensate_servo)  # the commander's law, whatever the servo truncates
     twist_ticks: list[TickCommand] = []
 
     def command(k: int, q: np.ndarray) -> np.ndarray:
