@@ -89,7 +89,7 @@ def fit_circle(p_world, pitch=None) -> CircleFit:
     Example:
         >>> a = np.linspace(0.0, 2.0 * np.pi, 9)
         >>> f = fit_circle(np.c_[0.2 + 0.04 * np.cos(a), 0.04 * np.sin(a), np.full(9, 0.1)])
-        >>> round(f.radius_m, 12), f.center_world.round(12).tolist(), round(f.rms_radial_m, 12)
+        >>> round(f.radius_m, 12), (f.center_world.round(12) + 0.0).tolist(), round(f.rms_radial_m, 12)
         (0.04, [0.2, 0.0, 0.1], 0.0)
     """
     p = np.asarray(p_world, dtype=float)
