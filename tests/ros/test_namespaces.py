@@ -105,7 +105,8 @@ def test_root_namespace_nodes_use_the_handout_names_and_slash_px100():
                     "/px100/twist/measured", "/px100/twist/jacobian", "/px100/twist/error"} <= mon
             assert all(n in ("/end_eff_vel", "/vel_err", "/tf", "/tf_static") or n.startswith("/px100/") for n in mon)
             assert dance == {"/px100/commands/joint_group", "/px100/dance/phase", "/px100/joint_states",
-                             "/px100/set_operating_modes", "/px100/get_robot_info", "/px100/get_motor_registers"}
+                             "/px100/set_operating_modes", "/px100/get_robot_info", "/px100/get_motor_registers",
+                             "/px100/twist/commanded", "/px100/twist/path_error", "/px100/twist/pitch_error"}
         finally:
             for n in nodes.values():
                 n.destroy_node()
@@ -138,6 +139,9 @@ def test_every_node_honours_a_namespace_remap_and_robot_name(ns):
             assert _our_names(nodes["monitor"]) - {f"{ns}/twist/contribution/{j}" for j in
                                                    ("waist", "shoulder", "elbow", "wrist_angle")} - \
                 {f"{ns}/ee_point_velocity", f"{ns}/manipulability"} <= recorded
+            # and what the commander publishes in twist segments
+            twist = {f"{ns}/twist/commanded", f"{ns}/twist/path_error", f"{ns}/twist/pitch_error"}
+            assert twist <= _our_names(nodes["dance"]) and twist <= recorded
         finally:
             for n in nodes.values():
                 n.destroy_node()
