@@ -116,9 +116,7 @@ def test_the_demo_folder_is_a_rosbag2_bag(demo_run):
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     with Reader(demo_run) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
-        # a channel is registered at its first message: topics recorded but silent in this run
-        # (the commander's twist topics in a dance without twist segments) count 0 and have none
-        assert counts == {t: n for t, n in summary["run"]["counts"].items() if n}
+        assert counts == summary["run"]["counts"]
         qos = {c.topic: c.ext.offered_qos_profiles for c in r.connections}
         # /tf_static is offered transient-local (latched), so ros2 bag play republishes it that way
         assert qos["/tf_static"] and qos["/tf_static"][0].durability.name == "TRANSIENT_LOCAL"

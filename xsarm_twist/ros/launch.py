@@ -305,7 +305,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
     Returns:
         Facts about the run: why it ended, the commander's state and refusal, the safety filter's
         interventions, mechanical stops hit, the live comparisons, wall time [s], the file and the
-        message counts.
+        message counts (of the topics that got messages).
     """
     from xsarm_twist.core.model import px100_model
     from xsarm_twist.ros.arm_node import ArmSimNode
@@ -349,7 +349,9 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
             "live_comparisons": monitor.comparisons,
             "wall_s": wall,
             "mcap": str(mcap_path),
-            "counts": dict(recorder.message_counts),
+            # the topics in the recording (a channel exists from its first message): the
+            # commander's twist topics stay silent in a dance without twist segments
+            "counts": {t: n for t, n in recorder.message_counts.items() if n},
         }
     finally:
         runner.shutdown()
