@@ -120,6 +120,8 @@ class DancePlayer:
                     raise _error(self.dance.source, str(exc), i, seg.name, "twist") from None
         if self._dither is not None:
             self._dither.reset()
+        # no qdot_limits: a twist too fast for the joints is not slowed here but refused by the
+        # check (its velocity rule) and saturated by the safety filter at run time
         return TwistTracker(self.model, reference, frame=spec.frame, period_s=self.period_s,
                             servo_lag_s=self.servo_lag_s)
 
@@ -135,7 +137,7 @@ class DancePlayer:
             ValueError: a negative tick, bad q in a twist segment.
             DanceError: an expression cannot be evaluated.
         """
-        if isinstance(k, bool) or int(k) != k or k < 0:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
             raise ValueError(f"tick must be an int >= 0, got {k!r}")
         t = int(k) / float(self.dance.rate_hz)  # as command_times
         i = self.dance.segment_index(t) if t < self.dance.duration else -1
