@@ -305,7 +305,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
     Returns:
         Facts about the run: why it ended, the commander's state and refusal, the safety filter's
         interventions, mechanical stops hit, the live comparisons, wall time [s], the file and the
-        message counts.
+        message counts (of the topics that got messages).
     """
     from xsarm_twist.core.model import px100_model
     from xsarm_twist.ros.arm_node import ArmSimNode
@@ -325,6 +325,8 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=estimator, qdot_source=qdot_source)))
         recorder = runner.add(RecorderNode(str(mcap_path), metadata=dict(metadata or {}), **kw()))
         dance_params = {"dance_file": str(dance_file)} if dance_file else {}
+        if profile == "ideal":  # its servos follow every goal at once and exactly: nothing to compensate
+            dance_params["compensate_servo"] = False
         commander = runner.add(DanceCommanderNode(model=model, dance=dance, **kw(**dance_params)))
         total = commander.dance.duration
         t_wall = time.monotonic()
@@ -347,7 +349,9 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
             "live_comparisons": monitor.comparisons,
             "wall_s": wall,
             "mcap": str(mcap_path),
-            "counts": dict(recorder.message_counts),
+            # the topics in the recording (a channel exists from its first message): the
+            # commander's twist topics stay silent in a dance without twist segments
+            "counts": {t: n for t, n in recorder.message_counts.items() if n},
         }
     finally:
         runner.shutdown()
