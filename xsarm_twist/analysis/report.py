@@ -33,6 +33,7 @@ import base64
 import datetime
 import math
 import struct
+import time
 from concurrent.futures import Future
 from pathlib import Path
 
@@ -486,6 +487,11 @@ class ReportWorker:
             if proc.is_alive():  # did not take its exit signal in time: end it
                 proc.terminate()
                 proc.join(timeout=10)
+            # The pool's own manager thread may reap the process first; join then returns while
+            # is_alive() still reads True until that thread records the exit code, a moment later.
+            settle = time.monotonic() + 5.0
+            while proc.is_alive() and time.monotonic() < settle:
+                time.sleep(0.01)
 
     def __enter__(self) -> ReportWorker:
         return self
