@@ -43,10 +43,8 @@ segments, at every tick, the task velocity asked for on ``/<robot>/twist/command
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
-import yaml
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from interbotix_xs_msgs.msg import JointGroupCommand
 from interbotix_xs_msgs.srv import OperatingModes, RegisterValues, RobotInfo
@@ -440,11 +438,11 @@ class DanceCommanderNode(Node):
         return True
 
     def _mode_file_profile(self) -> tuple[str, int, int]:
-        try:
-            data = yaml.safe_load(Path(self.mode_config).read_text())
-            g = (data.get("groups") or {}).get(self.group) or {}
-            return (str(g.get("profile_type", "velocity")), int(g.get("profile_acceleration", 0)),
-                    int(g.get("profile_velocity", 0)))
+        from xsarm_twist.sim.configs import ModeSettings, load_mode_config
+
+        try:  # the simulator's own reader: bounded YAML, checked fields, the driver's defaults
+            g = load_mode_config(self.mode_config).groups.get(self.group, ModeSettings())
+            return (g.profile_type, g.profile_acceleration, g.profile_velocity)
         except Exception as exc:  # a missing or bad file: the xs_sdk default, said out loud
             self.get_logger().warning(f"mode file {self.mode_config} unreadable ({exc}): assuming "
                                       "time profile 300 ms")
