@@ -25,6 +25,8 @@ from pathlib import Path
 
 import yaml
 
+from xsarm_twist.core.safe_yaml import YamlError, load_yaml
+
 __all__ = [
     "METADATA_FILE",
     "BAG_VERSION",
@@ -151,8 +153,8 @@ def read_bag_metadata(folder: str | Path) -> dict:
     if not path.is_file():
         raise BagError(f"{folder}: not a rosbag2 bag folder (no {METADATA_FILE})")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        data = load_yaml(path.read_text(encoding="utf-8"))  # bounded: a bag folder is an outside input
+    except (YamlError, UnicodeDecodeError) as exc:
         raise BagError(f"{path}: not valid YAML ({exc})") from None
     info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
     if not isinstance(info, dict):

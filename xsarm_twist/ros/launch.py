@@ -46,10 +46,10 @@ def ros_parameter_names(ros_args: Sequence[str]) -> dict[str, str]:
             found[name.rsplit(":", 1)[-1]] = value
         elif flag == "--params-file":
             try:
-                import yaml
+                from xsarm_twist.core.safe_yaml import load_yaml
 
                 with open(arg, encoding="utf-8") as f:
-                    doc = yaml.safe_load(f)
+                    doc = load_yaml(f.read())
             except Exception:  # noqa: BLE001 - unreadable or not YAML: rclpy reports it
                 continue
             names: set[str] = set()
