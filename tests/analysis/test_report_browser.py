@@ -5,7 +5,10 @@ errors or exceptions; every ``<math>`` has a non-empty box; fences around tables
 stretch to their content (a bracket taller than a line of text: the page's math font has a MATH
 table); accents sit above their base, not beside it; no equation box needs a vertical scrollbar;
 every image decodes to its stated size; the method's headings are all distinct. A full-page
-screenshot is kept as an artefact (its path is printed and recorded as a test property).
+screenshot is kept as an artefact, ``runs/test-artifacts/report-chromium.png`` (its path is printed
+and recorded as a test property). The checks are shared with the Firefox test
+(``test_report_firefox.py``) in :mod:`tests.analysis.report_browser_checks`; this module only
+drives Chromium (``Runtime.evaluate``, ``Page.navigate``, ``Page.captureScreenshot``).
 
 Skipped, with the reason, where no Chromium binary or no ``websocket-client`` exists; CI's
 ``.ci/run`` installs Debian's ``chromium`` package so that it runs there.
@@ -15,25 +18,19 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 import shutil
-import signal
 import subprocess
 import time
 import urllib.request
-from pathlib import Path
 
 import pytest
 
-from xsarm_twist.analysis.analyze import complete_analysis, summarize_recording
-from xsarm_twist.analysis.recording import read_recording
-from xsarm_twist.analysis.report import write_report
+from tests.analysis.report_browser_checks import (FONTS_READY_JS, HEIGHT, PAGE_SIZE_JS, WIDTH, ReportInBrowser,
+                                                  fresh_profile, report_for_browser, stop_browser)
 
 pytestmark = pytest.mark.timeout(180)
 
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome")
-ARTIFACTS = Path(__file__).resolve().parents[2] / "runs" / "test-artifacts"
-WIDTH, HEIGHT = 1280, 900
 
 
 def _browser() -> str:
@@ -89,11 +86,11 @@ class DevTools:
 
 
 @pytest.fixture(scope="module")
-def browser(tmp_path_factory):
+def browser():
     """A headless Chromium with remote debugging on loopback; yields the DevTools port."""
     binary = _browser()
     pytest.importorskip("websocket", reason="websocket-client (requirements/test.txt) is needed to drive Chromium")
-    profile = tmp_path_factory.mktemp("chromium-profile")
+    profile = fresh_profile("xsarm-chromium-")
     cmd = [binary, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            "--disable-extensions", "--disable-default-apps", "--hide-scrollbars", "--mute-audio",
@@ -111,26 +108,43 @@ def browser(tmp_path_factory):
             time.sleep(0.1)
         yield int(port_file.read_text().split()[0])
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)  # the browser and its renderer/zygote children, all ours
-        except ProcessLookupError:
-            pass
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+        stop_browser(proc, profile)  # the browser and its renderer/zygote children, all ours; the profile
+
+
+class ChromiumPage:
+    """The report in Chromium's page, presented to the shared checks (see ``report_browser_checks.Page``)."""
+
+    browser = "chromium"
+
+    def __init__(self, dt: DevTools):
+        self.dt = dt
+
+    def evaluate(self, expression: str):
+        return self.dt.evaluate(expression)
+
+    def console_problems(self) -> list[str]:
+        problems = []
+        for ev in self.dt.events:
+            m, p = ev.get("method"), ev.get("params", {})
+            if m == "Runtime.exceptionThrown":
+                problems.append(p["exceptionDetails"].get("text", "exception"))
+            elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
+                problems.append(str(p.get("args")))
+            elif m == "Log.entryAdded" and p["entry"].get("level") == "error":
+                problems.append(p["entry"].get("text", ""))
+        return problems
+
+    def screenshot(self) -> bytes:
+        size = self.dt.evaluate(PAGE_SIZE_JS)
+        shot = self.dt.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
+                            clip={"x": 0, "y": 0, "width": size[0], "height": size[1], "scale": 1})
+        return base64.b64decode(shot["data"])
 
 
 @pytest.fixture(scope="module")
 def page(browser, demo_run, tmp_path_factory):
-    """The demo's report loaded in a page; yields (DevTools client, report path, console problems)."""
-    rec = read_recording(demo_run / "run.mcap")
-    demo = json.loads((demo_run / "summary.json").read_text())
-    analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
-                                   profile=demo["profile"])
-    out = tmp_path_factory.mktemp("browser-report")
-    report = write_report(complete_analysis(analysis, out_dir=out), out)
+    """The demo's report loaded in a page; yields a :class:`ChromiumPage`."""
+    report = report_for_browser(demo_run, tmp_path_factory.mktemp("browser-report"))
     with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/list", timeout=10) as r:
         targets = [t for t in json.load(r) if t.get("type") == "page"]
     assert targets, "no page target in the browser"
@@ -141,101 +155,11 @@ def page(browser, demo_run, tmp_path_factory):
         dt.call("Emulation.setDeviceMetricsOverride", width=WIDTH, height=HEIGHT, deviceScaleFactor=1, mobile=False)
         dt.call("Page.navigate", url=report.as_uri())
         dt.wait_for("Page.loadEventFired", 60)
-        dt.evaluate("document.fonts.ready.then(() => true)")
-        yield dt, report
+        dt.evaluate(FONTS_READY_JS)
+        yield ChromiumPage(dt)
     finally:
         dt.close()
 
 
-def test_no_console_errors_or_exceptions(page):
-    dt, _ = page
-    dt.evaluate("new Promise(r => setTimeout(() => r(true), 200))")  # late messages, if any
-    problems = []
-    for ev in dt.events:
-        m, p = ev.get("method"), ev.get("params", {})
-        if m == "Runtime.exceptionThrown":
-            problems.append(p["exceptionDetails"].get("text", "exception"))
-        elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
-            problems.append(str(p.get("args")))
-        elif m == "Log.entryAdded" and p["entry"].get("level") == "error":
-            problems.append(p["entry"].get("text", ""))
-    assert problems == []
-
-
-def test_every_math_element_has_a_box(page):
-    dt, _ = page
-    boxes = dt.evaluate("[...document.querySelectorAll('math')].map(m => { const r = m.getBoundingClientRect();"
-                        " return [r.width, r.height, m.closest('div,td,p')?.previousElementSibling?.textContent"
-                        " || ''] })")
-    assert len(boxes) >= 15
-    empty = [b for b in boxes if not (b[0] > 0 and b[1] > 0)]
-    assert empty == []
-
-
-def test_fences_stretch_and_accents_sit_on_their_base(page):
-    dt, _ = page
-    # a bracket beside a table must be about as tall as the table, and far taller than one line
-    fences = dt.evaluate("""
-      [...document.querySelectorAll('mtable')].map(t => {
-        const prev = t.previousElementSibling, next = t.nextElementSibling;
-        const h = t.getBoundingClientRect().height;
-        const line = parseFloat(getComputedStyle(t).fontSize);
-        return [prev ? prev.getBoundingClientRect().height : 0, next ? next.getBoundingClientRect().height : 0,
-                h, line];
-      })""")
-    assert len(fences) >= 6
-    for left, right, table, line in fences:
-        if table > 2.5 * line:  # a matrix of several rows
-            assert left > 0.8 * table and right > 0.8 * table, (left, right, table, line)
-    # the dot of q̇, Ṫ, Ṙ, ṗ: an accent box above its base, horizontally within it
-    accents = dt.evaluate("""
-      [...document.querySelectorAll('mover[accent="true"]')].map(m => {
-        const [base, acc] = m.children; const b = base.getBoundingClientRect(), a = acc.getBoundingClientRect();
-        const ink = acc.textContent;
-        return [ink, a.bottom <= b.top + 0.35 * b.height, a.left + a.width / 2 >= b.left - 1,
-                a.left + a.width / 2 <= b.right + 1, a.width > 0 && a.height > 0];
-      })""")
-    assert len(accents) >= 10
-    bad = [a for a in accents if not all(a[1:])]
-    assert bad == []
-
-
-def test_no_equation_needs_a_vertical_scrollbar(page):
-    dt, _ = page
-    overflow = dt.evaluate("[...document.querySelectorAll('.eq')].filter(e => e.scrollHeight > e.clientHeight + 1)"
-                           ".map(e => e.previousElementSibling?.previousElementSibling?.textContent)")
-    assert overflow == []
-    style = dt.evaluate("[...new Set([...document.querySelectorAll('.eq')].map(e => getComputedStyle(e).overflowY))]")
-    assert style == ["hidden"]
-
-
-def test_images_decode_to_their_stated_size(page):
-    dt, _ = page
-    imgs = dt.evaluate("""
-      Promise.all([...document.images].map(async i => { try { await i.decode(); } catch (e) { return [i.alt, 0, 0,
-        i.width, i.height]; } return [i.alt, i.naturalWidth, i.naturalHeight, +i.getAttribute('width'),
-        +i.getAttribute('height')]; }))""")
-    assert len(imgs) >= 5
-    for alt, nw, nh, w, h in imgs:
-        assert nw > 0 and (nw, nh) == (w, h), alt
-        assert "<" not in alt and "&" not in alt  # alt text is plain text, not escaped markup
-
-
-def test_method_headings_are_distinct(page):
-    dt, _ = page
-    heads = dt.evaluate("[...document.querySelectorAll('h3')].map(h => h.textContent)")
-    assert len(heads) == len(set(heads)), sorted(h for h in heads if heads.count(h) > 1)
-
-
-def test_screenshot_is_kept(page, record_property):
-    dt, report = page
-    height = int(dt.evaluate("Math.ceil(document.documentElement.scrollHeight)"))
-    shot = dt.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
-                   clip={"x": 0, "y": 0, "width": WIDTH, "height": height, "scale": 1})
-    data = base64.b64decode(shot["data"])
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    path = ARTIFACTS / "report-chromium.png"
-    path.write_bytes(data)
-    record_property("screenshot", str(path))
-    print(f"\nscreenshot of {report.name} in headless Chromium: {path}")
+class TestChromium(ReportInBrowser):
+    """The shared report checks in Chromium."""

@@ -1,0 +1,189 @@
+"""The report's real-browser checks, written once and run in every browser that has a driver here.
+
+Each browser's test module (``test_report_browser.py`` for Chromium over the DevTools protocol,
+``test_report_firefox.py`` for Firefox over WebDriver BiDi) subclasses :class:`ReportInBrowser`
+as ``Test<Browser>`` and provides a module fixture ``page`` yielding a :class:`Page`: the demo's
+report loaded at ``WIDTH`` x ``HEIGHT`` CSS px, device scale 1, fonts ready. The checks below then
+read what a reader would see from the browser's own layout:
+
+- no console error or uncaught exception;
+- every ``<math>`` has a non-empty box;
+- fences around a matrix stretch to it (a bracket about as tall as the table, far taller than one
+  line of text: the page's math font has a MATH table and the browser uses it);
+- accents (the dots of q̇, Ṫ, Ṙ, ṗ and the hat of 𝒱̂) sit above their base and within it, and the
+  ``<mover>`` is taller than its base alone;
+- no display equation needs a vertical scrollbar;
+- every image decodes to its stated size, and alt texts are plain text;
+- the method's headings are all distinct;
+- a full-page screenshot is kept in ``runs/test-artifacts/report-<browser>.png`` (its path printed
+  and recorded as a test property).
+
+The JavaScript expressions return plain JSON values (arrays of numbers, strings, booleans), so each
+driver's ``evaluate`` only has to hand back JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Protocol
+
+ARTIFACTS = Path(__file__).resolve().parents[2] / "runs" / "test-artifacts"
+WIDTH, HEIGHT = 1280, 900
+LATE_MESSAGES_JS = "new Promise(r => setTimeout(() => r(true), 200))"
+FONTS_READY_JS = "document.fonts.ready.then(() => true)"
+PAGE_SIZE_JS = "[document.documentElement.scrollWidth, Math.ceil(document.documentElement.scrollHeight)]"
+
+
+class Page(Protocol):
+    """One browser tab with the report loaded, as each driver presents it to the checks."""
+
+    browser: str  # "chromium", "firefox": names the screenshot
+
+    def evaluate(self, expression: str):
+        """The JSON value of a JavaScript expression in the page (promises awaited)."""
+
+    def console_problems(self) -> list[str]:
+        """Console errors and uncaught exceptions seen since the page started loading."""
+
+    def screenshot(self) -> bytes:
+        """A PNG of the whole document (not only the viewport) at device scale 1."""
+
+
+def report_for_browser(demo_run: Path, out: Path) -> Path:
+    """The demo recording's full report (figures included) written into ``out``; returns report.html."""
+    from xsarm_twist.analysis.analyze import complete_analysis, summarize_recording
+    from xsarm_twist.analysis.recording import read_recording
+    from xsarm_twist.analysis.report import write_report
+
+    rec = read_recording(demo_run / "run.mcap")
+    demo = json.loads((demo_run / "summary.json").read_text())
+    analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                                   profile=demo["profile"])
+    return write_report(complete_analysis(analysis, out_dir=out), out)
+
+
+def fresh_profile(prefix: str) -> Path:
+    """An empty browser profile directory under the system temp dir (removed by :func:`stop_browser`)."""
+    return Path(tempfile.mkdtemp(prefix=prefix))
+
+
+def stop_browser(proc: subprocess.Popen, profile: Path) -> None:
+    """End a browser started with ``start_new_session=True``: its process group (the browser and its
+    content/renderer children, all started by us) by the leader's pid, then remove its profile."""
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait(timeout=10)
+    # children of the group may still be closing files in the profile; SIGKILL what is left of it
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+MATH_BOXES_JS = """
+  [...document.querySelectorAll('math')].map(m => { const r = m.getBoundingClientRect();
+    return [r.width, r.height, m.closest('div,td,p')?.previousElementSibling?.textContent || ''] })"""
+
+FENCES_JS = """
+  [...document.querySelectorAll('mtable')].map(t => {
+    const prev = t.previousElementSibling, next = t.nextElementSibling;
+    const h = t.getBoundingClientRect().height;
+    const line = parseFloat(getComputedStyle(t).fontSize);
+    return [prev ? prev.getBoundingClientRect().height : 0, next ? next.getBoundingClientRect().height : 0,
+            h, line];
+  })"""
+
+ACCENTS_JS = """
+  [...document.querySelectorAll('mover[accent="true"]')].map(m => {
+    const [base, acc] = m.children; const b = base.getBoundingClientRect(), a = acc.getBoundingClientRect();
+    const o = m.getBoundingClientRect();
+    return [acc.textContent + ' on ' + base.textContent, a.bottom <= b.top + 0.35 * b.height,
+            a.left + a.width / 2 >= b.left - 1, a.left + a.width / 2 <= b.right + 1, a.width > 0 && a.height > 0,
+            o.height > b.height + 0.5];
+  })"""
+
+EQ_OVERFLOW_JS = """
+  [...document.querySelectorAll('.eq')].filter(e => e.scrollHeight > e.clientHeight + 1)
+    .map(e => e.previousElementSibling?.previousElementSibling?.textContent)"""
+
+EQ_OVERFLOW_STYLE_JS = "[...new Set([...document.querySelectorAll('.eq')].map(e => getComputedStyle(e).overflowY))]"
+
+IMAGES_JS = """
+  Promise.all([...document.images].map(async i => { try { await i.decode(); } catch (e) { return [i.alt, 0, 0,
+    i.width, i.height]; } return [i.alt, i.naturalWidth, i.naturalHeight, +i.getAttribute('width'),
+    +i.getAttribute('height')]; }))"""
+
+HEADINGS_JS = "[...document.querySelectorAll('h3')].map(h => h.textContent)"
+
+
+class ReportInBrowser:
+    """The checks; a browser's module subclasses this as ``Test<Browser>`` and defines the ``page`` fixture."""
+
+    def test_no_console_errors_or_exceptions(self, page: Page):
+        page.evaluate(LATE_MESSAGES_JS)  # late messages, if any
+        assert page.console_problems() == []
+
+    def test_every_math_element_has_a_box(self, page: Page):
+        boxes = page.evaluate(MATH_BOXES_JS)
+        assert len(boxes) >= 15
+        empty = [b for b in boxes if not (b[0] > 0 and b[1] > 0)]
+        assert empty == []
+
+    def test_fences_stretch_to_their_matrix(self, page: Page):
+        # a bracket beside a table must be about as tall as the table, and far taller than one line
+        fences = page.evaluate(FENCES_JS)
+        assert len(fences) >= 6
+        matrices = [f for f in fences if f[2] > 2.5 * f[3]]  # tables of several rows
+        assert len(matrices) >= 4  # R(x,y,z,w), T, T⁻¹, M, Ad_T, J_s(q)
+        short = [f for f in matrices if not (f[0] > 0.8 * f[2] and f[1] > 0.8 * f[2] and f[0] > 2 * f[3])]
+        assert short == []  # each as [left, right, table height, font size] in CSS px
+
+    def test_accents_sit_on_their_base(self, page: Page):
+        # the dot of q̇, Ṫ, Ṙ, ṗ and the hat of 𝒱̂: an accent box above its base, horizontally within it
+        accents = page.evaluate(ACCENTS_JS)
+        assert len(accents) >= 10
+        bad = [a for a in accents if not all(a[1:])]
+        assert bad == []  # [what, above, not left of, not right of, has a box, mover taller than base]
+
+    def test_no_equation_needs_a_vertical_scrollbar(self, page: Page):
+        assert page.evaluate(EQ_OVERFLOW_JS) == []
+        assert page.evaluate(EQ_OVERFLOW_STYLE_JS) == ["hidden"]
+
+    def test_images_decode_to_their_stated_size(self, page: Page):
+        imgs = page.evaluate(IMAGES_JS)
+        assert len(imgs) >= 5
+        for alt, nw, nh, w, h in imgs:
+            assert nw > 0 and (nw, nh) == (w, h), alt
+            assert "<" not in alt and "&" not in alt  # alt text is plain text, not escaped markup
+
+    def test_method_headings_are_distinct(self, page: Page):
+        heads = page.evaluate(HEADINGS_JS)
+        assert len(heads) == len(set(heads)), sorted(h for h in heads if heads.count(h) > 1)
+
+    def test_screenshot_is_kept(self, page: Page, record_property):
+        data = page.screenshot()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        path = ARTIFACTS / f"report-{page.browser}.png"
+        path.write_bytes(data)
+        record_property("screenshot", str(path))
+        print(f"\nscreenshot of the report in headless {page.browser}: {path}")
+        width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")  # PNG's IHDR
+        page_w, page_h = page.evaluate(PAGE_SIZE_JS)
+        assert (width, height) == (page_w, page_h), ((width, height), (page_w, page_h))  # the whole page
