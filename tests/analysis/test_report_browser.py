@@ -25,8 +25,16 @@ import urllib.request
 
 import pytest
 
-from tests.analysis.report_browser_checks import (FONTS_READY_JS, HEIGHT, PAGE_SIZE_JS, WIDTH, ReportInBrowser,
-                                                  fresh_profile, report_for_browser, stop_browser)
+from tests.analysis.report_browser_checks import (
+    FONTS_READY_JS,
+    HEIGHT,
+    PAGE_SIZE_JS,
+    WIDTH,
+    ReportInBrowser,
+    fresh_profile,
+    report_for_browser,
+    stop_browser,
+)
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -27,8 +27,15 @@ import time
 
 import pytest
 
-from tests.analysis.report_browser_checks import (FONTS_READY_JS, HEIGHT, WIDTH, ReportInBrowser, fresh_profile,
-                                                  report_for_browser, stop_browser)
+from tests.analysis.report_browser_checks import (
+    FONTS_READY_JS,
+    HEIGHT,
+    WIDTH,
+    ReportInBrowser,
+    fresh_profile,
+    report_for_browser,
+    stop_browser,
+)
 
 pytestmark = pytest.mark.timeout(180)
 
