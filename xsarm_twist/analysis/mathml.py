@@ -137,6 +137,11 @@ def _inv(x: str) -> str:
     return sup(x, row(mo("−"), mn(1)))
 
 
+def _T_inv(k: str) -> str:
+    # T_k^{-1} as one <msubsup>: the −1 stands above the index, not after it as msup(msub(T, k), −1) puts it
+    return f"<msubsup>{mi('T')}{row(*_index(k))}{row(mo('−'), mn(1))}</msubsup>"
+
+
 def _q(i: str) -> str:
     return sub(mi("q"), mi(i) if not i.isdigit() else mn(i))
 
@@ -191,19 +196,22 @@ def _estimators() -> dict[str, tuple[str, str]]:
     dt = row(_t("k"), mo("−"), _t("k-1"))
     mid = sub(mi("t"), row(mi("k"), mo("−"), frac(mn(1), mn(2))))
     Vhat = hat(_V())
+    # the difference operator upright, as in print: U+2206 INCREMENT (the forward-difference sign) is never
+    # italicised; Greek Δ with mathvariant="normal" would be, but Firefox then leaves a gap before the t
+    delta = mi("\u2206")
     return {
         "classroom_timer": (row(_bracket(row(Vhat, fenced(_t("k")))), mo("="),
-                                frac(row(Tk, mo("−"), Tk1), row(mi("Δ"), mi("t"))), _inv(Tk), mo(","), space(0.6),
-                                mi("Δ"), mi("t"), mo("="), mn("0.1"), space(0.2), text("s")), "t_k"),
+                                frac(row(Tk, mo("−"), Tk1), row(delta, mi("t"))), _T_inv("k"), mo(","), space(0.6),
+                                delta, mi("t"), mo("="), mn("0.1"), space(0.2), text("s")), "t_k"),
         "classroom": (row(_bracket(row(Vhat, fenced(_t("k")))), mo("="), frac(row(Tk, mo("−"), Tk1), fenced(dt)),
-                          _inv(Tk)), "t_k"),
+                          _T_inv("k")), "t_k"),
         "log_midpoint": (row(row(Vhat, fenced(mid)), mo("="),
-                             frac(sup(row(mi("log", normal=True), fenced(row(Tk, _inv(Tk1)))), mo("∨")), fenced(dt)),
+                             frac(sup(row(mi("log", normal=True), fenced(row(Tk, _T_inv("k-1")))), mo("∨")), fenced(dt)),
                              mo(","), space(0.6), mid, mo("="), frac(row(_t("k-1"), mo("+"), _t("k")), mn(2))), "mid"),
         "midpoint_inverse": (row(_bracket(row(Vhat, fenced(mid))), mo("="), frac(row(Tk, mo("−"), Tk1), fenced(dt)),
                                  _inv(fenced(frac(row(Tk, mo("+"), Tk1), mn(2))))), "mid"),
         "central": (row(_bracket(row(Vhat, fenced(_t("k")))), mo("="),
-                        frac(row(Tkp, mo("−"), Tk1), row(_t("k+1"), mo("−"), _t("k-1"))), _inv(Tk)), "t_k"),
+                        frac(row(Tkp, mo("−"), Tk1), row(_t("k+1"), mo("−"), _t("k-1"))), _T_inv("k")), "t_k"),
     }
 
 
