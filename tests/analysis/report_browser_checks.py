@@ -44,6 +44,7 @@ class Page(Protocol):
     """One browser tab with the report loaded, as each driver presents it to the checks."""
 
     browser: str  # "chromium", "firefox": names the screenshot
+    version: str  # the browser's own name and version, as its protocol reports them
 
     def evaluate(self, expression: str):
         """The JSON value of a JavaScript expression in the page (promises awaited)."""
@@ -183,7 +184,8 @@ class ReportInBrowser:
         path = ARTIFACTS / f"report-{page.browser}.png"
         path.write_bytes(data)
         record_property("screenshot", str(path))
-        print(f"\nscreenshot of the report in headless {page.browser}: {path}")
+        record_property("browser", page.version)
+        print(f"\nscreenshot of the report in headless {page.version}: {path}")
         width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")  # PNG's IHDR
         page_w, page_h = page.evaluate(PAGE_SIZE_JS)
         assert (width, height) == (page_w, page_h), ((width, height), (page_w, page_h))  # the whole page

@@ -124,8 +124,8 @@ class ChromiumPage:
 
     browser = "chromium"
 
-    def __init__(self, dt: DevTools):
-        self.dt = dt
+    def __init__(self, dt: DevTools, version: str):
+        self.dt, self.version = dt, version
 
     def evaluate(self, expression: str):
         return self.dt.evaluate(expression)
@@ -155,6 +155,8 @@ def page(browser, demo_run, tmp_path_factory):
     report = report_for_browser(demo_run, tmp_path_factory.mktemp("browser-report"))
     with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/list", timeout=10) as r:
         targets = [t for t in json.load(r) if t.get("type") == "page"]
+    with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/version", timeout=10) as r:
+        version = json.load(r).get("Browser", "chromium")  # "HeadlessChrome/156.0.…"
     assert targets, "no page target in the browser"
     dt = DevTools(targets[0]["webSocketDebuggerUrl"])
     try:
@@ -164,7 +166,7 @@ def page(browser, demo_run, tmp_path_factory):
         dt.call("Page.navigate", url=report.as_uri())
         dt.wait_for("Page.loadEventFired", 60)
         dt.evaluate(FONTS_READY_JS)
-        yield ChromiumPage(dt)
+        yield ChromiumPage(dt, version)
     finally:
         dt.close()
 

@@ -119,8 +119,8 @@ class FirefoxPage:
 
     browser = "firefox"
 
-    def __init__(self, bidi: BiDi, context: str):
-        self.bidi, self.context = bidi, context
+    def __init__(self, bidi: BiDi, context: str, version: str):
+        self.bidi, self.context, self.version = bidi, context, version
 
     def evaluate(self, expression: str):
         # a JSON string crosses the protocol unchanged (BiDi's own value serialisation needs decoding)
@@ -143,12 +143,13 @@ class FirefoxPage:
 
 @pytest.fixture(scope="module")
 def firefox():
-    """A headless Firefox with its WebDriver BiDi agent on loopback; yields (websocket URL, version)."""
+    """A headless Firefox with its WebDriver BiDi agent on loopback; yields its session websocket URL."""
     binary = _firefox()
     pytest.importorskip("websocket", reason="websocket-client (requirements/test.txt) is needed to drive Firefox")
     profile = fresh_profile("xsarm-firefox-")
     (profile / "user.js").write_text(USER_JS)
-    env = dict(os.environ, MOZ_CRASHREPORTER_DISABLE="1", MOZ_HEADLESS="1")
+    # its cache folder inside the profile too, so nothing is left in ~/.cache when the profile goes
+    env = dict(os.environ, MOZ_CRASHREPORTER_DISABLE="1", MOZ_HEADLESS="1", XDG_CACHE_HOME=str(profile / "cache"))
     cmd = [binary, "--headless", "--no-remote", "--profile", str(profile), "--remote-debugging-port", "0",
            "about:blank"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
@@ -177,15 +178,14 @@ def page(firefox, demo_run, tmp_path_factory):
     report = report_for_browser(demo_run, tmp_path_factory.mktemp("firefox-report"))
     bidi = BiDi(firefox)
     try:
-        caps = bidi.call("session.new", capabilities={"alwaysMatch": {"acceptInsecureCerts": False}})
-        print(f"\n{caps['capabilities'].get('browserName')} {caps['capabilities'].get('browserVersion')} "
-              "over WebDriver BiDi")
+        caps = bidi.call("session.new", capabilities={"alwaysMatch": {"acceptInsecureCerts": False}})["capabilities"]
+        version = f"{caps.get('browserName')} {caps.get('browserVersion')}"
         bidi.call("session.subscribe", events=["log.entryAdded"])
         context = bidi.call("browsingContext.getTree", maxDepth=0)["contexts"][0]["context"]
         bidi.call("browsingContext.setViewport", context=context, viewport={"width": WIDTH, "height": HEIGHT},
                   devicePixelRatio=1)
         bidi.call("browsingContext.navigate", context=context, url=report.as_uri(), wait="complete")
-        ff = FirefoxPage(bidi, context)
+        ff = FirefoxPage(bidi, context, version)
         ff.evaluate(FONTS_READY_JS)
         yield ff
         try:
