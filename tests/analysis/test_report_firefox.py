@@ -7,7 +7,9 @@ No geckodriver (Debian 12 does not package it): Firefox's own remote agent is st
 ``session.subscribe`` (``log.entryAdded``), ``browsingContext.getTree``,
 ``browsingContext.setViewport``, ``browsingContext.navigate`` (``wait: "complete"``),
 ``script.evaluate``, ``browsingContext.captureScreenshot`` (``origin: "document"``),
-``session.end``. The checks are those of the Chromium test, shared in
+``session.end``. Debian 12's firefox-esr 153.9.0 has all of them (its agent speaks only BiDi: CDP is
+off by default); ``origin: "document"`` captures the whole page at its layout width, the viewport
+less the scrollbar. The checks are those of the Chromium test, shared in
 :mod:`tests.analysis.report_browser_checks`.
 
 The profile's ``user.js`` keeps Firefox off the network (no updates, telemetry, remote settings,
