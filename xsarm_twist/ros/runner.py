@@ -18,12 +18,18 @@ import time
 from collections.abc import Callable
 
 import rclpy
+import rclpy.exceptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.exceptions import InvalidHandle
+from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 
 from xsarm_twist.ros.conversions import ns_to_stamp
+
+_TimerCancelled = getattr(rclpy.exceptions, "TimerCancelledError", InvalidHandle)  # Humble has none
+_WITH_INFO = getattr(getattr(Subscription, "CallbackType", None), "WithMessageInfo", object())
 
 #: Sim time starts at the wall time of the process start (whole seconds): recordings carry a real date, and
 #: "no stamp yet" (0) is never a valid sample time.
@@ -32,6 +38,42 @@ SIM_START_NS = time.time_ns() // 1_000_000_000 * 1_000_000_000
 SETTLE_S = 0.05
 #: Longest wall time the lock-stepped clock waits for one service response [s].
 SERVICE_WAIT_S = 1.0
+#: In fast mode, the executor's own wait runs every this many clock steps (services, clients, guard
+#: conditions, QoS events), and in every step while a request of a runner node is pending.
+EXECUTOR_EVERY = 5
+
+
+def _call_timer_if_ready(tmr) -> bool:
+    """Call a timer's callback if it is due (what the executor does for a ready timer)."""
+    try:
+        with tmr.handle:
+            if not tmr.handle.is_timer_ready():
+                return False
+            # Kilted and newer: call_timer_with_info; Humble: call_timer. Either resets the timer.
+            call = getattr(tmr.handle, "call_timer_with_info", None) or tmr.handle.call_timer
+            call()
+    except (InvalidHandle, _TimerCancelled):  # destroyed, or cancelled in between
+        return False
+    if tmr.callback is not None:
+        tmr.callback()
+    return True
+
+
+def _take_and_call(sub) -> bool:
+    """Take one message from a subscription and call its callback; False if none was waiting."""
+    try:
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+    except InvalidHandle:
+        return False
+    if taken is None:
+        return False
+    msg, info = taken if isinstance(taken, tuple) else (taken, None)
+    if getattr(sub, "_callback_type", None) is _WITH_INFO:
+        sub.callback(msg, info)
+    else:
+        sub.callback(msg)
+    return True
 
 
 class Runner:
@@ -59,6 +101,7 @@ class Runner:
         self._unmatched = False
         self._feeds: dict = {}
         self._given_up: set[int] = set()  # service requests that no longer hold the clock
+        self._steps = 0
 
     def node_kwargs(self, **params) -> dict:
         """Keyword arguments to construct a node for this runner, with ``params`` as parameter
@@ -185,10 +228,55 @@ class Runner:
         return self.now_ns + max(step, 1)
 
     def step(self) -> None:
-        """Fast mode: advance the clock to the next deadline, then run what became ready."""
+        """Fast mode: advance the clock to the next deadline, then run what became ready.
+
+        Timers and subscriptions, nearly all of a step's work, are polled directly
+        (:meth:`_poll_rounds`); every :data:`EXECUTOR_EVERY` steps, and in every step while a
+        request is pending, the executor also waits once for what only it serves (services,
+        clients, guard conditions, QoS events, tasks of futures).
+        """
         self._advance_to(self._next_deadline_ns())
-        self.drain()
-        self._settle_services()
+        if self._unmatched:
+            self.wait_for_matching()
+        self._poll_rounds()
+        self._steps += 1
+        if self._steps % EXECUTOR_EVERY == 0 or self._pending_requests():
+            self._drain_rounds()
+            self._settle_services()
+
+    def _poll_rounds(self, max_callbacks: int = 100_000) -> int:
+        """Run the nodes' ready timers and one message per ready subscription, node by node in
+        the executor's order (timers, then subscriptions), in rounds while a round ran a callback
+        of a node that feeds another; return how many ran.
+
+        This is what the executor's wait would yield, without building a wait set per round: the
+        executor rebuilds one from every entity of every node (QoS event handlers included) for
+        each wait, which cost about half of a fast run's time. A take on an empty subscription
+        and a timer's readiness check are single rcl calls.
+        """
+        ran = 0
+        while ran < max_callbacks:
+            round_ran = 0
+            more = False
+            for node in self.nodes:
+                feeds = self._feeds.get(node, True)
+                for tmr in node.timers:
+                    if _call_timer_if_ready(tmr):
+                        round_ran += 1
+                        more = more or feeds
+                for sub in node.subscriptions:
+                    if _take_and_call(sub):
+                        round_ran += 1
+                        more = more or feeds
+            ran += round_ran
+            if round_ran == 0 or not more:
+                break
+        return ran
+
+    def _pending_requests(self) -> bool:
+        return any(not f.done() and id(f) not in self._given_up
+                   for node in self.nodes for client in node.clients
+                   for f in list(getattr(client, "_pending_requests", {}).values()))
 
     def _settle_services(self) -> None:
         """Hold the clock while a runner node waits for a service response.
