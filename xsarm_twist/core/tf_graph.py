@@ -49,7 +49,6 @@ import numpy as np
 
 from xsarm_twist.core.lie import (
     inverse_se3,
-    pose_from_translation_quaternion_xyzw,
 )
 from xsarm_twist.core.stamps import HOLD, RESTART, TIME_JUMP_S, classify_stamp
 
@@ -155,6 +154,28 @@ class _Edge:
         a = (stamp_ns - t0) / (t1 - t0)
         p = (1.0 - a) * self.translations[i - 1] + a * self.translations[i]
         return p, _slerp(self.quaternions[i - 1], self.quaternions[i], a)
+
+
+def _pose_matrix(p, q) -> np.ndarray:
+    """4×4 pose of a stored translation (3,) [m] and quaternion (x, y, z, w) (already checked finite
+    and of plausible norm by :meth:`TfGraph._insert`; normalised here).
+
+    The same rotation as :func:`~xsarm_twist.core.lie.rotation_from_quaternion_xyzw` (to rounding),
+    in scalar arithmetic: a look-up composes a few of these per message, where numpy's per-call
+    overhead on 4-vectors cost more than the arithmetic.
+    """
+    x, y, z, w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    xs, ys, zs = x * s, y * s, z * s
+    wx, wy, wz = w * xs, w * ys, w * zs
+    xx, xy, xz = x * xs, x * ys, x * zs
+    yy, yz, zz = y * ys, y * zs, z * zs
+    return np.array([
+        [1.0 - (yy + zz), xy - wz, xz + wy, float(p[0])],
+        [xy + wz, 1.0 - (xx + zz), yz - wx, float(p[1])],
+        [xz - wy, yz + wx, 1.0 - (xx + yy), float(p[2])],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
 
 
 def _slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
@@ -596,7 +617,7 @@ class TfGraph:
         T = np.eye(4)
         for child in reversed(edges_child_first):
             p, q = self._edges[child].sample(stamp_ns, child)
-            T = T @ pose_from_translation_quaternion_xyzw(p, q)
+            T = T @ _pose_matrix(p, q)
         return T
 
     # ------------------------------------------------------------------ events
