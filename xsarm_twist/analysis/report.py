@@ -37,7 +37,7 @@ import time
 from concurrent.futures import Future
 from pathlib import Path
 
-from jinja2 import Environment, StrictUndefined
+from jinja2 import DictLoader, Environment, FileSystemBytecodeCache, StrictUndefined
 from markupsafe import Markup
 
 from xsarm_twist.analysis.analyze import ESTIMATOR_DESCRIPTIONS, static_parts
@@ -323,7 +323,8 @@ MCAP profile '{{ mcap_profile }}', written by '{{ library }}'{% if truncated %} 
 </main></body></html>
 """
 
-_ENV = Environment(autoescape=True, undefined=StrictUndefined, keep_trailing_newline=True)
+_ENV = Environment(loader=DictLoader({"report.html": _TEMPLATE}), autoescape=True, undefined=StrictUndefined,
+                   keep_trailing_newline=True)
 _ENV.filters["g"] = _g
 _ENV.filters["pct"] = _pct
 
@@ -374,6 +375,22 @@ def _entry_points() -> list[tuple[str, str]]:
                       if e.value.startswith("xsarm_twist"))
     except Exception:  # pragma: no cover - metadata of a broken install
         return []
+
+
+def _template():
+    """The report's template, its compiled form kept in the report cache (a tenth of a second saved per
+    report; jinja2 keys it by the template's source, so an edited template is compiled anew)."""
+    if _ENV.bytecode_cache is None:
+        from xsarm_twist.analysis.analyze import _cache_dir
+
+        folder = _cache_dir()
+        if folder is not None:
+            try:
+                (folder / "jinja").mkdir(parents=True, exist_ok=True)
+                _ENV.bytecode_cache = FileSystemBytecodeCache(str(folder / "jinja"))
+            except OSError:  # a read-only home: compile each time
+                pass
+    return _ENV.get_template("report.html")
 
 
 def _mode_settings() -> dict | None:
@@ -473,15 +490,17 @@ class ReportWorker:
     def close(self) -> None:
         """Stop the processes: queued work is cancelled, and work still running (a run that ended
         early, before the report) is ended by terminating the helper processes, ours by pid."""
-        busy = not (self.static.done() and self._warm.done())
         procs = [p for pool in self._pools
                  for p in (getattr(pool, "_processes", None) or {}).values()]  # shutdown forgets them
         for pool in self._pools:
             pool.shutdown(wait=False, cancel_futures=True)
-        if busy:
-            for proc in procs:
-                if proc.is_alive():
-                    proc.terminate()
+        # Every result is in (or no longer wanted): end the helpers now rather than wait for their
+        # interpreters' orderly exit (matplotlib's teardown alone took a tenth of a second). Work
+        # still running (a run that ended early) ends the same way. Nothing of theirs is lost: the
+        # cache is written to a temporary file and renamed into place.
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
         for proc in procs:
             proc.join(timeout=10)
             if proc.is_alive():  # did not take its exit signal in time: end it
@@ -636,5 +655,5 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
         "metadata": sorted((k, str(v)) for k, v in rec.metadata.items()),
     }
     path = out / "report.html"
-    path.write_text(_ENV.from_string(_TEMPLATE).render(**context), encoding="utf-8")
+    path.write_text(_template().render(**context), encoding="utf-8")
     return path
