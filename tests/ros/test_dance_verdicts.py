@@ -83,3 +83,28 @@ def test_the_four_doors_give_one_verdict(name, text, safe, tmp_path, capsys):
         assert "closer to the singularity than the threshold 0.15" in refusal
     if name == "through_a_limit":
         assert "shoulder would go below its lower limit" in refusal
+
+
+@pytest.mark.timeout(120)
+def test_the_node_takes_the_demo_verdict_only_for_the_start_it_was_computed_from():
+    """The demo's pre-flight is computed from the pose the simulated arm reports (encoder ticks); the
+    node takes it there, and computes its own from any other start (here: the exact sleep pose)."""
+    import numpy as np
+
+    from xsarm_twist.core.dance import default_servo
+    from xsarm_twist.core.dance.handover import check_start
+    from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+
+    handed = demo.preflight(None, "hardware")
+    model = px100_model()
+    exact = check_start(handed.dance, model, SLEEP_POSITIONS, servo=default_servo())
+    for checked, taken in ((handed, True), (exact, False)):
+        with ros_context() as ctx, fast_runner(ctx) as runner:
+            runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile="hardware")))
+            node = runner.add(DanceCommanderNode(model=model, dance=checked.dance, checked=checked,
+                                                 **runner.node_kwargs()))
+            assert run_sim_until(runner, lambda: node.prediction is not None or node.refusal is not None,
+                                 sim_s=10.0, wall_s=60.0)
+            assert node.refusal is None
+            assert (node.prediction is checked.verdict.prediction) is taken
+            np.testing.assert_array_equal(node.prediction.q[0], handed.verdict.prediction.q[0])

@@ -45,10 +45,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def run_pipeline(args, progress=None, dance=None) -> dict:
+def run_pipeline(args, progress=None, dance=None, checked=None) -> dict:
     """Run the nodes and record; return facts about the run (path, counts, commander state).
 
-    ``dance`` is the parsed dance (:func:`preflight`); None: the commander reads ``args.dance``.
+    ``dance`` is the parsed dance and ``checked`` its verdict (:func:`preflight`); None: the
+    commander reads ``args.dance`` and checks it.
     """
     from xsarm_twist.ros.launch import run_demo
     from xsarm_twist.sim.servo import get_profile
@@ -66,7 +67,7 @@ def run_pipeline(args, progress=None, dance=None) -> dict:
                 "rate_hz": str(rate), "tf_rate_hz": str(tf_rate), "fast": str(args.fast)}
     return run_demo(str(mcap_path), profile=args.profile, rate_hz=float(rate), tf_rate_hz=float(tf_rate),
                     estimator=args.estimator, qdot_source=args.qdot_source, fast=args.fast,
-                    dance_file=args.dance, dance=dance, metadata=metadata, progress=progress)
+                    dance_file=args.dance, dance=dance, checked=checked, metadata=metadata, progress=progress)
 
 
 def _fmt(v, unit_scale=1.0, digits=3) -> str:
@@ -124,7 +125,7 @@ def run(args) -> int:
     from xsarm_twist.core.dance import DanceError, DanceRefused
 
     try:  # a wrong dance file is a wrong argument: one line before any node starts
-        dance = preflight(args.dance)
+        checked = preflight(args.dance, args.profile)
     except DanceRefused as exc:  # the verdict the commander would give from the arm's start
         print(f"xsarm-twist demo: the dance was refused: {exc}", file=sys.stderr)
         return 1
@@ -136,7 +137,7 @@ def run(args) -> int:
               f"output {args.out}", file=sys.stderr)
     worker = _start_report_worker(args)
     try:
-        return _run(args, progress, worker, dance)
+        return _run(args, progress, worker, checked)
     finally:
         if worker is not None:
             worker.close()
@@ -154,34 +155,45 @@ def _start_report_worker(args):
         return None
 
 
-def preflight(path=None):
-    """Parse the demo's dance (default: the handout's) and check it as the commander will, from the
-    simulated arm's sleep pose through its servo ramp (time profile, 300 ms, the mode file's).
+def preflight(path=None, profile: str = "hardware"):
+    """Parse the demo's dance (default: the handout's) and check it as the commander will: from the
+    pose the simulated arm reports at rest in its sleep pose (rounded to encoder ticks where the
+    profile's servos report ticks), through its servo ramp (time profile, 300 ms, the mode file's),
+    compensated in twist segments unless the profile is ``ideal``.
 
     Returns:
-        The parsed :class:`~xsarm_twist.core.dance.Dance`, for the commander.
+        The :class:`~xsarm_twist.core.dance.handover.CheckedStart`: the parsed dance (``.dance``)
+        and its verdict, which the commander takes instead of a second prediction when it meets
+        the same start.
 
     Raises:
         DanceRefused: the commander would refuse it.
         DanceError: the file is not a valid dance.
     """
-    from xsarm_twist.core.dance import check_dance_on_arm, default_servo, load_dance
+    import numpy as np
+
+    from xsarm_twist.core.dance import default_servo, load_dance
+    from xsarm_twist.core.dance.handover import check_start
     from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
     from xsarm_twist.resources import data_path
+    from xsarm_twist.sim.dynamixel import quantize_position
+    from xsarm_twist.sim.profiles import get_profile
 
     model = px100_model()
     dance = load_dance(path or data_path("dances", "handout.yaml"), joint_names=model.joint_names)
-    check_dance_on_arm(dance, model, SLEEP_POSITIONS, servo=default_servo()).raise_if_refused()
-    return dance
+    q0 = quantize_position(np.asarray(SLEEP_POSITIONS)) if get_profile(profile).quantize else SLEEP_POSITIONS
+    checked = check_start(dance, model, q0, servo=default_servo(), compensate_servo=profile != "ideal")
+    checked.verdict.raise_if_refused()
+    return checked
 
 
-def _run(args, progress, worker, dance=None) -> int:
+def _run(args, progress, worker, checked=None) -> int:
     from xsarm_twist.analysis.analyze import summarize_recording
     from xsarm_twist.analysis.recording import RecordingError, read_recording
     from xsarm_twist.core.dance import DanceError
 
     try:
-        facts = run_pipeline(args, progress, dance)
+        facts = run_pipeline(args, progress, checked.dance if checked is not None else None, checked)
     except (DanceError, FileNotFoundError, ValueError) as exc:
         print(f"\nxsarm-twist demo: error: {exc}", file=sys.stderr)
         return 2

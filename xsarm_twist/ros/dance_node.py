@@ -65,6 +65,7 @@ from xsarm_twist.core.dance import (
     command_times,
     load_dance,
 )
+from xsarm_twist.core.dance.handover import CheckedStart
 from xsarm_twist.core.kinematics import elbow_singular_angle, straight_arm_distance
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.safety import STALE, SafetyConfig, SafetyFilter, ServoRamp
@@ -109,8 +110,13 @@ class DanceCommanderNode(Node):
             or a parameter is out of range.
     """
 
-    def __init__(self, model: RobotModel | None = None, dance: Dance | None = None, **kwargs):
+    def __init__(self, model: RobotModel | None = None, dance: Dance | None = None,
+                 checked: CheckedStart | None = None, **kwargs):
         super().__init__("dance_commander", **kwargs)
+        # a pre-flight verdict of this very dance (xsarm-twist demo's): taken instead of a second
+        # prediction when the arm's first joint state, servo ramp, margin and compensation are the
+        # ones it was computed with (CheckedStart.applies_to), else the node computes its own
+        self._checked = checked if checked is not None and checked.dance is dance else None
         self.robot = declare(self, "robot_name", "px100")
         self.group = declare(self, "group", "arm")
         self.dance_file = declare(self, "dance_file", "") or (
@@ -454,9 +460,16 @@ class DanceCommanderNode(Node):
                          "position goals; start the arm with a velocity mode file or pass --switch-modes")
             return
         try:
-            self.prediction = check_dance_on_arm(self.dance, self.model, self._q, margin=self.margin,
-                                                 servo=self.servo, compensate_servo=self.compensate_servo
-                                                 ).raise_if_refused()
+            checked = self._checked
+            if checked is not None and checked.applies_to(checked.dance, self.model, self._q, servo=self.servo,
+                                                          margin=self.margin, compensate_servo=self.compensate_servo):
+                verdict = checked.verdict  # the same computation, already done
+                self.get_logger().info("pre-flight verdict taken: the arm's start, servo ramp and margin are "
+                                       "the ones it was computed from")
+            else:
+                verdict = check_dance_on_arm(self.dance, self.model, self._q, margin=self.margin,
+                                             servo=self.servo, compensate_servo=self.compensate_servo)
+            self.prediction = verdict.raise_if_refused()
         except DanceError as exc:
             self._refuse(str(exc))
             return

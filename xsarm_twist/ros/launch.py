@@ -283,7 +283,7 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
 
 
 def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float, estimator: str,
-             qdot_source: str, fast: bool, dance_file: str | None = None, dance=None,
+             qdot_source: str, fast: bool, dance_file: str | None = None, dance=None, checked=None,
              metadata: dict[str, str] | None = None,
              progress: Callable[[str, float, float, int], None] | None = None) -> dict:
     """Run the arm simulator, state publisher, monitor, recorder and dance commander in one process.
@@ -299,6 +299,9 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         dance_file: The dance (None: the handout's).
         dance: The parsed dance (:class:`~xsarm_twist.core.dance.Dance`), handed to the commander so the
             file is not parsed twice; None: the commander reads ``dance_file``.
+        checked: The pre-flight verdict of ``dance``
+            (:class:`~xsarm_twist.core.dance.handover.CheckedStart`), taken by the commander when its
+            inputs are the arm's (else the commander checks again).
         metadata: The recording's metadata record.
         progress: Called as the run goes with (phase or state, elapsed [s], dance duration [s], comparisons).
 
@@ -327,7 +330,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         dance_params = {"dance_file": str(dance_file)} if dance_file else {}
         if profile == "ideal":  # its servos follow every goal at once and exactly: nothing to compensate
             dance_params["compensate_servo"] = False
-        commander = runner.add(DanceCommanderNode(model=model, dance=dance, **kw(**dance_params)))
+        commander = runner.add(DanceCommanderNode(model=model, dance=dance, checked=checked, **kw(**dance_params)))
         total = commander.dance.duration
         t_wall = time.monotonic()
 

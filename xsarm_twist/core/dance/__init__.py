@@ -13,7 +13,10 @@ The package, by concept:
 - :mod:`~xsarm_twist.core.dance.prediction`: the motion it produces through the servo ramp
   (:func:`predict_trajectory`, :class:`Prediction`, :class:`Approach`);
 - :mod:`~xsarm_twist.core.dance.checks`: the verdict (:func:`check_dance_on_arm`, the only
-  entry, used by the commander node, ``dance --check``, ``singularities`` and ``demo``).
+  entry, used by the commander node, ``dance --check``, ``singularities`` and ``demo``);
+- :mod:`~xsarm_twist.core.dance.handover`: a verdict kept with its exact inputs
+  (:class:`~xsarm_twist.core.dance.handover.CheckedStart`), so the demo's pre-flight and the
+  commander's own check are one computation when they meet the same start.
 
 Example:
     >>> from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
