@@ -62,6 +62,8 @@ class Analysis:
         rec: The :class:`~xsarm_twist.analysis.recording.Recording` analysed.
         model: The robot.
         static: The recording-independent parts, from :func:`static_parts` (None until completed).
+        twist_segments: The run's twist segments
+            (:func:`~xsarm_twist.analysis.twist_segments.twist_segments`; empty for a joint-space dance).
     """
 
     summary: dict
@@ -70,6 +72,7 @@ class Analysis:
     rec: object = None
     model: RobotModel | None = None
     static: dict | None = None
+    twist_segments: list = field(default_factory=list)
 
     @property
     def estimator(self) -> str:
@@ -212,10 +215,20 @@ def known_qdot_overalls(summary: dict) -> dict[str, dict]:
 def summarize_recording(rec, estimator: str = "log_midpoint", qdot_source: str = DEFAULT_QDOT_SOURCE,
                         profile: str | None = None, model: RobotModel | None = None) -> Analysis:
     """The first step of an :class:`Analysis`: the ``summary.json`` contract and its series
-    (:func:`~xsarm_twist.analysis.evaluate.build_summary`), what the demo's table shows."""
+    (:func:`~xsarm_twist.analysis.evaluate.build_summary`), what the demo's table shows.
+
+    A run with twist segments also gets ``summary["twist_segments"]``
+    (:func:`~xsarm_twist.analysis.twist_segments.segment_summaries`: path and pitch error, the
+    commanded against the measured gripper-point velocity, circle fits); a run without has no such
+    key, and costs nothing more."""
+    from xsarm_twist.analysis.twist_segments import segment_summaries, twist_segments
+
     model = model or px100_model()
     summary, series = build_summary(rec, estimator=estimator, qdot_source=qdot_source, profile=profile, model=model)
-    return Analysis(summary, series, rec=rec, model=model)
+    segments = twist_segments(rec, model)
+    if segments:
+        summary["twist_segments"] = segment_summaries(segments, rec.origin_ns)
+    return Analysis(summary, series, rec=rec, model=model, twist_segments=segments)
 
 
 def complete_analysis(analysis: Analysis, static: dict | None = None, out_dir: str | Path | None = None,

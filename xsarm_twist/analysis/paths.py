@@ -123,30 +123,14 @@ def fit_circle(p_world, pitch=None) -> CircleFit:
                      int(p.shape[0]))
 
 
-def ee_path(rec, phase: str | None = None, model: RobotModel | None = None) -> EePath:
-    """The gripper point's poses from a recording's /tf, over one phase or the whole run.
-
-    Args:
-        rec: A :class:`~xsarm_twist.analysis.recording.Recording`.
-        phase: A dance segment name (from ``dance/phase``), or None for every /tf message.
-        model: The robot model (default the PX100).
-
-    Raises:
-        ValueError: the phase is not in the recording, or it has no pose of the gripper.
-    """
-    model = px100_model() if model is None else model
+def _ee_poses(rec, model: RobotModel, lo: int, hi: int):
+    """(stamps [ns], reception times [ns], points [m], pitches [rad]) of the gripper from the /tf
+    messages received in [lo, hi), stamps increasing."""
     ee = ee_frame_of(rec.robot)
-    lo, hi = -1, np.iinfo(np.int64).max
-    if phase is not None:
-        spans = [(a, b) for name, a, b in phase_spans(rec.phases, rec.start_ns, rec.end_ns) if name == phase]
-        if not spans:
-            names = sorted({n for _, n in rec.phases})
-            raise ValueError(f"no phase {phase!r} in {rec.path}; phases: {', '.join(names)}")
-        lo, hi = spans[0]
     graph = TfGraph()
     for _, items in rec.tf_static:
         graph.set_transforms(items, static=True, now_ns=max((it.stamp_ns for it in items), default=0))
-    stamps, points, pitches = [], [], []
+    stamps, logs, points, pitches = [], [], [], []
     for log, items in sorted(rec.tf, key=lambda e: e[0]):
         if not items:
             continue
@@ -161,10 +145,40 @@ def ee_path(rec, phase: str | None = None, model: RobotModel | None = None) -> E
         if stamps and stamp <= stamps[-1]:
             continue
         stamps.append(stamp)
+        logs.append(log)
         points.append(T[:3, 3])
         pitches.append(pitch_from_rotation(T[:3, :3]))
+    return stamps, logs, points, pitches
+
+
+def ee_path(rec, phase: str | None = None, model: RobotModel | None = None,
+            span_ns: tuple[int, int] | None = None) -> EePath:
+    """The gripper point's poses from a recording's /tf, over one phase or the whole run.
+
+    Args:
+        rec: A :class:`~xsarm_twist.analysis.recording.Recording`.
+        phase: A dance segment name (from ``dance/phase``; its first span), or None for every /tf message.
+        model: The robot model (default the PX100).
+        span_ns: Instead of ``phase``: the /tf messages received in [start, end) [ns, reception time].
+
+    Raises:
+        ValueError: the phase is not in the recording, or it has no pose of the gripper.
+    """
+    model = px100_model() if model is None else model
+    ee = ee_frame_of(rec.robot)
+    lo, hi = -1, np.iinfo(np.int64).max
+    if phase is not None:
+        spans = [(a, b) for name, a, b in phase_spans(rec.phases, rec.start_ns, rec.end_ns) if name == phase]
+        if not spans:
+            names = sorted({n for _, n in rec.phases})
+            raise ValueError(f"no phase {phase!r} in {rec.path}; phases: {', '.join(names)}")
+        lo, hi = spans[0]
+    elif span_ns is not None:
+        lo, hi = int(span_ns[0]), int(span_ns[1])
+    stamps, _, points, pitches = _ee_poses(rec, model, lo, hi)
     if not stamps:
-        raise ValueError(f"no pose of {ee} in world in {'phase ' + repr(phase) if phase else 'the recording'}")
+        what = "phase " + repr(phase) if phase else ("the span" if span_ns is not None else "the recording")
+        raise ValueError(f"no pose of {ee} in world in {what}")
     return EePath(np.asarray(stamps, dtype=np.int64), np.vstack(points), np.asarray(pitches))
 
 

@@ -137,6 +137,34 @@ class RecordedTwists:
         return int(self.stamps_ns.shape[0])
 
 
+@dataclass(frozen=True)
+class TwistCommands:
+    """What the dance commander published in twist segments, one row per tick, in reception order.
+
+    The three topics are published together at each tick (``twist/commanded``, then
+    ``twist/path_error``, then ``twist/pitch_error``, whose Float64 has no header: its stamp is the
+    path error's). Rows are paired by order; a topic with fewer messages (a recorder killed between
+    two of them) shortens all three to the common length.
+
+    Attributes:
+        stamps_ns: The ticks' stamps [ns] (the commander's clock), shape (M,).
+        log_ns: Reception times of the commanded twists [ns], shape (M,).
+        task_velocity: Commanded (v_x, v_y, v_z [m/s] of the ee_gripper_link origin in world, pitch
+            rate [rad/s]), shape (M, 4).
+        path_error_world: p_ref − p_measured [m] in world, shape (M, 3).
+        pitch_error: θ_ref − θ_measured [rad], shape (M,).
+    """
+
+    stamps_ns: np.ndarray
+    log_ns: np.ndarray
+    task_velocity: np.ndarray
+    path_error_world: np.ndarray
+    pitch_error: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.stamps_ns.shape[0])
+
+
 @dataclass
 class Recording:
     """What :func:`read_recording` found in a file.
@@ -150,6 +178,8 @@ class Recording:
         phases: ``/<robot>/dance/phase`` as (reception time [ns], phase name).
         monitor: The twist monitor's outputs that are present: ``measured``, ``jacobian``,
             ``error`` (``/<robot>/twist/*``, stamped) and ``end_eff_vel``, ``vel_err`` (unstamped).
+        twist_commands: The commander's twist-segment outputs (:class:`TwistCommands`), or None when
+            the recording has none (a joint-space dance such as the handout's).
         metadata: The recorder's ``xsarm_twist`` metadata (profile, estimator, ...), else empty.
         metadata_records: Every metadata record by name.
         topics: Messages read per topic (every topic in the file, decoded or not).
@@ -169,6 +199,7 @@ class Recording:
     tf_static: list[tuple[int, list[TransformItem]]] = field(default_factory=list)
     phases: list[tuple[int, str]] = field(default_factory=list)
     monitor: dict[str, RecordedTwists] = field(default_factory=dict)
+    twist_commands: TwistCommands | None = None
     metadata: dict[str, str] = field(default_factory=dict)
     metadata_records: dict[str, dict[str, str]] = field(default_factory=dict)
     topics: dict[str, int] = field(default_factory=dict)
@@ -194,15 +225,18 @@ class Recording:
 # ------------------------------------------------------------------------------------- reading
 #: The roles the reader decodes (a subset of :data:`xsarm_twist.core.contract.RUN_TOPICS`).
 _READ_ROLES = ("joint_states", "tf", "tf_static", "phases", "measured", "jacobian", "error", "end_eff_vel", "vel_err")
+#: The commander's twist-segment roles decoded too (:data:`xsarm_twist.core.contract.TWIST_DANCE_TOPICS`).
+_TWIST_DANCE_ROLES = tuple(contract.TWIST_DANCE_TOPICS)
 
 
 def _topic_names(robot: str) -> dict[str, str]:
-    run = contract.run_topics(f"/{robot}")
-    return {role: run[role][0] for role in _READ_ROLES}
+    run = {**contract.run_topics(f"/{robot}"), **contract.twist_dance_topics(f"/{robot}")}
+    return {role: run[role][0] for role in _READ_ROLES + _TWIST_DANCE_ROLES}
 
 
 #: The message type each decoded role must have (short forms ``pkg/Type`` are accepted too).
-_EXPECTED_TYPES = {role: contract.TOPIC_TYPES[contract.RUN_TOPICS[role]] for role in _READ_ROLES}
+_EXPECTED_TYPES = {**{role: contract.TOPIC_TYPES[contract.RUN_TOPICS[role]] for role in _READ_ROLES},
+                   **{role: contract.TOPIC_TYPES[contract.TWIST_DANCE_TOPICS[role]] for role in _TWIST_DANCE_ROLES}}
 _MONITOR_ROLES = ("measured", "jacobian", "error", "end_eff_vel", "vel_err")
 
 
@@ -242,6 +276,9 @@ class _Collector:
         self.tf_static: list[tuple[int, list[TransformItem]]] = []
         self.phases: list[tuple[int, str]] = []
         self.twists: dict[str, list[tuple[int, int, list[float], str]]] = {r: [] for r in _MONITOR_ROLES}
+        self.commanded: list[tuple[int, int, list[float]]] = []
+        self.path_errors: list[tuple[int, list[float]]] = []
+        self.pitch_errors: list[float] = []
 
     def handle(self, record) -> None:
         if isinstance(record, Message):
@@ -325,6 +362,14 @@ class _Collector:
             self.tf_static.append((log_time, tf_message_items(msg)))
         elif role == "phases":
             self.phases.append((log_time, str(msg.data)))
+        elif role == "twist_commanded":
+            v, w = msg.twist.linear, msg.twist.angular
+            self.commanded.append((stamp_to_ns(msg.header.stamp), log_time, [v.x, v.y, v.z, w.y]))
+        elif role == "path_error":
+            e = msg.vector
+            self.path_errors.append((stamp_to_ns(msg.header.stamp), [e.x, e.y, e.z]))
+        elif role == "pitch_error":
+            self.pitch_errors.append(float(msg.data))
         elif role in ("end_eff_vel", "vel_err"):
             self.twists[role].append((log_time, log_time, _twist_row(msg), ""))
         else:
@@ -362,6 +407,22 @@ def _twist_series(topic: str, rows, stamped: bool) -> RecordedTwists:
     logs = np.array([r[1] for r in rows], dtype=np.int64)
     V = np.array([r[2] for r in rows], dtype=float).reshape(len(rows), 6)
     return RecordedTwists(topic, stamps, logs, V, rows[-1][3], stamped)
+
+
+def _twist_commands(c: _Collector) -> TwistCommands | None:
+    n = min(len(c.commanded), len(c.path_errors), len(c.pitch_errors))
+    if n == 0:
+        return None
+    if max(len(c.commanded), len(c.path_errors), len(c.pitch_errors)) != n:
+        c.warnings.append(f"twist segments: {len(c.commanded)} commanded twists, {len(c.path_errors)} path errors and "
+                          f"{len(c.pitch_errors)} pitch errors; the first {n} of each are paired")
+    cmd = c.commanded[:n]
+    return TwistCommands(
+        stamps_ns=np.array([r[0] for r in cmd], dtype=np.int64),
+        log_ns=np.array([r[1] for r in cmd], dtype=np.int64),
+        task_velocity=np.array([r[2] for r in cmd], dtype=float).reshape(n, 4),
+        path_error_world=np.array([r[1] for r in c.path_errors[:n]], dtype=float).reshape(n, 3),
+        pitch_error=np.array(c.pitch_errors[:n], dtype=float))
 
 
 class ChunkError(ValueError):
@@ -593,6 +654,7 @@ def read_recording(
         if rows:
             monitor[role] = _twist_series(topics[role], rows, stamped=role not in ("end_eff_vel", "vel_err"))
     joint_states = _joint_states(collector.js)
+    twist_commands = _twist_commands(collector)
 
     have = {
         "joint_states": len(joint_states) > 0,
@@ -627,6 +689,7 @@ def read_recording(
         tf_static=collector.tf_static,
         phases=collector.phases,
         monitor=monitor,
+        twist_commands=twist_commands,
         metadata=dict(collector.metadata.get(METADATA_NAME, {})),
         metadata_records=collector.metadata,
         topics=collector.counts,

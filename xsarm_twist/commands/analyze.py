@@ -193,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
 
     from xsarm_twist.analysis.analyze import pooled_overall
     from xsarm_twist.analysis.bag_metadata import BagError, resolve_recordings
-    from xsarm_twist.commands.demo import format_phase_table
+    from xsarm_twist.commands.demo import format_phase_table, format_twist_table
 
     if not 2 <= args.animation_frames <= 120:
         print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)
@@ -217,6 +217,9 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(summary, indent=2, default=float))
             return 0
         print(format_phase_table(summary))
+        twist = format_twist_table(summary)
+        if twist:
+            print("\n" + twist)
         print(format_estimators(summary))
         print(f"\nwrote {out / 'summary.json'}" + (f" and {report}" if report else ""))
         return 0

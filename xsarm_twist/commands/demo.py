@@ -111,6 +111,38 @@ def format_phase_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def format_twist_table(summary: dict) -> str:
+    """The twist segments' block after the phase table: path error RMS and max [mm], pitch error max
+    [rad], commanded vs measured gripper-point velocity, and the circle fit of a circular path;
+    the empty string when the run had no twist segments."""
+    segments = summary.get("twist_segments") or []
+    if not segments:
+        return ""
+
+    def mm(v):
+        return "—" if v is None else f"{1e3 * v:.3f}"
+
+    head = (f"{'twist segment':<14} {'t [s]':>11} {'ticks':>5} | {'RMS path err':>12} {'max':>7} | "
+            f"{'max pitch err':>13} | {'RMS v_cmd − v_meas':>18} {'RMS speed':>9}")
+    lines = [head, "-" * len(head)]
+    for g in segments:
+        te = g.get("rms_twist_error") or {}
+        lines.append(f"{g['name']:<14} {g['t_start']:5.2f}–{g['t_end']:5.2f} {g['ticks']:>5} | "
+                     f"{mm(g['rms_path_error_m']):>12} {mm(g['max_path_error_m']):>7} | "
+                     f"{_fmt(g['max_pitch_error_rad']):>13} | {mm(te.get('velocity_m_s')):>18} "
+                     f"{mm(g.get('rms_commanded_speed_m_s')):>9}")
+    lines.append("path error |p_ref − p| of the gripper point in mm, pitch error in rad (the commander's own, at each "
+                 "tick); velocities in mm/s: commanded vs from TF")
+    for g in segments:
+        c = g.get("circle")
+        if c:
+            lines.append(f"{g['name']}: recorded path fits a circle of radius {c['radius_mm']:.2f} mm (desired "
+                         f"{g['desired_circle']['radius_mm']:.2f} mm), RMS radial {c['rms_radial_mm']:.3f} mm, "
+                         f"height p-p {c['height_pp_mm']:.3f} mm, pitch p-p {c['pitch_pp_rad']:.4f} rad, "
+                         f"turn {c['turn_rad'] / (2 * 3.141592653589793):.3f}")
+    return "\n".join(lines)
+
+
 def run(args) -> int:
     from xsarm_twist.ros.launch import local_dds_for_demo
 
@@ -203,6 +235,9 @@ def _run(args, progress, worker, dance=None) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     if not args.json:  # the table first: the report takes a moment more
         print(format_phase_table(summary))
+        twist = format_twist_table(summary)
+        if twist:
+            print("\n" + twist)
         print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
               f"{facts['live_comparisons']} live comparisons; safety filter: "
               f"{facts['filter_flags'] or 'no interventions'}")
