@@ -37,6 +37,8 @@ __all__ = [
     "plot_manipulability",
     "plot_sweep",
     "plot_singularity_map",
+    "plot_twist_paths",
+    "plot_twist_velocity",
     "plain_text",
     "ERROR_FLOOR",
 ]
@@ -339,4 +341,114 @@ def plot_singularity_map(shoulder: np.ndarray, elbow: np.ndarray, yoshikawa: np.
     ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
     fig.suptitle(f"PX100 manipulability over the joint limits, wrist q4 = {wrist:.3g} rad "
                  "(dance paths at their own wrist angles; ○ closest approach)")
+    return _save(fig, path)
+
+
+# ------------------------------------------------------------------------------ twist segments
+_SEGMENT_COLORS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b")
+
+
+def _segment_parts(segment):
+    """(name, desired p [mm], recorded p [mm], tick times [ns], path error [mm], pitch error [rad])."""
+    return (plain_text(segment.name), 1e3 * np.asarray(segment.desired)[:, :3], 1e3 * np.asarray(segment.path.p_world),
+            np.asarray(segment.tick_stamps_ns), 1e3 * np.linalg.norm(segment.path_error_world, axis=1),
+            np.asarray(segment.pitch_error))
+
+
+def plot_twist_paths(segments: Sequence, path: str | Path, origin_ns: int = 0) -> Path:
+    """Desired against recorded gripper path of each twist segment, and the path error over time.
+
+    Top left: the top view (x, y in world); top right: the side view, height z against the horizontal
+    coordinate the segments spread most along; both equal aspect, in mm. Bottom: the commander's
+    path error |p_ref − p| [mm] and pitch error [rad] at each tick.
+
+    Args:
+        segments: :class:`~xsarm_twist.analysis.twist_segments.TwistSegment` objects (anything with
+            ``name``, ``desired``, ``path.p_world``, ``tick_stamps_ns``, ``path_error_world``, ``pitch_error``).
+        path: The PNG to write.
+        origin_ns: The time drawn as t = 0 [ns].
+
+    Raises:
+        ValueError: no segments.
+    """
+    if not segments:
+        raise ValueError("plot_twist_paths: no twist segments to draw")
+    fig = _figure(left=0.07, right=0.925, bottom=0.07, top=0.86, wspace=0.2, hspace=0.3)
+    grid = fig.add_gridspec(2, 2, height_ratios=(2.2, 1.0))
+    top, side = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
+    err = fig.add_subplot(grid[1, :])
+    err2 = err.twinx()
+    parts = [_segment_parts(s) for s in segments]
+    spread = np.ptp(np.vstack([p[1][:, :2] for p in parts if p[1].size] or [np.zeros((1, 2))]), axis=0)
+    h = 0 if spread[0] >= spread[1] else 1
+    for k, (name, want, got, ticks, e_mm, e_th) in enumerate(parts):
+        color = _SEGMENT_COLORS[k % len(_SEGMENT_COLORS)]
+        top.plot(got[:, 0], got[:, 1], "-", color=color, lw=1.6, label=f"{name}: recorded (TF)")
+        top.plot(want[:, 0], want[:, 1], "--", color="#d62728", lw=1.0, label=f"{name}: desired")
+        side.plot(got[:, h], got[:, 2], "-", color=color, lw=1.6)
+        side.plot(want[:, h], want[:, 2], "--", color="#d62728", lw=1.0)
+        t = (ticks - origin_ns) * 1e-9
+        err.plot(t, e_mm, "-", color=color, lw=1.2, label=f"{name}: |p_ref − p| [mm]")
+        err2.plot(t, e_th, ":", color="#ff7f0e", lw=1.2, label=f"{name}: θ_ref − θ [rad]")
+    for ax, (xl, yl, title) in ((top, ("x [mm]", "y [mm]", "top view (world x–y)")),
+                                (side, (f"{'xy'[h]} [mm]", "z [mm]", f"side view (world {'xy'[h]}–z: height)"))):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, lw=0.3)
+    err.set_xlabel("t [s]")
+    err.set_ylabel("path error |p_ref − p| [mm]")
+    err2.set_ylabel("pitch error θ_ref − θ [rad]")
+    err.set_ylim(bottom=0.0)
+    err.grid(True, lw=0.3)
+    handles, labels = top.get_legend_handles_labels()
+    h2, l2 = err.get_legend_handles_labels()
+    h3, l3 = err2.get_legend_handles_labels()
+    fig.legend(handles + h2 + h3, labels + l2 + l3, loc="upper center", ncol=min(4, len(labels + l2 + l3)),
+               fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.955))
+    fig.suptitle("Twist segments: desired (reference the commander tracked) vs recorded gripper path", y=0.995)
+    return _save(fig, path)
+
+
+def plot_twist_velocity(segments: Sequence, path: str | Path, origin_ns: int = 0) -> Path:
+    """Commanded against measured gripper-point velocity ṗ (x, y, z, in mm/s, world) and pitch rate θ̇
+    [rad/s] over time, one panel per component; each command is drawn as held until the next tick.
+
+    Args:
+        segments: :class:`~xsarm_twist.analysis.twist_segments.TwistSegment` objects (``name``,
+            ``tick_stamps_ns``, ``commanded``, ``measured``).
+        path: The PNG to write.
+        origin_ns: The time drawn as t = 0 [ns].
+
+    Raises:
+        ValueError: no segments.
+    """
+    if not segments:
+        raise ValueError("plot_twist_velocity: no twist segments to draw")
+    fig = _figure(left=0.08, top=0.88, hspace=0.12)
+    axes = fig.subplots(4, 1, sharex=True)
+    units = ("ṗ_x [mm/s]", "ṗ_y [mm/s]", "ṗ_z [mm/s]", "θ̇ [rad/s]")
+    for k, s in enumerate(segments):
+        color = _SEGMENT_COLORS[k % len(_SEGMENT_COLORS)]
+        ticks = np.asarray(s.tick_stamps_ns)
+        t = (ticks - origin_ns) * 1e-9
+        period = float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
+        cmd, meas = np.asarray(s.commanded, dtype=float), np.asarray(s.measured, dtype=float)
+        name = plain_text(s.name)
+        for c, ax in enumerate(axes):
+            scale = 1e3 if c < 3 else 1.0
+            ax.plot(t, scale * cmd[:, c], drawstyle="steps-post", color="#d62728", lw=1.0,
+                    label=f"{name}: commanded (feed-forward + K × path error)")
+            ax.plot(t + 0.5 * period, scale * meas[:, c], "-", color=color, lw=1.4,
+                    label=f"{name}: measured from TF")
+    for ax, unit in zip(axes, units):
+        ax.set_ylabel(unit)
+        ax.grid(True, lw=0.3)
+    axes[-1].set_xlabel("t [s]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=min(4, len(labels)), fontsize=9, frameon=False,
+               bbox_to_anchor=(0.5, 0.955))
+    fig.suptitle("Twist segments: commanded vs measured velocity of the gripper point (ṗ = v_s + ω × p, world) "
+                 "and pitch rate", y=0.995)
     return _save(fig, path)
