@@ -25,7 +25,7 @@ import numpy as np
 from xsarm_twist.core.model import RobotModel
 
 __all__ = ["MATH_FONTS", "mi", "mn", "mo", "row", "sub", "sup", "frac", "matrix", "math_block", "math_inline",
-           "method_equations", "estimator_formula", "tidy_sympy_mathml"]
+           "method_equations", "estimator_formula", "tidy_sympy_mathml", "resolved_rate_equations"]
 
 MATH_FONTS = ('"STIX Two Math", "Cambria Math", "Latin Modern Math", "Libertinus Math", "DejaVu Math TeX Gyre", '
               '"TeX Gyre Termes Math", math')
@@ -342,3 +342,89 @@ def _poe() -> str:
                       sup(mi("e", normal=True), row(_bracket(mi("ω")), mi("θ"))), mo("="), mi("I"), mo("+"),
                       mi("sin"), mi("θ"), _bracket(mi("ω")), mo("+"), fenced(row(mn(1), mo("−"), mi("cos"), mi("θ"))),
                       sup(_bracket(mi("ω")), mn(2)))
+
+
+# ------------------------------------------------------------------ resolved rate (twist segments)
+def _p_dot_rows() -> str:
+    p, I = mi("p"), mi("I")
+    Jp = sub(mi("J"), dot(mi("p")))
+    Jth = sub(mi("J"), mi("θ"))
+    yee = sub(hat(mi("y")), text("ee"))
+    Js = sub(mi("J"), mi("s"))
+    return (math_block(dot(p), mo("="), sub(mi("v"), mi("s")), mo("+"), sub(mi("ω"), mi("s")), mo("×"), p, mo("="),
+                       matrix([[row(mo("−"), _bracket(p)), I]]), _V(), mo(","), space(1), Jp, mo("="),
+                       matrix([[row(mo("−"), _bracket(p)), I]]), Js)
+            + math_block(dot(mi("θ")), mo("="), sup(yee, mi("T", normal=True)), sub(mi("ω"), mi("s")), mo(","),
+                         space(1), Jth, mo("="), matrix([[sup(yee, mi("T", normal=True)), mn(0)]]), Js, mo(","),
+                         space(1), sub(mi("J"), text("task")), mo("="), matrix([[Jp], [Jth]]), mo(","), space(1),
+                         dot(mi("x")), mo("="), fenced(row(dot(p), mo(","), dot(mi("θ")))), mo("="),
+                         sub(mi("J"), text("task")), dot(mi("q"))))
+
+
+def _dls(epsilon: float, lambda_max: float, length_m: float) -> str:
+    A, W, lam = mi("A"), mi("W"), mi("λ")
+    sig = sub(mi("σ"), text("min"))
+    eps = mi("ε")
+    lam2 = sup(lam, mn(2))
+    xcmd = sub(dot(mi("x")), text("cmd"))
+    AT = sup(A, mi("T", normal=True))
+    cases = row(mo("{"), "<mtable columnalign=\"left\">"
+                "<mtr><mtd>" + row(mn(0)) + "</mtd><mtd>" + row(sig, mo("≥"), eps) + "</mtd></mtr>"
+                "<mtr><mtd>" + row(fenced(row(mn(1), mo("−"), sup(fenced(frac(sig, eps)), mn(2)))),
+                                   sup(sub(lam, text("max")), mn(2))) + "</mtd><mtd>" + row(sig, mo("<"), eps)
+                + "</mtd></mtr></mtable>")
+    return (math_block(A, mo("="), W, sub(mi("J"), text("task")), mo(","), space(0.6), W, mo("="),
+                       row(mi("diag", normal=True), fenced(row(mn(1), mo(","), mn(1), mo(","), mn(1), mo(","),
+                                                               mi("L")))), mo(","), space(1),
+                       dot(mi("q")), mo("="), AT, _inv(fenced(row(A, AT, mo("+"), lam2, mi("I")))), W, xcmd, mo("="),
+                       "<munder>" + mo("∑") + mi("i") + "</munder>",
+                       frac(sub(mi("σ"), mi("i")), row(sup(sub(mi("σ"), mi("i")), mn(2)), mo("+"), lam2)),
+                       sub(mi("v"), mi("i")), sup(sub(mi("u"), mi("i")), mi("T", normal=True)), W, xcmd)
+            + math_block(lam2, mo("="), cases, mo(","), space(1), eps, mo("="), _num(epsilon), space(0.2),
+                         text("m/rad"), mo(","), space(0.6), sub(lam, text("max")), mo("="), _num(lambda_max),
+                         space(0.2), text("m/rad"), mo(","), space(0.6), mi("L"), mo("="), _num(length_m), space(0.2),
+                         text("m")))
+
+
+def _feedback(k_p: float, k_theta: float) -> str:
+    x, xref, xmeas = mi("x"), sub(mi("x"), text("ref")), sub(mi("x"), text("meas"))
+    K = mi("K")
+    return math_block(sub(dot(x), text("cmd")), mo("="), sub(dot(x), text("ff")), mo("+"), K,
+                      fenced(row(xref, mo("−"), xmeas)), mo(","), space(1), K, mo("="),
+                      row(mi("diag", normal=True), fenced(row(sub(mi("K"), mi("p")), mo(","), sub(mi("K"), mi("p")),
+                                                              mo(","), sub(mi("K"), mi("p")), mo(","),
+                                                              sub(mi("K"), mi("θ"))))),
+                      mo(","), space(0.6), sub(mi("K"), mi("p")), mo("="), _num(k_p), space(0.2), text("1/s"), mo(","),
+                      space(0.6), sub(mi("K"), mi("θ")), mo("="), _num(k_theta), space(0.2), text("1/s"), mo(","),
+                      space(1), sub(xref, fenced(_t("k"))), mo("="), sub(xref, fenced(_t("k-1"))), mo("+"),
+                      row(mo("∫", stretchy=False)), sub(dot(x), text("ref")), mi("d"), mi("t"))
+
+
+def resolved_rate_equations() -> list[tuple[str, str, str]]:
+    """The method of the twist segments as (heading, explanation, MathML) triples, in the notation of
+    :func:`method_equations`, with the solver's and the tracker's parameters from
+    :mod:`xsarm_twist.core.resolved_rate`."""
+    from xsarm_twist.core import resolved_rate as rr
+
+    return [
+        ("Task rows: the gripper point's velocity and the pitch rate",
+         "A twist segment asks for the velocity ṗ of the ee_gripper_link origin in world and the pitch rate θ̇ "
+         "(the four components a 4-joint arm can follow independently). ṗ is not v_s, the velocity of the body "
+         "point at the world origin (pitfall 12): the point rows are [−[p] I] J_s. The pitch rate is ω_s along the "
+         "gripper's y axis, about which shoulder, elbow and wrist turn; for the PX100 that row is (0, 1, 1, 1).",
+         _p_dot_rows()),
+        ("Damped least squares (singularity robust)",
+         "The joint velocities minimise ‖W (J_task q̇ − ẋ_cmd)‖² + λ² ‖q̇‖²; W weighs a pitch of 1 rad like "
+         "L metres, so the singular values σ_i of A are in m/rad. Away from singularities λ = 0 and this is "
+         "the exact inverse (J_task is 4×4); the damping switches on as the smallest singular value falls below ε "
+         "and grows to λ_max at the singularity (Chiaverini, Siciliano & Egeland 1994; MoveIt Servo likewise scales "
+         "its command down as the condition number grows), which bounds ‖q̇‖ there and gives up the motion along the "
+         "lost direction.", _dls(rr.DEFAULT_EPSILON, rr.DEFAULT_LAMBDA_MAX, rr.DEFAULT_PITCH_LENGTH_M)),
+        ("Feed-forward plus feedback on the integrated reference path",
+         "The reference x_ref = (p_ref, θ_ref) starts at the pose measured at the segment's first tick and "
+         "integrates the dance's velocity; the command adds K times the path error to the feed-forward, so that "
+         "drift from discrete commands, the servo ramp and quantised velocities decays as e^(−K t) instead of "
+         "accumulating. The joint velocities then pass the same safety filter as a joint segment's. The recorded "
+         "path error e = x_ref − x_meas is what the tables and the path figure show.",
+         _feedback(rr.DEFAULT_GAIN_POSITION, rr.DEFAULT_GAIN_PITCH)),
+    ]

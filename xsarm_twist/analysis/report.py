@@ -11,10 +11,12 @@ the report's own fragments are marked safe. Sections:
    relative.
 2. What the numbers mean: sentences generated from this run's numbers.
 3. Plots: twist components, error over time, joint contributions, manipulability, error vs
-   sampling rate (the servo-model sweep), and the animation when one was rendered.
+   sampling rate (the servo-model sweep), and the animation when one was rendered; for a run
+   with twist segments also the desired against the recorded gripper path and the commanded
+   against the measured gripper-point velocity (the Summary then has a twist-segment table too).
 4. Method: quaternion → R, [𝒱] = Ṫ T⁻¹ and the estimators' discrete forms, the screw axes and M
    (from the model), J_s by the product of exponentials and in closed form (sympy), the twist
-   equations.
+   equations; with twist segments, resolved rate (task rows, damped least squares, feedback).
 5. Engineering choices: topics, message types, entry points, operating mode, sampling period,
    differencing window, q̇ source — each justified with this run's measured numbers.
 6. Recording: the file, its topics and any warnings.
@@ -45,7 +47,7 @@ from xsarm_twist.analysis.metrics import format_percent
 from xsarm_twist.core import contract
 from xsarm_twist.core.model import RobotModel, px100_model
 
-__all__ = ["write_report", "start_figures", "Figures", "interpret", "SECTIONS", "ReportWorker", "ESTIMATOR_LABELS"]
+__all__ = ["write_report", "start_figures", "Figures", "interpret", "twist_findings", "SECTIONS", "ReportWorker", "ESTIMATOR_LABELS"]
 
 SECTIONS = ("Summary", "What the numbers mean", "Plots", "Method", "Engineering choices", "Recording")
 """Headings of the report's sections, in order."""
@@ -206,6 +208,27 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
     return out
 
 
+def twist_findings(summary: dict) -> list[str]:
+    """Plain-language reading of the twist segments' numbers (none without twist segments)."""
+    out = []
+    for g in summary.get("twist_segments") or []:
+        te = g.get("rms_twist_error") or {}
+        text = (f"In the twist segment '{g['name']}' the gripper point stayed within {_g(1e3 * g['max_path_error_m'])} mm "
+                f"of the reference the commander tracked (RMS {_g(1e3 * g['rms_path_error_m'])} mm) and the pitch within "
+                f"{_g(g['max_pitch_error_rad'])} rad over {g['ticks']} ticks.")
+        if te.get("velocity_m_s") is not None and g.get("rms_commanded_speed_m_s"):
+            text += (f" The velocity measured from TF differs from the one commanded by {_g(1e3 * te['velocity_m_s'])} mm/s "
+                     f"RMS, against an RMS commanded speed of {_g(1e3 * g['rms_commanded_speed_m_s'])} mm/s: what the "
+                     "servos did not follow of each command (their ramp and velocity steps), which the path feedback "
+                     "then corrects.")
+        c = g.get("circle")
+        if c:
+            text += (f" The recorded path is a circle of radius {c['radius_mm']:.2f} mm with an RMS radial deviation of "
+                     f"{c['rms_radial_mm']:.3f} mm and a height peak-to-peak of {c['height_pp_mm']:.3f} mm.")
+        out.append(text)
+    return out
+
+
 # ------------------------------------------------------------------------------ the template
 _TEMPLATE = r"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
@@ -232,7 +255,22 @@ _TEMPLATE = r"""<!DOCTYPE html>
 <p class="meta">Errors are |measured − J<sub>s</sub>(q) q̇| in world coordinates [rad/s], [m/s]; rel = RMS error / RMS twist of the span
 (— when the arm is still there, where a relative error means nothing). The classroom_timer columns apply the handout's own node
 to the same messages; the headline ratio below compares {{ est }} with it.</p>
-
+{% if twist_rows %}<h3>Twist segments</h3>
+<table class="num"><tr><th>segment</th><th>t [s]</th><th>ticks</th><th>RMS |e<sub>p</sub>| [mm]</th><th>max |e<sub>p</sub>| [mm]</th>
+<th>max |e<sub>θ</sub>| [rad]</th><th>RMS |ṗ<sub>cmd</sub> − ṗ| [mm/s]</th><th>RMS |θ̇<sub>cmd</sub> − θ̇| [rad/s]</th>
+<th>RMS commanded speed [mm/s]</th></tr>
+{% for g in twist_rows %}<tr><td class="name">{{ g.name }}</td><td>{{ "%.2f"|format(g.t_start) }}–{{ "%.2f"|format(g.t_end) }}</td><td>{{ g.ticks }}</td>
+<td>{{ g.rms_path_error_m|mm }}</td><td>{{ g.max_path_error_m|mm }}</td><td>{{ g.max_pitch_error_rad|g }}</td>
+<td>{{ g.rms_twist_error.velocity_m_s|mm }}</td><td>{{ g.rms_twist_error.pitch_rate_rad_s|g }}</td><td>{{ g.rms_commanded_speed_m_s|mm }}</td></tr>
+{% endfor %}</table>
+{% for g in twist_rows %}{% if g.circle %}<p class="meta">'{{ g.name }}' is a circle: the recorded path fits one of radius
+{{ "%.2f"|format(g.circle.radius_mm) }} mm (desired {{ "%.2f"|format(g.desired_circle.radius_mm) }} mm), RMS radial deviation
+{{ "%.3f"|format(g.circle.rms_radial_mm) }} mm, height peak-to-peak {{ "%.3f"|format(g.circle.height_pp_mm) }} mm, pitch peak-to-peak
+{{ "%.4f"|format(g.circle.pitch_pp_rad) }} rad, {{ "%.3f"|format(g.circle.turn_rad / 6.283185307179586) }} turns.</p>
+{% endif %}{% endfor %}
+<p class="meta">e<sub>p</sub> = p<sub>ref</sub> − p and e<sub>θ</sub> = θ<sub>ref</sub> − θ as the commander published them at each tick;
+ṗ is the velocity of the gripper point (ee_gripper_link origin) in world, measured by differencing the TF poses.</p>
+{% endif %}
 <h2 id="s1">{{ sections[1] }}</h2>
 {% for para in findings %}<p>{{ para }}</p>
 {% endfor %}
@@ -326,6 +364,7 @@ MCAP profile '{{ mcap_profile }}', written by '{{ library }}'{% if truncated %} 
 _ENV = Environment(autoescape=True, undefined=StrictUndefined, keep_trailing_newline=True)
 _ENV.filters["g"] = _g
 _ENV.filters["pct"] = _pct
+_ENV.filters["mm"] = lambda x: _g(None if x is None else 1e3 * x)
 
 
 def _ms(x: float, digits: int) -> str:
@@ -346,11 +385,15 @@ _WHY = {
     "ee_point_velocity": "ṗ, the end-effector point's velocity [m/s] (not v_s, pitfall 12)",
     "manipulability": "Yoshikawa measure, condition number, straight-arm distance [rad]",
     "phases": "the dance segment now playing, for per-phase statistics",
+    "twist_commanded": "twist segments: the gripper-point velocity and pitch rate the commander asked for",
+    "path_error": "twist segments: p_ref − p of the gripper point [m], world",
+    "pitch_error": "twist segments: θ_ref − θ [rad]",
 }
 
 
 def _why(robot: str) -> dict[str, str]:
-    return {topic: _WHY[role] for role, (topic, _) in contract.run_topics(f"/{robot}").items()}
+    topics = {**contract.run_topics(f"/{robot}"), **contract.twist_dance_topics(f"/{robot}")}
+    return {topic: _WHY[role] for role, (topic, _) in topics.items()}
 
 
 def _topics(rec, timing: dict) -> list[dict]:
@@ -532,6 +575,26 @@ def _figure_specs(analysis, out: Path) -> list[tuple[str, tuple, dict, str]]:
                                  analysis.safety_thresholds), {},
          "Yoshikawa manipulability and condition number of J_b along the path, and the elbow's distance from the "
          "straight-arm singularity [rad] with the thresholds the safety filter and the monitor use."),
+        *_twist_figure_specs(analysis, out),
+    ]
+
+
+def _twist_figure_specs(analysis, out: Path) -> list[tuple[str, tuple, dict, str]]:
+    """The twist segments' two figures (none for a run without twist segments)."""
+    segments = list(getattr(analysis, "twist_segments", None) or [])
+    if not segments:
+        return []
+    origin = analysis.rec.origin_ns
+    return [
+        ("plot_twist_paths", (segments, str(out / "twist_path.png"), origin), {},
+         "Twist segments: the desired gripper path (the reference the commander tracked: its measured pose plus "
+         "its path error at each tick, dashed) and the path recorded from TF (solid), top view (x–y) and side view "
+         "(height), equal aspect, in mm; below, the commander's path error |p_ref − p| [mm] and pitch error [rad] "
+         "at each tick."),
+        ("plot_twist_velocity", (segments, str(out / "twist_velocity.png"), origin), {},
+         "Twist segments: the commanded velocity of the gripper point ṗ (feed-forward + K × path error, held "
+         "until the next tick) against the one measured from TF (central differences of the poses, at the middle "
+         "of each tick's interval), x, y, z in mm/s in world, and the pitch rate in rad/s."),
     ]
 
 
@@ -592,6 +655,11 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
         figures.append(_image(animation, "The arm as a stick figure (URDF chain) doing the dance; arrows: ω_s and "
                                          "the end-effector point velocity ṗ at the gripper, v_s at the base origin."))
     min_dist = analysis.min_straight_arm_distance
+    twist_equations = []
+    if summary.get("twist_segments"):
+        from xsarm_twist.analysis.mathml import resolved_rate_equations
+
+        twist_equations = [(h, e, Markup(m)) for h, e, m in resolved_rate_equations()]
 
     o, b = summary["overall"], summary["baseline_classroom"]
     base = {p["name"]: p for p in b.get("phases", [])}
@@ -614,9 +682,10 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
         "summary_rows": [{"p": p, "b": b if p["name"] == "overall" else base.get(p["name"])}
                          for p in [*summary["phases"], o]],
         "ratio": _ratio, "ms": _ms,
-        "findings": interpret(summary, timing, sweep, min_dist),
+        "findings": interpret(summary, timing, sweep, min_dist) + twist_findings(summary),
         "figures": figures,
-        "equations": [(h, e, Markup(m)) for h, e, m in static["equations"]],
+        "equations": [(h, e, Markup(m)) for h, e, m in static["equations"]] + twist_equations,
+        "twist_rows": summary.get("twist_segments") or [],
         "robot": rec.robot,
         "topics": _topics(rec, timing),
         "entry_points": _entry_points(),
