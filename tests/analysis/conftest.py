@@ -27,6 +27,19 @@ def demo_run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def circle_run(tmp_path_factory) -> tuple[Path, str]:
+    """(folder, demo's stdout) of a fast demo of dances/circle.yaml on the ideal profile, with its report:
+    run.mcap, summary.json, report.html and the PNGs."""
+    out = tmp_path_factory.mktemp("circle")
+    circle = Path(__file__).resolve().parents[2] / "dances" / "circle.yaml"
+    proc = subprocess.run([sys.executable, "-m", "xsarm_twist.cli", "demo", "--fast", "--profile", "ideal",
+                           "--dance", str(circle), "--out", str(out)], capture_output=True, text=True, timeout=150)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (out / "report.html").is_file()
+    return out, proc.stdout
+
+
 @pytest.fixture(scope="session", autouse=True)
 def report_cache(tmp_path_factory):
     """The report's cache of J_s and the sweep goes to a folder of this session, not ~/.cache."""
