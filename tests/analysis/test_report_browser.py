@@ -122,15 +122,21 @@ def browser(tmp_path_factory):
             proc.wait(timeout=10)
 
 
-@pytest.fixture(scope="module")
-def page(browser, demo_run, tmp_path_factory):
-    """The demo's report loaded in a page; yields (DevTools client, report path, console problems)."""
-    rec = read_recording(demo_run / "run.mcap")
-    demo = json.loads((demo_run / "summary.json").read_text())
-    analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
-                                   profile=demo["profile"])
-    out = tmp_path_factory.mktemp("browser-report")
-    report = write_report(complete_analysis(analysis, out_dir=out), out)
+@pytest.fixture(scope="module", params=["handout", "circle"])
+def page(request, browser, tmp_path_factory):
+    """A demo's report loaded in a page; yields (DevTools client, report path). ``handout``: the
+    handout dance's analysis rendered here; ``circle``: the report the demo wrote for the circle
+    dance (twist segments: two more figures and the resolved-rate method)."""
+    if request.param == "circle":
+        report = request.getfixturevalue("circle_run")[0] / "report.html"
+    else:
+        demo_run = request.getfixturevalue("demo_run")
+        rec = read_recording(demo_run / "run.mcap")
+        demo = json.loads((demo_run / "summary.json").read_text())
+        analysis = summarize_recording(rec, estimator=demo["estimator"], qdot_source=demo["qdot_source"],
+                                       profile=demo["profile"])
+        out = tmp_path_factory.mktemp("browser-report")
+        report = write_report(complete_analysis(analysis, out_dir=out), out)
     with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/list", timeout=10) as r:
         targets = [t for t in json.load(r) if t.get("type") == "page"]
     assert targets, "no page target in the browser"
@@ -235,7 +241,8 @@ def test_screenshot_is_kept(page, record_property):
     data = base64.b64decode(shot["data"])
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    path = ARTIFACTS / "report-chromium.png"
+    path = ARTIFACTS / ("report-chromium.png" if "circle" not in str(report.parent.name) else
+                        "report-chromium-circle.png")
     path.write_bytes(data)
     record_property("screenshot", str(path))
     print(f"\nscreenshot of {report.name} in headless Chromium: {path}")

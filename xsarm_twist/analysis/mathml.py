@@ -346,14 +346,14 @@ def _poe() -> str:
 
 # ------------------------------------------------------------------ resolved rate (twist segments)
 def _p_dot_rows() -> str:
-    p, I = mi("p"), mi("I")
+    p, eye = mi("p"), mi("I")
     Jp = sub(mi("J"), dot(mi("p")))
     Jth = sub(mi("J"), mi("θ"))
     yee = sub(hat(mi("y")), text("ee"))
     Js = sub(mi("J"), mi("s"))
     return (math_block(dot(p), mo("="), sub(mi("v"), mi("s")), mo("+"), sub(mi("ω"), mi("s")), mo("×"), p, mo("="),
-                       matrix([[row(mo("−"), _bracket(p)), I]]), _V(), mo(","), space(1), Jp, mo("="),
-                       matrix([[row(mo("−"), _bracket(p)), I]]), Js)
+                       matrix([[row(mo("−"), _bracket(p)), eye]]), _V(), mo(","), space(1), Jp, mo("="),
+                       matrix([[row(mo("−"), _bracket(p)), eye]]), Js)
             + math_block(dot(mi("θ")), mo("="), sup(yee, mi("T", normal=True)), sub(mi("ω"), mi("s")), mo(","),
                          space(1), Jth, mo("="), matrix([[sup(yee, mi("T", normal=True)), mn(0)]]), Js, mo(","),
                          space(1), sub(mi("J"), text("task")), mo("="), matrix([[Jp], [Jth]]), mo(","), space(1),
@@ -368,11 +368,10 @@ def _dls(epsilon: float, lambda_max: float, length_m: float) -> str:
     lam2 = sup(lam, mn(2))
     xcmd = sub(dot(mi("x")), text("cmd"))
     AT = sup(A, mi("T", normal=True))
-    cases = row(mo("{"), "<mtable columnalign=\"left\">"
-                "<mtr><mtd>" + row(mn(0)) + "</mtd><mtd>" + row(sig, mo("≥"), eps) + "</mtd></mtr>"
-                "<mtr><mtd>" + row(fenced(row(mn(1), mo("−"), sup(fenced(frac(sig, eps)), mn(2)))),
-                                   sup(sub(lam, text("max")), mn(2))) + "</mtd><mtd>" + row(sig, mo("<"), eps)
-                + "</mtd></mtr></mtable>")
+    # λ² = 0 for σ_min ≥ ε and (1 − (σ_min/ε)²) λ_max² below: one formula with min(·, 1)
+    cases = row(fenced(row(mn(1), mo("−"), sup(row(mi("min", normal=True), fenced(row(frac(sig, eps), mo(","),
+                                                                                        mn(1)))), mn(2)))),
+                sup(sub(lam, text("max")), mn(2)))
     return (math_block(A, mo("="), W, sub(mi("J"), text("task")), mo(","), space(0.6), W, mo("="),
                        row(mi("diag", normal=True), fenced(row(mn(1), mo(","), mn(1), mo(","), mn(1), mo(","),
                                                                mi("L")))), mo(","), space(1),
@@ -415,7 +414,7 @@ def resolved_rate_equations() -> list[tuple[str, str, str]]:
          _p_dot_rows()),
         ("Damped least squares (singularity robust)",
          "The joint velocities minimise ‖W (J_task q̇ − ẋ_cmd)‖² + λ² ‖q̇‖²; W weighs a pitch of 1 rad like "
-         "L metres, so the singular values σ_i of A are in m/rad. Away from singularities λ = 0 and this is "
+         "L metres, so the singular values σ_i of A are in m/rad. Away from singularities (σ_min ≥ ε) λ = 0 and this is "
          "the exact inverse (J_task is 4×4); the damping switches on as the smallest singular value falls below ε "
          "and grows to λ_max at the singularity (Chiaverini, Siciliano & Egeland 1994; MoveIt Servo likewise scales "
          "its command down as the condition number grows), which bounds ‖q̇‖ there and gives up the motion along the "
