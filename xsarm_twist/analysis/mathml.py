@@ -394,9 +394,10 @@ def _feedback(k_p: float, k_theta: float) -> str:
                                                               mo(","), sub(mi("K"), mi("p")), mo(","),
                                                               sub(mi("K"), mi("θ"))))),
                       mo(","), space(0.6), sub(mi("K"), mi("p")), mo("="), _num(k_p), space(0.2), text("1/s"), mo(","),
-                      space(0.6), sub(mi("K"), mi("θ")), mo("="), _num(k_theta), space(0.2), text("1/s"), mo(","),
-                      space(1), sub(xref, fenced(_t("k"))), mo("="), sub(xref, fenced(_t("k-1"))), mo("+"),
-                      row(mo("∫", stretchy=False)), sub(dot(x), text("ref")), mi("d"), mi("t"))
+                      space(0.6), sub(mi("K"), mi("θ")), mo("="), _num(k_theta), space(0.2), text("1/s")) + \
+        math_block(xref, fenced(_t("k")), mo("="), xref, fenced(_t("k-1")), mo("+"),
+                      "<msubsup>" + mo("∫", stretchy=False) + _t("k-1") + _t("k") + "</msubsup>",
+                      sub(dot(x), text("ref")), space(0.15), mi("d", normal=True), mi("t"))
 
 
 def resolved_rate_equations() -> list[tuple[str, str, str]]:
