@@ -15,7 +15,7 @@ read what a reader would see from the browser's own layout:
 - no display equation needs a vertical scrollbar;
 - every image decodes to its stated size, and alt texts are plain text;
 - the method's headings are all distinct;
-- a full-page screenshot is kept in ``runs/test-artifacts/report-<browser>.png`` (its path printed
+- a full-page screenshot is kept in ``runs/test-artifacts/report-<browser>[-circle].png`` (its path printed
   and recorded as a test property).
 
 The JavaScript expressions return plain JSON values (arrays of numbers, strings, booleans), so each
@@ -44,6 +44,7 @@ class Page(Protocol):
     """One browser tab with the report loaded, as each driver presents it to the checks."""
 
     browser: str  # "chromium", "firefox": names the screenshot
+    report: str  # which report: "handout" or "circle" (the browser_report fixture's name)
     version: str  # the browser's own name and version, as its protocol reports them
 
     def evaluate(self, expression: str):
@@ -181,7 +182,8 @@ class ReportInBrowser:
         data = page.screenshot()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
-        path = ARTIFACTS / f"report-{page.browser}.png"
+        path = ARTIFACTS / (f"report-{page.browser}.png" if page.report == "handout" else
+                            f"report-{page.browser}-{page.report}.png")
         path.write_bytes(data)
         record_property("screenshot", str(path))
         record_property("browser", page.version)

@@ -32,7 +32,6 @@ from tests.analysis.report_browser_checks import (
     WIDTH,
     ReportInBrowser,
     fresh_profile,
-    report_for_browser,
     stop_browser,
 )
 
@@ -124,8 +123,8 @@ class ChromiumPage:
 
     browser = "chromium"
 
-    def __init__(self, dt: DevTools, version: str):
-        self.dt, self.version = dt, version
+    def __init__(self, dt: DevTools, version: str, report: str):
+        self.dt, self.version, self.report = dt, version, report
 
     def evaluate(self, expression: str):
         return self.dt.evaluate(expression)
@@ -150,9 +149,9 @@ class ChromiumPage:
 
 
 @pytest.fixture(scope="module")
-def page(browser, demo_run, tmp_path_factory):
-    """The demo's report loaded in a page; yields a :class:`ChromiumPage`."""
-    report = report_for_browser(demo_run, tmp_path_factory.mktemp("browser-report"))
+def page(browser, browser_report):
+    """A demo's report (handout, circle) loaded in a page; yields a :class:`ChromiumPage`."""
+    name, report = browser_report
     with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/list", timeout=10) as r:
         targets = [t for t in json.load(r) if t.get("type") == "page"]
     with urllib.request.urlopen(f"http://127.0.0.1:{browser}/json/version", timeout=10) as r:
@@ -166,7 +165,7 @@ def page(browser, demo_run, tmp_path_factory):
         dt.call("Page.navigate", url=report.as_uri())
         dt.wait_for("Page.loadEventFired", 60)
         dt.evaluate(FONTS_READY_JS)
-        yield ChromiumPage(dt, version)
+        yield ChromiumPage(dt, version, name)
     finally:
         dt.close()
 

@@ -35,7 +35,6 @@ from tests.analysis.report_browser_checks import (
     WIDTH,
     ReportInBrowser,
     fresh_profile,
-    report_for_browser,
     stop_browser,
 )
 
@@ -121,8 +120,8 @@ class FirefoxPage:
 
     browser = "firefox"
 
-    def __init__(self, bidi: BiDi, context: str, version: str):
-        self.bidi, self.context, self.version = bidi, context, version
+    def __init__(self, bidi: BiDi, context: str, version: str, report: str):
+        self.bidi, self.context, self.version, self.report = bidi, context, version, report
 
     def evaluate(self, expression: str):
         # a JSON string crosses the protocol unchanged (BiDi's own value serialisation needs decoding)
@@ -175,9 +174,9 @@ def firefox():
 
 
 @pytest.fixture(scope="module")
-def page(firefox, demo_run, tmp_path_factory):
-    """The demo's report loaded in Firefox's first tab; yields a :class:`FirefoxPage`."""
-    report = report_for_browser(demo_run, tmp_path_factory.mktemp("firefox-report"))
+def page(firefox, browser_report):
+    """A demo's report (handout, circle) loaded in Firefox's first tab; yields a :class:`FirefoxPage`."""
+    name, report = browser_report
     bidi = BiDi(firefox)
     try:
         caps = bidi.call("session.new", capabilities={"alwaysMatch": {"acceptInsecureCerts": False}})["capabilities"]
@@ -187,7 +186,7 @@ def page(firefox, demo_run, tmp_path_factory):
         bidi.call("browsingContext.setViewport", context=context, viewport={"width": WIDTH, "height": HEIGHT},
                   devicePixelRatio=1)
         bidi.call("browsingContext.navigate", context=context, url=report.as_uri(), wait="complete")
-        ff = FirefoxPage(bidi, context, version)
+        ff = FirefoxPage(bidi, context, version, name)
         ff.evaluate(FONTS_READY_JS)
         yield ff
         try:

@@ -103,7 +103,7 @@ def test_the_node_takes_the_demo_verdict_only_for_the_start_it_was_computed_from
             runner.add(ArmSimNode(namespace="px100", **runner.node_kwargs(profile="hardware")))
             node = runner.add(DanceCommanderNode(model=model, dance=checked.dance, checked=checked,
                                                  **runner.node_kwargs()))
-            assert run_sim_until(runner, lambda: node.prediction is not None or node.refusal is not None,
+            assert run_sim_until(runner, lambda n=node: n.prediction is not None or n.refusal is not None,
                                  sim_s=10.0, wall_s=60.0)
             assert node.refusal is None
             assert (node.prediction is checked.verdict.prediction) is taken

@@ -19,10 +19,10 @@ from collections.abc import Callable
 
 import rclpy
 import rclpy.exceptions
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.exceptions import InvalidHandle
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 
