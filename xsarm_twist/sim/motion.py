@@ -19,11 +19,15 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 __all__ = [
     "STOP_TOLERANCE",
     "Piece",
     "hold",
     "evaluate",
+    "evaluate_many",
+    "evaluate_pieces",
     "plan_velocity_change",
     "plan_time_profile",
     "plan_bounded",
@@ -57,6 +61,46 @@ def evaluate(plan: list[Piece], t: float) -> tuple[float, float]:
             break
     h = t - piece.t0
     return piece.q0 + h * (piece.v0 + 0.5 * piece.a * h), piece.v0 + piece.a * h
+
+
+def evaluate_pieces(t0, q0, v0, a, t) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`evaluate` of one given piece per time.
+
+    Position and velocity follow with :func:`evaluate`'s arithmetic, operation for operation, so
+    the results are the same floats.
+
+    Args:
+        t0, q0, v0, a: Start time [s], position [rad], velocity [rad/s] and acceleration
+            [rad/s²] of the piece that applies at each time, each shape (N,).
+        t: Evaluation times [s], shape (N,).
+
+    Returns:
+        (positions [rad], velocities [rad/s]), each shape (N,).
+    """
+    h = t - t0
+    return q0 + h * (v0 + 0.5 * a * h), v0 + a * h
+
+
+def evaluate_many(plan: list[Piece], t) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`evaluate`: a plan at many times at once, the same floats.
+
+    Args:
+        plan: The plan (pieces in time order).
+        t: Absolute times [s], shape (N,).
+
+    Returns:
+        (positions [rad], velocities [rad/s]), each shape (N,).
+
+    Example:
+        >>> plan = plan_velocity_change(0.0, 1.0, 0.0, 2.0, 0.5)
+        >>> q, v = evaluate_many(plan, np.array([0.5, 1.5]))
+        >>> q.tolist(), v.tolist()
+        ([1.5, 3.5], [2.0, 2.0])
+    """
+    t = np.asarray(t, dtype=float)
+    t0, q0, v0, a = (np.array(c, dtype=float) for c in zip(*plan))
+    k = np.maximum(np.searchsorted(t0, t, side="right") - 1, 0)  # the last piece with t0 <= t
+    return evaluate_pieces(t0[k], q0[k], v0[k], a[k], t)
 
 
 def plan_velocity_change(t: float, q: float, v: float, goal: float, ramp_s: float) -> list[Piece]:

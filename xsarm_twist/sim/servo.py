@@ -102,7 +102,7 @@ from xsarm_twist.sim.engines import (
     NominalEngine,
     make_engine,
 )
-from xsarm_twist.sim.motion import STOP_TOLERANCE
+from xsarm_twist.sim.motion import STOP_TOLERANCE, evaluate_pieces
 from xsarm_twist.sim.profiles import PROFILES, SimProfile, get_profile
 from xsarm_twist.sim.servo_state import (
     CURRENT_MODES,
@@ -135,6 +135,7 @@ __all__ = [
     "ExactEngine",
     "NominalEngine",
     "ServoBank",
+    "MotionTrace",
 ]
 
 
@@ -602,6 +603,45 @@ class ServoBank:
         self._time = t_b
         return sorted(events, key=lambda e: e.time)
 
+    def step_many(self, dt: float, count: int) -> tuple[np.ndarray, list[StopEvent]]:
+        """Advance model time by ``count`` steps of ``dt``: exactly ``count`` calls of :meth:`step`.
+
+        The same time sum (compensated, step by step) and the same stop checks per step, without
+        the per-call overhead; for a caller that samples the motion afterwards
+        (:class:`MotionTrace`).
+
+        Args:
+            dt: Time step [s], finite, >= 0.
+            count: Number of steps, an int >= 0.
+
+        Returns:
+            (model time after each step [s], shape (count,); the StopEvents of all steps, in time
+            order).
+
+        Raises:
+            ValueError: negative or non-finite dt, a count that is not an int >= 0.
+        """
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
+            raise ValueError(f"count must be an int >= 0, got {count!r}")
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt must be a number, got {dt!r}") from None
+        if not (math.isfinite(dt) and dt >= 0.0):
+            raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+        times = np.empty(int(count))
+        events: list[StopEvent] = []
+        advance, joints = self._engine.advance, self._joints
+        t_a, c = self._time, self._time_c
+        for i in range(int(count)):  # the arithmetic of step(), verbatim
+            y = dt - c
+            t_b = t_a + y
+            c = (t_b - t_a) - y
+            events.extend(advance(joints, t_a, t_b))
+            times[i] = t_a = t_b
+            self._time, self._time_c = t_b, c
+        return times, sorted(events, key=lambda e: e.time)
+
     # ---------------------------------------------------------------- internals
     def _joint(self, name: str) -> ServoState:
         if name not in self._joints:
@@ -630,3 +670,106 @@ class ServoBank:
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         qv = [self._engine.state(j, self._time) for j in self._joints.values()]
         return np.array([x[0] for x in qv], dtype=float), np.array([x[1] for x in qv], dtype=float)
+
+
+class MotionTrace:
+    """The motion a bank's joints have followed, kept plan by plan to be evaluated at many
+    instants at once.
+
+    The exact engine (profiles ``hardware`` and ``ideal``) moves each joint along a plan of
+    constant-acceleration pieces and replaces the plan whenever a goal changes (or a stop is hit).
+    A trace keeps every plan each joint followed and the model time from which it held: call
+    :meth:`sync` after each :meth:`ServoBank.command_many` (and after steps that may hit a stop);
+    then :meth:`states` returns what :meth:`ServoBank.true_positions` /
+    :meth:`ServoBank.true_velocities` returned, or would have returned, at any model times since
+    the trace began, in one vectorised evaluation (:func:`xsarm_twist.sim.motion.evaluate_pieces`,
+    the engine's own formula). The bank stays the only servo model: the trace reads the plans its
+    engine made and adds no maths of its own.
+
+    Args:
+        bank: The servo bank; its profile must use the exact engine.
+
+    Raises:
+        ValueError: a bank with ``nominal_integration`` (its motion is stepped, not planned).
+
+    Example:
+        >>> bank = ServoBank([JointSpec("waist", -3.14, 3.14, 3.14)], get_profile("ideal"), [0.0])
+        >>> bank.set_operating_mode(["waist"], "velocity")
+        >>> trace = MotionTrace(bank)
+        >>> _ = bank.step(1.0)
+        >>> bank.command("waist", 0.5); trace.sync()
+        >>> _ = bank.step(1.0)
+        >>> q, v = trace.states([1.0, 2.0])  # at 1.0 s: read before the goal was written
+        >>> q[:, 0].tolist(), v[:, 0].tolist()
+        ([0.0, 0.5], [0.0, 0.5])
+        >>> trace.states([1.0], side="after")[1][:, 0].tolist()
+        [0.5]
+    """
+
+    def __init__(self, bank: ServoBank) -> None:
+        if not isinstance(bank, ServoBank):
+            raise ValueError(f"bank must be a ServoBank, got {type(bank).__name__}")
+        if not isinstance(bank._engine, ExactEngine):
+            raise ValueError("a MotionTrace needs the exact engine (profiles hardware, ideal), not "
+                             f"the nominal one of profile {bank.profile.name!r}")
+        self._states = list(bank._joints.values())
+        self._plans: list[list] = [[] for _ in self._states]
+        # per joint: the time each plan took over, where its pieces start, and the pieces' columns
+        self._since: list[list[float]] = [[] for _ in self._states]
+        self._first: list[list[int]] = [[] for _ in self._states]
+        self._pieces: list[tuple[list[float], list[float], list[float], list[float]]] = [
+            ([], [], [], []) for _ in self._states]
+        self.sync()
+
+    def sync(self) -> None:
+        """Take in the plans the bank's joints follow now (nothing for unchanged plans)."""
+        for i, j in enumerate(self._states):
+            plan = j.plan
+            if plan is self._plans[i]:
+                continue
+            t0s, q0s, v0s, accs = self._pieces[i]
+            self._since[i].append(plan[0].t0)  # every plan starts when it is made
+            self._first[i].append(len(t0s))
+            for piece in plan:
+                t0s.append(piece.t0)
+                q0s.append(piece.q0)
+                v0s.append(piece.v0)
+                accs.append(piece.a)
+            self._plans[i] = plan
+
+    def states(self, times, side: str = "before") -> tuple[np.ndarray, np.ndarray]:
+        """Return the true positions [rad] and velocities [rad/s] at model times ``times`` [s].
+
+        Args:
+            times: Model times since the trace began [s], shape (N,), any order.
+            side: At an instant a goal was written: ``before`` gives the state read just before
+                it (a joint state taken, then a command sent, at the same model time), ``after``
+                the state read after it. They differ only where the velocity jumps (no ramp).
+
+        Returns:
+            (q, v), each of shape (N, n) in ``bank.joint_names`` order.
+
+        Raises:
+            ValueError: times not one-dimensional or not finite, an unknown side.
+        """
+        if side not in ("before", "after"):
+            raise ValueError(f"side must be 'before' or 'after', got {side!r}")
+        t = np.asarray(times, dtype=float)
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise ValueError(f"times must be finite with shape (N,), got shape {t.shape}")
+        q = np.empty((t.size, len(self._states)))
+        v = np.empty_like(q)
+        for i, (t0s, q0s, v0s, accs) in enumerate(self._pieces):
+            t0, q0, v0, a = np.array(t0s), np.array(q0s), np.array(v0s), np.array(accs)
+            first = np.array([*self._first[i], len(t0s)])
+            plan = np.maximum(np.searchsorted(np.array(self._since[i]), t,
+                                              side="left" if side == "before" else "right") - 1, 0)
+            start, length = first[plan], np.diff(first)[plan]
+            # in that plan, the last piece with t0 <= t (the first if none), as evaluate() picks it
+            count = np.zeros(t.size, dtype=int)
+            for m in range(int(length.max(initial=1))):
+                k = np.minimum(start + m, len(t0s) - 1)
+                count += (m < length) & (t0[k] <= t)
+            k = start + np.maximum(count - 1, 0)
+            q[:, i], v[:, i] = evaluate_pieces(t0[k], q0[k], v0[k], a[k], t)
+        return q, v

@@ -155,6 +155,50 @@ def _measure_all(measure: Callable[[np.ndarray], float], q: np.ndarray) -> np.nd
     return values
 
 
+def _with_turning_points(t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                         segment: np.ndarray):
+    """Add, between two consecutive samples, each point where a joint turns round.
+
+    Where a joint's velocity changes sign between samples a and b, the turning point is located
+    for constant acceleration from a to b (the other joints linear between a and b) and inserted
+    before b, one row per turning joint in joint order, with b's command and segment.
+
+    Args:
+        t: Sample times [s], shape (N,); q, v, u: positions [rad], velocities and commands
+            [rad/s], shape (N, n); segment: segment indices, shape (N,).
+
+    Returns:
+        (t, q, v, u, segment) with the turning points inserted.
+    """
+    turning = (v[:-1] * v[1:]) < 0.0
+    pairs = np.flatnonzero(np.any(turning, axis=1))
+    if not pairs.size:
+        return t, q, v, u, segment
+    n = q.shape[1]
+    rows: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, q, v) per inserted row
+    where: list[int] = []  # the row each is inserted before
+    for a in pairs.tolist():
+        b = a + 1
+        t_a, t_b = float(t[a]), float(t[b])
+        q_a, v_a, q_b = q[a], v[a], q[b]
+        acc = (v[b] - v_a) / (t_b - t_a)
+        for j in np.flatnonzero(turning[a]):
+            t_star = -v_a[j] / acc[j]
+            q_star = q_a.copy()
+            q_star[j] = q_a[j] + v_a[j] * t_star + 0.5 * acc[j] * t_star ** 2
+            for jj in range(n):  # the others: linear between the samples
+                if jj != j:
+                    q_star[jj] = q_a[jj] + (q_b[jj] - q_a[jj]) * t_star / (t_b - t_a)
+            rows.append((t_a + t_star, q_star, np.where(np.arange(n) == j, 0.0, v_a)))
+            where.append(b)
+    at = np.array(where)
+    return (np.insert(t, at, [r[0] for r in rows]),
+            np.insert(q, at, np.array([r[1] for r in rows]), axis=0),
+            np.insert(v, at, np.array([r[2] for r in rows]), axis=0),
+            np.insert(u, at, u[at], axis=0),
+            np.insert(segment, at, segment[at]))
+
+
 def _vector(value: Any, n: int, name: str, unit: str) -> np.ndarray:
     arr = np.array(value, dtype=float)
     if arr.shape != (n,):
@@ -277,55 +321,58 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     substeps = max(1, math.ceil(period / dt - 1e-9))
     h = period / substeps
     bank, names = _servo_bank(dance, q0, servo, bool(quantize))
+    from xsarm_twist.sim.servo import MotionTrace
 
-    u_k = command(0, q0) if len(times) else np.zeros(n)
-    t_out, q_out, v_out, u_out, seg_out = [0.0], [q0.copy()], [np.zeros(n)], [u_k], [0]
-
-    def sample(t: float, u: np.ndarray, index: int) -> None:
-        q, v = bank.true_positions(), bank.true_velocities()
-        q_a, v_a, t_a = q_out[-1], v_out[-1], t_out[-1]
-        turning = (v_a * v) < 0.0
-        if np.any(turning):  # add the turning point(s) between the two samples
-            acc = (v - v_a) / (t - t_a)
-            for j in np.flatnonzero(turning):
-                t_star = -v_a[j] / acc[j]
-                q_star = q_a.copy()
-                q_star[j] = q_a[j] + v_a[j] * t_star + 0.5 * acc[j] * t_star ** 2
-                for jj in range(n):  # the others: linear between the samples
-                    if jj != j:
-                        q_star[jj] = q_a[jj] + (q[jj] - q_a[jj]) * t_star / (t - t_a)
-                t_out.append(t_a + t_star)
-                q_out.append(q_star)
-                v_out.append(np.where(np.arange(n) == j, 0.0, v_a))
-                u_out.append(u)
-                seg_out.append(index)
-        t_out.append(t)
-        q_out.append(q)
-        v_out.append(v)
-        u_out.append(u)
-        seg_out.append(index)
-
-    segment_of = dance.segment_indices(times) if len(times) else np.zeros(0, int)
-    for k, t_k in enumerate(times):
-        bank.command_many(names, clip(u_k))
-        for i in range(1, substeps):
-            bank.step(h)
-            sample(float(t_k) + i * h, u_k, int(segment_of[k]))
-        bank.step(h)
-        t = float(t_k) + substeps * h
-        idx = int(dance.segment_index(t)) if t < dance.duration else -1
-        u_k = command(k + 1, bank.true_positions()) if k + 1 < len(times) else np.zeros(n)
-        sample(t, u_k, idx)
+    trace = MotionTrace(bank)  # the bank's motion, evaluated at all its steps at once afterwards
+    n_ticks = len(times)
+    segment_of = dance.segment_indices(times) if n_ticks else np.zeros(0, int)
+    twist_segment = [seg.is_twist for seg in dance.segments]
+    # u[k]: the command of tick k as the dance gives it (u[n_ticks]: the zeros after the end)
+    u = np.zeros((n_ticks + 1, n))
+    if n_ticks:
+        u[0] = command(0, q0)
+    bank_times = np.empty((n_ticks, substeps))  # model time after every step
+    sent = None
+    for k in range(n_ticks):
+        goal = clip(u[k])
+        if sent is None or not np.array_equal(goal, sent):  # an identical goal changes nothing
+            bank.command_many(names, goal)
+            trace.sync()
+            sent = goal
+        bank_times[k], _ = bank.step_many(h, substeps)
+        if k + 1 < n_ticks:
+            # a twist tick reads the arm's position (the commander's measured q); a joint tick does not
+            q_now = bank.true_positions() if twist_segment[segment_of[k + 1]] else q0
+            u[k + 1] = command(k + 1, q_now)
     # After the last tick: zeros until every joint is at rest.
     bank.command_many(names, np.zeros(n))
-    t = t_out[-1]
+    trace.sync()
+    grid = times[:, None] + (np.arange(1, substeps + 1) * h)[None, :]  # sample times t_k + i h
+    t = float(grid[-1, -1]) if n_ticks else 0.0
     tail = 0.0 if servo is None else servo.longest_ramp_s
     limit = t + tail + 2 * period
+    tail_t: list[float] = []
+    tail_bank: list[float] = []
     while np.any(bank.true_velocities() != 0.0) and t < limit:
         bank.step(h)
         t += h
-        sample(t, np.zeros(n), -1)
-    return Prediction(dance, np.array(t_out), np.vstack(q_out), np.vstack(v_out), np.vstack(u_out),
-                      np.array(seg_out, dtype=int), lower, upper, vmax,
+        tail_t.append(t)
+        tail_bank.append(bank.time)
+    # The samples: the start, every step of every tick (with the tick's command; at the tick's end
+    # the next tick's command and segment), then the ramp-down.
+    end_segment = dance.segment_indices(grid[:, -1]) if n_ticks else np.zeros(0, int)
+    u_rows = np.repeat(u[:-1, None, :], substeps, axis=1)
+    u_rows[:, -1] = u[1:]
+    seg_rows = np.repeat(segment_of[:, None], substeps, axis=1)
+    seg_rows[:, -1] = end_segment
+    n_tail = len(tail_t)
+    q_s, v_s = trace.states(np.concatenate([bank_times.ravel(), tail_bank]))
+    t_out, q_out, v_out, u_out, seg_out = _with_turning_points(
+        np.concatenate([[0.0], grid.ravel(), tail_t]),
+        np.vstack([q0[None, :], q_s]),
+        np.vstack([np.zeros((1, n)), v_s]),
+        np.vstack([u[:1], u_rows.reshape(-1, n), np.zeros((n_tail, n))]),
+        np.concatenate([[0], seg_rows.ravel(), np.full(n_tail, -1)]).astype(int))
+    return Prediction(dance, t_out, q_out, v_out, u_out, seg_out, lower, upper, vmax,
                       0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo,
                       twist_ticks=tuple(twist_ticks))
