@@ -171,8 +171,11 @@ def _pose_and_jacobian(model: RobotModel, q: np.ndarray):
     R_wb = model.T_world_base[:3, :3]
     p_base = T_base_ee[:3, 3]
     J_w = J_base[ANG, :]
-    # ṗ = v_s + ω_s × p = v_s − p × ω_s, column by column
-    J_pdot_base = J_base[LIN, :] - np.cross(p_base, J_w.T).T
+    # ṗ = v_s + ω_s × p = v_s − p × ω_s, column by column (np.cross's products, without its
+    # per-call overhead: the same floats)
+    p0, p1, p2 = p_base
+    w0, w1, w2 = J_w
+    J_pdot_base = J_base[LIN, :] - np.array([p1 * w2 - p2 * w1, p2 * w0 - p0 * w2, p0 * w1 - p1 * w0])
     J_pdot_world = R_wb @ J_pdot_base
     J_w_world = R_wb @ J_w
     y_ee_world = T_world_ee[:3, 1]
@@ -533,6 +536,7 @@ class TwistTracker:
         self._t: float | None = None
         self._t_start = 0.0
         self._R_hold = np.eye(3)  # rotation applied to an ee-frame reference over the present interval
+        self._displacements: dict[float, np.ndarray] = {}  # t -> reference.displacement(t)
 
     # ------------------------------------------------------------------ reference
     def _velocity_world(self, t: float, R: np.ndarray) -> np.ndarray:
@@ -546,12 +550,24 @@ class TwistTracker:
         if t_b <= t_a:
             return np.zeros(TASK_SIZE)
         if isinstance(self.reference, TaskPath):
-            return self.reference.displacement(t_b) - self.reference.displacement(t_a)
+            return self._displacement(t_b) - self._displacement(t_a)
         k = max(1, math.ceil((t_b - t_a) / (2.0 * self.max_substep_s)))  # k Simpson panels
         ts = np.linspace(t_a, t_b, 2 * k + 1)
         vs = np.array([self._velocity_world(float(t), R) for t in ts])
         h = (t_b - t_a) / (2 * k)
         return h / 3.0 * (vs[0] + vs[-1] + 4.0 * vs[1:-1:2].sum(axis=0) + 2.0 * vs[2:-1:2].sum(axis=0))
+
+    def _displacement(self, t: float) -> np.ndarray:
+        """``reference.displacement(t)`` of a TaskPath (a pure function of t), remembered for the
+        few instants one tick asks for several times (the tick, its lead's differences)."""
+        cache = self._displacements
+        d = cache.get(t)
+        if d is None:
+            d = self.reference.displacement(t)
+            if len(cache) >= 8:
+                del cache[next(iter(cache))]  # the oldest
+            cache[t] = d
+        return d
 
     def reference_pose(self) -> np.ndarray | None:
         """The reference pose at the last tick (p [m] world, θ [rad]), or None before the first."""

@@ -123,6 +123,9 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
             :data:`PATH_ERROR_LIMIT_M`, pitch error :data:`PITCH_ERROR_LIMIT_RAD`) are skipped.
             They apply during twist segments only.
 
+        Either function may also have a method ``many`` that maps (N, n) to (N,) in one call
+        (the same floats as row by row); it is then used instead of calling it per sample.
+
     Returns:
         The violations in time order; empty if the motion breaks no rule.
 
@@ -181,7 +184,9 @@ def check_prediction(prediction: Prediction, margin: float = LIMIT_MARGIN_RAD,
     if height is not None and p.twist_ticks:
         twist_seg = np.array([s.is_twist for s in p.dance.segments])
         in_twist = (p.segment >= 0) & twist_seg[np.maximum(p.segment, 0)]
-        z = np.array([float(height(row)) if inside else np.inf for row, inside in zip(p.q, in_twist)])
+        z = np.full(len(p.q), np.inf)
+        if np.any(in_twist):
+            z[in_twist] = _measure_all(height, p.q[in_twist])
 
         def sample_place(k: int) -> str:
             return "q = (" + ", ".join(f"{v:.3f}" for v in p.q[k]) + ") rad"
@@ -227,6 +232,23 @@ def _predict_all(dance: Dance, q0: Any, lower: Any, upper: Any, vmax: Any, dt: f
     plain = predict_trajectory(dance, q0, lower, upper, vmax, dt, 0.0, main.servo, quantize=False,
                                model=model, compensate_servo=compensate_servo)
     return dataclasses.replace(main, variants=(plain,))
+
+
+class _ConfigurationMeasure:
+    """A measure of joint positions that takes one q (n,) -> float or many (N, n) -> (N,).
+
+    ``f`` must accept both shapes and treat rows independently (numpy elementwise maths), so
+    that the rows of a batch are the same floats as the rows one at a time.
+    """
+
+    def __init__(self, f: Callable[[np.ndarray], Any]) -> None:
+        self._f = f
+
+    def __call__(self, q: np.ndarray) -> float:
+        return float(self._f(np.asarray(q, dtype=float)))
+
+    def many(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(self._f(np.asarray(q, dtype=float)), dtype=float).reshape(len(q))
 
 
 class DanceRefused(DanceError):
@@ -335,18 +357,18 @@ def check_dance_on_arm(dance: Dance, model: Any, q0: Any, *, margin: float = LIM
     prediction = _predict_all(ordered, q0, lower, upper, vmax, dt, 0.0, servo,
                               model if ordered.has_twist else None, compensate_servo)
 
-    def measure(q: np.ndarray) -> float:
-        return float(straight_arm_distance(q, model))
+    measure = _ConfigurationMeasure(lambda q: straight_arm_distance(q, model))
 
     threshold = float(singularity_threshold)
     if not (math.isfinite(threshold) and threshold >= 0.0):
         raise ValueError(f"singularity_threshold must be >= 0 [rad], got {threshold}")
     height = None
     if ordered.has_twist:
-        from xsarm_twist.core.resolved_rate import task_pose
+        from xsarm_twist.core.kinematics import fk_and_jacobian_space
 
-        def height(q: np.ndarray) -> float:
-            return float(task_pose(model, q)[2])
+        # the z of task_pose (ee_gripper_link origin in world), for one q or a batch
+        height = _ConfigurationMeasure(
+            lambda q: (model.T_world_base @ fk_and_jacobian_space(model, q)[0])[..., 2, 3])
     violations = check_prediction(prediction, margin, measure, threshold, height)
     # the closest over the variants too: the arm may follow any of them, and the check guards all
     closest = min((p.measure_approach(measure) for p in (prediction, *prediction.variants)),

@@ -123,7 +123,8 @@ class Prediction:
         """Return where a measure of the configuration is smallest (e.g. a singularity measure).
 
         Args:
-            measure: Maps joint positions (n,) [rad] in ``dance.joints`` order to a float.
+            measure: Maps joint positions (n,) [rad] in ``dance.joints`` order to a float. If it
+                has a method ``many`` mapping (N, n) to (N,) (the same floats), that is used.
         """
         return self._approach(_measure_all(measure, self.q))
 
@@ -149,7 +150,15 @@ class Prediction:
 
 
 def _measure_all(measure: Callable[[np.ndarray], float], q: np.ndarray) -> np.ndarray:
-    values = np.array([float(measure(row)) for row in q])
+    """The measure of every row of q (N, n): ``measure.many(q)`` if the measure has that
+    vectorised form (it must give the same floats as the rows one by one), else row by row."""
+    many = getattr(measure, "many", None)
+    if many is not None:
+        values = np.asarray(many(q), dtype=float)
+        if values.shape != (len(q),):
+            raise ValueError(f"the measure's many() must return shape ({len(q)},), got {values.shape}")
+    else:
+        values = np.array([float(measure(row)) for row in q])
     if not np.all(np.isfinite(values)):
         raise ValueError("the singularity measure returned a non-finite value")
     return values
