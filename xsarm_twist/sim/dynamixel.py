@@ -153,6 +153,8 @@ def velocity_from_raw(raw):
     Returns:
         Angular velocity [rad/s].
     """
+    if type(raw) is int:  # the servo bank's per-goal path: the same product without numpy's overhead
+        return float(raw) * VELOCITY_UNIT
     out = np.asarray(raw, dtype=float) * VELOCITY_UNIT
     return out if np.ndim(raw) else float(out)
 
@@ -174,6 +176,8 @@ def goal_velocity_raw(velocity):
         >>> goal_velocity_raw(0.02), goal_velocity_raw(-0.05), goal_velocity_raw(1.0)
         (0, -2, 41)
     """
+    if type(velocity) is float and math.isfinite(velocity):  # the same truncation, without numpy's overhead
+        return math.trunc(velocity / VELOCITY_UNIT)
     raw = np.trunc(np.asarray(velocity, dtype=float) / VELOCITY_UNIT)
     return raw.astype(np.int64) if np.ndim(velocity) else int(raw)
 
@@ -192,7 +196,7 @@ def clamp_velocity_raw(raw, limit: int = VELOCITY_LIMIT_RAW):
     Returns:
         The clamped raw velocity, same type as ``raw``.
     """
-    if np.ndim(raw):
+    if type(raw) is not int and np.ndim(raw):
         return np.clip(raw, -limit, limit)
     return max(-limit, min(limit, raw))
 

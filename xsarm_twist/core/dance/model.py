@@ -210,6 +210,7 @@ class Dance:
     description: str = ""
     source: str = field(default="<string>", compare=False)
     _ends: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _ticks: list = field(init=False, repr=False, compare=False)  # [commands (K, n), computed (K,)]
 
     def __post_init__(self) -> None:
         if not self.segments:
@@ -231,6 +232,7 @@ class Dance:
                              f"{len(self.joints)} joints", i, seg.name, "velocity")
             previous = seg.t_end
         object.__setattr__(self, "_ends", tuple(seg.t_end for seg in self.segments))
+        object.__setattr__(self, "_ticks", [])
 
     @property
     def duration(self) -> float:
@@ -285,6 +287,36 @@ class Dance:
             return DanceCommand(seg.name, seg.velocity(float(t)))
         except ExpressionError as exc:
             raise self._runtime_error(i, exc) from None
+
+    def tick_velocity(self, k: int) -> np.ndarray:
+        """Return the command of the commander's tick ``k`` (at ``k / rate_hz``) in a joint segment.
+
+        The same floats as ``velocity_at(k / rate_hz).qdot``, each tick evaluated once per dance
+        object and remembered: the prediction, its variants and a commander playing the same
+        dance object share them. A tick whose expressions fail is not remembered (it raises
+        each time).
+
+        Args:
+            k: Tick index, an int >= 0 with ``k / rate_hz < duration``.
+
+        Returns:
+            Joint velocities [rad/s], shape (n,), a fresh array.
+
+        Raises:
+            ValueError: a tick outside the dance.
+            DanceError: the tick is in a twist segment, or an expression cannot be evaluated.
+        """
+        t = int(k) / float(self.rate_hz)  # as command_times and the player
+        if not (0 <= k and t < self.duration):
+            raise ValueError(f"tick {k} is outside the dance (0 <= k / rate_hz < {self.duration:g} s)")
+        if not self._ticks:
+            n_ticks = int(math.ceil(self.duration * float(self.rate_hz))) + 1
+            self._ticks.extend([np.empty((n_ticks, self.n_joints)), np.zeros(n_ticks, dtype=bool)])
+        rows, known = self._ticks
+        if not known[k]:
+            rows[k] = self.velocity_at(t).qdot
+            known[k] = True
+        return rows[k].copy()
 
     def segment_indices(self, t: np.ndarray) -> np.ndarray:
         """Vectorised :meth:`segment_index`: an int array of t's shape, -1 where done."""
@@ -404,7 +436,7 @@ def command_times(dance: Dance) -> np.ndarray:
 
 def command_schedule(dance: Dance) -> np.ndarray:
     """Return the commands [rad/s] sent at :func:`command_times`, shape (K, n), evaluated exactly
-    as the commander does (:meth:`Dance.velocity_at` at each instant).
+    as the commander does (:meth:`Dance.velocity_at` at each instant, remembered by :meth:`Dance.tick_velocity`).
 
     Raises:
         DanceError: an expression cannot be evaluated at one of the instants, or the dance has a
@@ -412,4 +444,6 @@ def command_schedule(dance: Dance) -> np.ndarray:
             :class:`~xsarm_twist.core.dance.player.DancePlayer`).
     """
     times = command_times(dance)
-    return np.array([dance.velocity_at(float(t)).qdot for t in times]).reshape(len(times), dance.n_joints)
+    if not len(times):
+        return np.zeros((0, dance.n_joints))
+    return np.array([dance.tick_velocity(k) for k in range(len(times))])

@@ -146,7 +146,7 @@ class DancePlayer:
             return TickCommand(int(k), t, -1, np.zeros(n))
         seg = self.dance.segments[i]
         if not seg.is_twist:
-            return TickCommand(int(k), t, i, self.dance.velocity_at(t).qdot)
+            return TickCommand(int(k), t, i, self.dance.tick_velocity(int(k)))
         if self._tracker_segment != i or self._tracker is None:
             self._tracker = self._new_tracker(i)
             self._tracker_segment = i
