@@ -26,6 +26,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import dance_check  # noqa: E402
 import demo_bench  # noqa: E402
 import kinematics as kin_bench  # noqa: E402
 import ros_bench  # noqa: E402
@@ -71,6 +72,11 @@ def table(results: dict) -> str:
                      f"done | {w['table_s_median']:.2f} / {w['total_s_median']:.2f} s |")
         lines.append(f"| `demo --fast --no-report`, median of {d['repeats']}; the report's share | "
                      f"{n['total_s_median']:.2f} s; {d['report_s_median']:.2f} s |")
+    dc = results.get("dance_check")
+    if dc:
+        cells = ", ".join(f"{name} {row['after']['cpu_s_best'] * 1e3:.0f}" for name, row in dc["dances"].items())
+        lines.append(f"| pre-flight check `check_dance_on_arm` from the sleep pose, xs_sdk servo, best CPU time "
+                     f"[ms] | {cells} |")
     for key in ("latency_100hz", "latency_1000hz"):
         lat = r[key]
         if lat.get("p50_ms") is not None:
@@ -124,6 +130,8 @@ def main(argv=None) -> int:
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
     print("bench: kinematics (ours vs Pinocchio vs modern_robotics) ...", file=sys.stderr, flush=True)
     results["kinematics"] = kin_bench.run()
+    print("bench: the dance pre-flight check ...", file=sys.stderr, flush=True)
+    results["dance_check"] = dance_check.run(repeats=5, rounds=1)
     print("bench: ROS pipeline ...", file=sys.stderr, flush=True)
     results["ros"] = ros_bench.run()
     print(f"bench: make demo, {args.demo_repeats} runs with the report and {args.demo_repeats} without ...",

@@ -15,7 +15,14 @@ import numpy as np
 import pytest
 
 from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.motion import evaluate, evaluate_many, evaluate_pieces, plan_bounded, plan_time_profile, plan_velocity_change
+from xsarm_twist.sim.motion import (
+    evaluate,
+    evaluate_many,
+    evaluate_pieces,
+    plan_bounded,
+    plan_time_profile,
+    plan_velocity_change,
+)
 from xsarm_twist.sim.servo import JointSpec, MotionTrace, ServoBank, get_profile
 
 NAMES = ["waist", "shoulder", "elbow"]
