@@ -92,7 +92,7 @@ def test_servo_re_exports_the_split_modules():
     for name in servo.__all__:
         obj = getattr(servo, name)
         homes = [m for m in (engines, motion, profiles, servo_state) if getattr(m, name, None) is obj]
-        assert homes or name == "ServoBank", name
+        assert homes or name in ("ServoBank", "MotionTrace"), name  # the two classes defined there
     for module in (engines, motion, profiles, servo_state):
         for name in module.__all__:
             assert hasattr(module, name), (module.__name__, name)
