@@ -100,6 +100,7 @@ class Runner:
         self.stop_requested = False
         self._unmatched = False
         self._feeds: dict = {}
+        self._published: set[str] = set()  # topics runner nodes published to since the last poll round
         self._given_up: set[int] = set()  # service requests that no longer hold the clock
         self._steps = 0
 
@@ -238,6 +239,7 @@ class Runner:
         self._advance_to(self._next_deadline_ns())
         if self._unmatched:
             self.wait_for_matching()
+        self._watch_publishers()  # publishers a node created since the last step
         self._poll_rounds()
         self._steps += 1
         if self._steps % EXECUTOR_EVERY == 0 or self._pending_requests():
@@ -255,9 +257,15 @@ class Runner:
         and a timer's readiness check are single rcl calls.
         """
         ran = 0
+        first = True
+        again: set = set()  # subscriptions that gave a message: their queue may hold another
         while ran < max_callbacks:
             round_ran = 0
             more = False
+            # After the first round only the subscriptions a message may have reached are polled:
+            # those of topics a runner node published to since, and those that just gave one.
+            # (Messages from outside the process wait at most until the next step's first round.)
+            published, self._published = self._published, set()
             for node in self.nodes:
                 feeds = self._feeds.get(node, True)
                 for tmr in node.timers:
@@ -265,13 +273,35 @@ class Runner:
                         round_ran += 1
                         more = more or feeds
                 for sub in node.subscriptions:
+                    if not first and sub not in again and sub.topic_name not in published:
+                        continue
                     if _take_and_call(sub):
+                        again.add(sub)
                         round_ran += 1
                         more = more or feeds
+                    else:
+                        again.discard(sub)
             ran += round_ran
+            first = False
             if round_ran == 0 or not more:
                 break
         return ran
+
+    def _watch_publishers(self) -> None:
+        """Note the topic of every publication by a runner node (for :meth:`_poll_rounds`)."""
+        for node in self.nodes:
+            for pub in node.publishers:
+                if getattr(pub, "_xsarm_watched", False):
+                    continue
+                original = pub.publish
+                topic = pub.topic_name
+
+                def publish(msg, _original=original, _topic=topic):
+                    self._published.add(_topic)
+                    return _original(msg)
+
+                pub.publish = publish
+                pub._xsarm_watched = True
 
     def _pending_requests(self) -> bool:
         return any(not f.done() and id(f) not in self._given_up
