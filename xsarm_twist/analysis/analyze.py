@@ -372,8 +372,6 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
     """
     import os
 
-    from xsarm_twist.analysis import plots
-
     model = model or px100_model()
     final = Path(out_dir) / "sweep.png"
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -384,7 +382,9 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
         cached_png = _cache_path("sweep-png", model, ".png")
     if cached_png is not None and cached_png.is_file():
         tmp.write_bytes(cached_png.read_bytes())
-    else:
+    else:  # matplotlib is imported only to draw (half a second saved when the plot is cached)
+        from xsarm_twist.analysis import plots
+
         plots.plot_sweep(sweep, tmp)
         if cached_png is not None:
             try:
