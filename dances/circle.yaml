@@ -19,7 +19,7 @@
 #   wrist_angle     0.4448 at t = 13.320 s     1.3468 at t =  0.000 s
 #   straight-arm singularity (elbow = -1.2341 rad): closest 1.7693 rad at t = 8.320 s (circle), never crossed
 #   peak |command| [rad/s]: waist 0.153, shoulder 0.980, elbow 0.270, wrist_angle 0.960 (limit 3.1415)
-#   with xs_sdk's 300 ms time profile and goal truncation: singularity 1.7733 rad, smallest limit clearance 0.0573 rad
+#   with xs_sdk's 300 ms time profile and goal truncation: singularity 1.7733 rad, smallest limit clearance 0.0569 rad
 #   end pose: [-0.0000, -1.8800, 1.5000, 0.8000] rad
 #   gripper (ee_gripper_link) height: lowest 0.087 m, highest 0.123 m above base_link
 #   circle path error (no ramp): largest 0.011 mm, pitch 0.0000 rad

@@ -18,8 +18,10 @@ from xsarm_twist.core.dance import (
     DanceRefused,
     check_dance_on_arm,
     checks,
+    clearance_header,
     command_schedule,
     command_times,
+    header,
     load_dance,
     model,
     parse_dance,
@@ -33,7 +35,8 @@ from xsarm_twist.core.safety import ServoRamp
 
 DANCES = Path(__file__).resolve().parents[3] / "dances"
 SHIPPED = sorted(DANCES.glob("*.yaml"))
-OUR_OWN = [p for p in SHIPPED if p.stem not in ("handout", "circle")]  # circle: a twist dance
+TWIST_DANCES = [p for p in SHIPPED if re.search(r"^\s+twist:", p.read_text(), re.M)]  # circle, square, ...
+OUR_OWN = [p for p in SHIPPED if p.stem != "handout" and p not in TWIST_DANCES]  # joint-space dances of ours
 
 # PX100 (Interbotix URDF: its joints' velocity limit is pi rad/s).
 NAMES = ("waist", "shoulder", "elbow", "wrist_angle")
@@ -468,6 +471,28 @@ def test_documented_closest_approaches_are_what_the_predictor_computes(path):
     assert p.measure_approach(elbow_distance).distance == pytest.approx(closest, abs=3e-4)
 
 
+def test_the_twist_dances_are_found():
+    assert {"circle", "square"} <= {p.stem for p in TWIST_DANCES}
+
+
+NUMBER = re.compile(r"-?\d+\.\d+")
+
+
+@pytest.mark.parametrize("path", TWIST_DANCES, ids=[p.stem for p in TWIST_DANCES])
+def test_twist_dance_headers_are_the_generated_table(path):
+    """Every line of clearance_header is in the file's header, to the last printed digit."""
+    generated = clearance_header(load_dance(path, NAMES), MODEL, SLEEP).splitlines()
+    header = [line for line in path.read_text().splitlines() if line.startswith("#   ")]
+    assert len(generated) >= 12
+    for line in generated:
+        shape = NUMBER.sub("N", line)
+        (found,) = [h for h in header if NUMBER.sub("N", h) == shape]  # the same line, numbers aside
+        for ours, theirs in zip(NUMBER.findall(line), NUMBER.findall(found)):
+            digits = len(ours.split(".")[1])
+            # one unit of the last printed digit: a float's last bits may round the other way elsewhere
+            assert float(theirs) == pytest.approx(float(ours), abs=1.01 * 10.0 ** -digits), (line, found)
+
+
 @pytest.mark.parametrize("path", OUR_OWN, ids=[p.stem for p in OUR_OWN])
 def test_our_dances_exercise_every_joint_near_but_not_through_the_singularity(path):
     d = load_dance(path, NAMES)
@@ -514,7 +539,7 @@ def test_shipped_dances_keep_the_gripper_above_its_sleep_height(path):
     assert heights.min() >= planar_heights(SLEEP)[2] - 1e-6
 
 
-@pytest.mark.parametrize("module", [dance_package, model, parsing, prediction, checks],
+@pytest.mark.parametrize("module", [dance_package, model, parsing, prediction, checks, header],
                          ids=lambda m: m.__name__)
 def test_docstring_examples(module):
     result = doctest.testmod(module)

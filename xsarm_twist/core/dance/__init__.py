@@ -33,6 +33,7 @@ from xsarm_twist.core.dance.checks import (
     default_servo,
 )
 from xsarm_twist.core.dance.expressions import Expression, ExpressionError, parse_expression
+from xsarm_twist.core.dance.header import clearance_header, twist_segment_errors
 from xsarm_twist.core.dance.model import (
     DEFAULT_RATE_HZ,
     MAX_DURATION_S,
@@ -80,6 +81,7 @@ __all__ = [
     "Violation",
     "check_dance_on_arm",
     "check_prediction",
+    "clearance_header",
     "command_schedule",
     "command_times",
     "default_servo",
@@ -88,4 +90,5 @@ __all__ = [
     "parse_dance_text",
     "parse_expression",
     "predict_trajectory",
+    "twist_segment_errors",
 ]
