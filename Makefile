@@ -3,6 +3,7 @@
 #   make test    run the test suite (what CI runs)
 #   make bench   measure speed against Pinocchio and modern_robotics, and make demo itself; writes
 #                runs/bench/results.json (UPDATE_README=1 also rewrites README's speed section)
+#                (ONLY=dances: only the twist dances on the hardware profile, merged into it)
 #   make lint    ruff with a Python 3.10 target, and a python3.10 syntax check where one exists
 #   make clean   remove .venv and build leftovers
 
@@ -85,7 +86,7 @@ test-py310:
 	    --deselect tests/core/test_imports_without_ros.py::test_core_sim_analysis_import_without_ros; fi
 
 bench: env
-	@$(PY) bench/run.py $(if $(UPDATE_README),--update-readme)
+	@$(PY) bench/run.py $(if $(UPDATE_README),--update-readme) $(if $(ONLY),--only $(ONLY))
 
 lint: env
 	@$(VENV)/bin/ruff check xsarm_twist tests bench tools

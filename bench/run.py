@@ -26,6 +26,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import dances_bench  # noqa: E402
 import demo_bench  # noqa: E402
 import kinematics as kin_bench  # noqa: E402
 import ros_bench  # noqa: E402
@@ -47,6 +48,8 @@ def machine() -> dict:
 
 
 def table(results: dict) -> str:
+    if "kinematics" not in results:  # --only dances
+        return "\n".join(dances_bench.table_lines(results["dances"])) if "dances" in results else ""
     k = results["kinematics"]
     r = results["ros"]
     lines = ["| measurement | ours | Pinocchio | modern_robotics |", "|---|---|---|---|"]
@@ -83,6 +86,10 @@ def table(results: dict) -> str:
         lines.append(f"| monitor, no DDS: TF → /vel_err back to back / after a 10 ms idle gap, p50 | "
                      f"{wake['back_to_back']['p50_us']:.0f} / {wake['after_10ms_idle']['p50_us']:.0f} µs "
                      f"({wake['idle_penalty_p50']:.1f}×) |")
+    if results.get("dances"):
+        lines += ["", "The twist dances on the `hardware` profile: the gripper point's recorded path "
+                  "(`bench/dances_bench.py`; lists are per edge, shown as their range):", ""]
+        lines += dances_bench.table_lines(results["dances"])
     return "\n".join(lines)
 
 
@@ -114,14 +121,34 @@ def update_readme(results: dict) -> bool:
     return True
 
 
+def _only_dances(results: dict, t0: float) -> int:
+    """``--only dances``: measure the twist dances and merge them into the last results file."""
+    print("bench: twist dances on the hardware profile (circle, square, nod) ...", file=sys.stderr, flush=True)
+    dances = dances_bench.run()
+    out = OUT_DIR / "results.json"
+    previous = json.loads(out.read_text()) if out.exists() else {}
+    previous.setdefault("machine", results["machine"])
+    previous["dances"] = dances
+    previous["dances_date"] = results["date"]
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(previous, indent=2) + "\n")
+    print("\n".join(dances_bench.table_lines(dances)))
+    print(f"\n(--only dances: {time.perf_counter() - t0:.0f} s; merged into {out}; README left alone)")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="every benchmark in one run")
     p.add_argument("--update-readme", action="store_true",
                    help="also rewrite README.md's speed section and the published bench/results.json")
     p.add_argument("--demo-repeats", type=int, default=5, help="demo runs with and without the report (default 5)")
+    p.add_argument("--only", choices=["dances"], default=None,
+                   help="run only this entry and merge it into runs/bench/results.json (no README update)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
+    if args.only == "dances":
+        return _only_dances(results, t0)
     print("bench: kinematics (ours vs Pinocchio vs modern_robotics) ...", file=sys.stderr, flush=True)
     results["kinematics"] = kin_bench.run()
     print("bench: ROS pipeline ...", file=sys.stderr, flush=True)
@@ -129,6 +156,8 @@ def main(argv=None) -> int:
     print(f"bench: make demo, {args.demo_repeats} runs with the report and {args.demo_repeats} without ...",
           file=sys.stderr, flush=True)
     results["demo"] = demo_bench.run(args.demo_repeats)
+    print("bench: twist dances on the hardware profile (circle, square, nod) ...", file=sys.stderr, flush=True)
+    results["dances"] = dances_bench.run()
     ratios = dict(results["kinematics"].get("ratios", {}))
     ratios["simulator_real_time_factor"] = results["ros"]["simulator"]["real_time_factor"]
     results["ratios"] = ratios

@@ -9,7 +9,8 @@
 #   20 mm/s cruise with a 0.5 s smooth speed ramp (smoothstep rate, zero acceleration at both ends) at
 #   each end, so the point comes to rest at every corner and turns there standing still (3.5 s per
 #   edge, 14 s; the last second holds the start corner). Without the ramp (ramp: 0) the velocity
-#   would turn by 90 degrees in one tick and the servo lag would round the corner off.
+#   would turn by 90 degrees within one tick: the check refuses that (the servo-lag lead of a
+#   velocity step would command the elbow past its velocity limit).
 #   Joint velocities are chosen at each tick from the measured joint positions (damped least squares
 #   on the task rows, feed-forward + 4/s x path error).
 #

@@ -124,6 +124,11 @@ def test_height_and_pitch_peak_to_peak_over_all_points():
     pitch = 0.003 * np.cos(np.linspace(0.0, 5.0, len(p)))
     f = fit_polygon(p, c, pitch)
     assert f.height_pp_m == pytest.approx(np.ptp(z), rel=1e-9)
+    away = np.min(np.linalg.norm(p[:, None, :2] - c[None, :, :2], axis=2), axis=1) >= 0.005
+    assert f.edge_height_pp_m == pytest.approx(np.ptp(z[away]), rel=1e-9)
+    p[np.argmin(np.linalg.norm(p[:, :2] - c[1, :2], axis=1)), 2] += 0.01  # a bump at a corner ...
+    bumped = fit_polygon(p, c, pitch)
+    assert bumped.height_pp_m > 0.01 and bumped.edge_height_pp_m == f.edge_height_pp_m  # ... only overall
     assert f.pitch_pp_rad == pytest.approx(np.ptp(pitch), rel=1e-12)
     np.testing.assert_allclose(f.side_m, 0.06, atol=1e-12)  # height does not enter the x, y fit
 

@@ -1,4 +1,7 @@
-"""The circle dance end to end: the demo plays a twist segment and the recorded gripper path is a circle."""
+"""The twist dances end to end: the demo plays them and the recorded gripper path has their shape.
+
+One demo run per dance and profile (module-scoped), shared by the tests that measure it.
+"""
 
 from __future__ import annotations
 
@@ -9,22 +12,42 @@ import numpy as np
 import pytest
 
 from tests.ros.helpers import cli
-from xsarm_twist.analysis.paths import circle_metrics, ee_path
+from xsarm_twist.analysis.paths import circle_metrics, ee_path, polygon_metrics, still_point_metrics
 from xsarm_twist.analysis.recording import read_recording
+from xsarm_twist.core.dance import load_dance
+from xsarm_twist.core.model import px100_model
 
 pytestmark = pytest.mark.timeout(150)
-CIRCLE = str(Path(__file__).resolve().parents[2] / "dances" / "circle.yaml")
+DANCES = Path(__file__).resolve().parents[2] / "dances"
 # The issue's targets on the hardware profile: radius 40 ± 1 mm, RMS radial <= 0.5 mm, height
 # peak-to-peak <= 1 mm, pitch peak-to-peak <= 0.01 rad.
 HARDWARE = {"radius_tol_m": 1e-3, "rms_m": 0.5e-3, "height_m": 1e-3, "pitch_rad": 0.01}
+# The square's, in the same spirit (measured on hardware, bench/dances_bench.py: sides 59.98-60.10
+# mm, straightness RMS <= 0.10 mm and max <= 0.26 mm per edge, height 0.75 mm along the edges and
+# 1.5 mm with the corners, where the point stops and turns, pitch 0.006 rad p-p).
+SQUARE = {"side_tol_m": 1e-3, "rms_m": 0.5e-3, "max_m": 1e-3, "edge_height_m": 1e-3, "height_m": 2.5e-3,
+          "pitch_rad": 0.01}
+# The nod's (measured on hardware: the point strays at most 0.86 mm, height p-p 1.3 mm, the pitch
+# goes +0.400 and -0.099 rad from where it started).
+NOD = {"offset_m": 1.5e-3, "height_m": 2e-3, "pitch_tol_rad": 0.01}
 
 
-def demo(tmp_path, profile: str):
-    out = tmp_path / profile
-    proc = subprocess.run(cli("demo", "--fast", "--json", "--no-report", "--profile", profile, "--dance", CIRCLE,
-                              "--out", str(out)), capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return read_recording(out / "run.mcap")
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """``run(dance, profile)``: the recording of ``xsarm-twist demo --fast`` of dances/<dance>.yaml, once."""
+    cache = {}
+
+    def get(dance: str, profile: str):
+        if (dance, profile) not in cache:
+            out = tmp_path_factory.mktemp(f"{dance}-{profile}")
+            proc = subprocess.run(cli("demo", "--fast", "--json", "--no-report", "--profile", profile, "--dance",
+                                      str(DANCES / f"{dance}.yaml"), "--out", str(out)),
+                                  capture_output=True, text=True, timeout=120)
+            assert proc.returncode == 0, proc.stderr[-2000:]
+            cache[dance, profile] = read_recording(out / "run.mcap")
+        return cache[dance, profile]
+
+    return get
 
 
 def assert_circle(rec, scale: float) -> None:
@@ -36,8 +59,8 @@ def assert_circle(rec, scale: float) -> None:
     assert fit.turn_rad == pytest.approx(2 * np.pi, abs=0.01)  # one full turn, back at the start
 
 
-def test_circle_on_the_ideal_profile_meets_ten_times_tighter_targets(tmp_path):
-    rec = demo(tmp_path, "ideal")
+def test_circle_on_the_ideal_profile_meets_ten_times_tighter_targets(run):
+    rec = run("circle", "ideal")
     # the servos follow each held command exactly: what is left is the point's chord between ticks
     # (a T²/8 = 5 µm at 50 Hz) and the 4/s loop's answer to it
     assert_circle(rec, 0.1)
@@ -50,5 +73,66 @@ def test_circle_on_the_ideal_profile_meets_ten_times_tighter_targets(tmp_path):
     assert path.p_world.shape[0] > 1000
 
 
-def test_circle_on_the_hardware_profile_meets_the_issue_targets(tmp_path):
-    assert_circle(demo(tmp_path, "hardware"), 1.0)
+def test_circle_on_the_hardware_profile_meets_the_issue_targets(run):
+    assert_circle(run("circle", "hardware"), 1.0)
+
+
+def square_path():
+    d = load_dance(DANCES / "square.yaml", px100_model().joint_names)
+    (seg,) = [s for s in d.segments if s.name == "square"]
+    return seg.twist.build_path()
+
+
+def assert_square(rec, scale: float) -> None:
+    fit = polygon_metrics(rec, "square", square_path())
+    np.testing.assert_allclose(fit.side_m, 0.06, atol=SQUARE["side_tol_m"] * scale)
+    assert np.all(fit.straightness_rms_m <= SQUARE["rms_m"] * scale), fit.straightness_rms_m
+    assert np.all(fit.straightness_max_m <= SQUARE["max_m"] * scale), fit.straightness_max_m
+    assert np.all(fit.ideal_max_m <= SQUARE["max_m"] * scale), fit.ideal_max_m
+    assert fit.edge_height_pp_m <= SQUARE["edge_height_m"] * scale
+    assert fit.height_pp_m <= SQUARE["height_m"] * scale
+    assert fit.pitch_pp_rad <= SQUARE["pitch_rad"] * scale
+    assert np.all(fit.n_edge >= 20)  # every edge was seen, well away from its corners
+
+
+def test_square_on_the_ideal_profile_meets_ten_times_tighter_targets(run):
+    # The no-ramp prediction (the commander's law on servos that follow each command, which is what
+    # `ideal` has) gives straightness <= 1.6 µm, deviation from the ideal edges <= 5 µm, sides within
+    # 3 µm of 60 mm, height 0.5 µm, pitch 2e-6 rad; the 100 Hz simulator's command timing adds a few
+    # µm (measured: straightness <= 8.5 µm, sides within 9 µm). A tenth of the hardware targets is
+    # >= 6 times what the simulation leaves.
+    rec = run("square", "ideal")
+    assert_square(rec, 0.1)
+    assert rec.topics.get("/px100/twist/path_error") == 50 * 15  # the square segment's ticks
+
+
+def test_square_on_the_hardware_profile_meets_its_targets(run):
+    assert_square(run("square", "hardware"), 1.0)
+
+
+def assert_nod(rec, scale: float) -> None:
+    fit = still_point_metrics(rec, "nod")
+    start_pitch = ee_path(rec, "nod").pitch[0]
+    assert fit.max_offset_m <= NOD["offset_m"] * scale
+    assert fit.height_pp_m <= NOD["height_m"] * scale
+    # the pitch goes 0.4 rad down and 0.1 rad up from where the segment found it
+    assert fit.pitch_max_rad - start_pitch == pytest.approx(0.4, abs=NOD["pitch_tol_rad"] * scale)
+    assert fit.pitch_min_rad - start_pitch == pytest.approx(-0.1, abs=NOD["pitch_tol_rad"] * scale)
+
+
+def test_nod_on_the_ideal_profile_keeps_the_point_within_ten_times_tighter_targets(run):
+    # The no-ramp prediction gives a largest offset of 0.038 mm, height p-p 0.018 mm and the pitch
+    # extremes to 4e-5 rad; measured on ideal 0.077 mm, 0.031 mm and 8e-4 rad. A tenth of the
+    # hardware targets (0.15 mm, 0.2 mm, 1e-3 rad) holds that with a margin of about 2.
+    rec = run("nod", "ideal")
+    assert_nod(rec, 0.1)
+    # while the point stays put, the joints do not: shoulder, elbow and wrist all turn, the waist not
+    path = ee_path(rec, "nod")
+    js = rec.joint_states.select(["waist", "shoulder", "elbow", "wrist_angle"])
+    during = (js.stamps_ns >= path.stamps_ns[0]) & (js.stamps_ns <= path.stamps_ns[-1])
+    swing = np.ptp(js.position[during], axis=0)
+    assert swing[0] < 1e-6 and np.all(swing[1:] > 0.2), swing  # predicted 0 and 0.44, 0.24, 1.18 rad
+
+
+def test_nod_on_the_hardware_profile_keeps_the_point_still(run):
+    assert_nod(run("nod", "hardware"), 1.0)

@@ -200,6 +200,9 @@ class PolygonFit:
         ideal_max_m: Per edge, the largest horizontal distance of its points from the ideal edge's
             line [m], shape (k,) (how far the arm strayed from where it was asked to go).
         height_pp_m: Peak-to-peak of z over all points [m].
+        edge_height_pp_m: Peak-to-peak of z over the points away from the corners (those of the
+            line fits) [m]: the height along the edges, without what a stop and turn at a corner
+            does.
         pitch_pp_rad: Peak-to-peak of the pitch [rad] (NaN if no pitch was given).
         n_edge: Points used per edge, shape (k,).
         n: Number of points given.
@@ -211,6 +214,7 @@ class PolygonFit:
     straightness_max_m: np.ndarray
     ideal_max_m: np.ndarray
     height_pp_m: float
+    edge_height_pp_m: float
     pitch_pp_rad: float
     n_edge: np.ndarray
     n: int
@@ -221,7 +225,7 @@ class PolygonFit:
                 "straightness_rms_mm": (1e3 * self.straightness_rms_m).tolist(),
                 "straightness_max_mm": (1e3 * self.straightness_max_m).tolist(),
                 "ideal_max_mm": (1e3 * self.ideal_max_m).tolist(), "height_pp_mm": 1e3 * self.height_pp_m,
-                "pitch_pp_rad": self.pitch_pp_rad, "n_edge": self.n_edge.tolist(), "n": self.n}
+                "edge_height_pp_mm": 1e3 * self.edge_height_pp_m, "pitch_pp_rad": self.pitch_pp_rad, "n_edge": self.n_edge.tolist(), "n": self.n}
 
 
 def _pitch_pp(pitch, n: int) -> float:
@@ -324,7 +328,7 @@ def fit_polygon(p_world, corners_world, pitch=None, corner_radius_m: float = 0.0
     side = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
     z = p[:, 2]
     return PolygonFit(np.c_[corners, np.full(k, float(z.mean()))], side, rms, worst, ideal_worst,
-                      float(np.ptp(z)), _pitch_pp(pitch, p.shape[0]), counts, int(p.shape[0]))
+                      float(np.ptp(z)), float(np.ptp(z[~near_corner])), _pitch_pp(pitch, p.shape[0]), counts, int(p.shape[0]))
 
 
 def path_corners(path, start_world) -> np.ndarray:
