@@ -105,8 +105,8 @@ def run(dances=NAMES, profile: str = "hardware") -> dict:
 
 def _fmt(v) -> str:
     if isinstance(v, list):  # per edge: the range
-        return f"{min(v):.3g} … {max(v):.3g}"
-    return f"{v:.3g}"
+        return f"{min(v):.4g} … {max(v):.4g}"
+    return f"{v:.4g}"
 
 
 def _bounds(b) -> str:
