@@ -122,8 +122,9 @@ def assert_nod(rec, scale: float) -> None:
 
 def test_nod_on_the_ideal_profile_keeps_the_point_within_ten_times_tighter_targets(run):
     # The no-ramp prediction gives a largest offset of 0.038 mm, height p-p 0.018 mm and the pitch
-    # extremes to 4e-5 rad; measured on ideal 0.077 mm, 0.031 mm and 8e-4 rad. A tenth of the
-    # hardware targets (0.15 mm, 0.2 mm, 1e-3 rad) holds that with a margin of about 2.
+    # extremes to 4e-5 rad; measured on ideal 0.077 mm, 0.031 mm and 7.5e-4 rad (the 100 Hz
+    # simulator's command timing). A tenth of the hardware targets (0.15 mm, 0.2 mm, 1e-3 rad) holds
+    # with margins of 2, 6 and 1.3 (the run is deterministic: the same numbers on every run here).
     rec = run("nod", "ideal")
     assert_nod(rec, 0.1)
     # while the point stays put, the joints do not: shoulder, elbow and wrist all turn, the waist not
