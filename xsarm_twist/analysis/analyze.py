@@ -148,9 +148,27 @@ def replay_many(events, model: RobotModel, estimators, qdot_source: str = DEFAUL
     return {n: replay(events, model, n, qdot_source) for n in dict.fromkeys(estimators)}
 
 
+def estimator_overalls(path: str | Path, skip: str, qdot_source: str, robot: str = "px100",
+                       model: RobotModel | None = None) -> dict[str, dict]:
+    """Overall metrics of every estimator but ``skip`` on the recording at ``path``, read anew: what
+    :func:`estimator_overview` needs beyond the main series, computed where the recording's file is
+    all there is (a :class:`~xsarm_twist.analysis.report.ReportWorker` helper, while the demo's
+    process prints its table).
+
+    Returns:
+        ``{estimator: overall metrics}`` (plain data: it crosses a process boundary).
+    """
+    from xsarm_twist.analysis.recording import read_recording
+
+    model = model or px100_model()
+    rec = read_recording(path, robot=robot)
+    series = replay_many(events_from_recording(rec, model), model, [n for n in ESTIMATORS if n != skip], qdot_source)
+    return {n: summarize(s, list(rec.phases), rec.origin_ns)["overall"] for n, s in series.items()}
+
+
 def estimator_overview(rec, qdot_source: str, model: RobotModel | None = None, events=None,
-                       known: dict[str, TwistSeries] | None = None, baseline: dict | None = None
-                       ) -> tuple[dict, dict[str, TwistSeries]]:
+                       known: dict[str, TwistSeries] | None = None, baseline: dict | None = None,
+                       known_overalls: dict[str, dict] | None = None) -> tuple[dict, dict[str, TwistSeries]]:
     """Overall metrics of every estimator on the same messages.
 
     Args:
@@ -160,17 +178,24 @@ def estimator_overview(rec, qdot_source: str, model: RobotModel | None = None, e
         events: Pre-merged events (computed when None).
         known: Already replayed series by estimator name (reused, not recomputed).
         baseline: ``baseline_classroom`` of the summary, reported as ``classroom_timer``.
+        known_overalls: Overall metrics already computed by estimator name
+            (:func:`estimator_overalls`); their series are not replayed (and not returned).
 
     Returns:
         (block, series by estimator).
     """
     model = model or px100_model()
-    events = events if events is not None else events_from_recording(rec, model)
     out, series = {}, {}
-    todo = [n for n in ESTIMATORS if (known or {}).get(n) is None]
+    known, known_overalls = known or {}, known_overalls or {}
+    todo = [n for n in ESTIMATORS if known.get(n) is None and n not in known_overalls]
+    if todo:
+        events = events if events is not None else events_from_recording(rec, model)
     fresh = replay_many(events, model, todo, qdot_source) if todo else {}
     for name in ESTIMATORS:
-        s = (known or {}).get(name)
+        s = known.get(name)
+        if s is None and name in known_overalls:
+            out[name] = {**known_overalls[name], "description": ESTIMATOR_DESCRIPTIONS[name]}
+            continue
         if s is None:
             s = fresh[name]
         series[name] = s
@@ -232,7 +257,7 @@ def summarize_recording(rec, estimator: str = "log_midpoint", qdot_source: str =
 
 
 def complete_analysis(analysis: Analysis, static: dict | None = None, out_dir: str | Path | None = None,
-                      events=None) -> Analysis:
+                      events=None, overalls: dict[str, dict] | None = None) -> Analysis:
     """The rest of an :class:`Analysis`: what its summary lacks of the estimator overview, the q̇
     sources and the timing, and the recording-independent parts.
 
@@ -241,6 +266,7 @@ def complete_analysis(analysis: Analysis, static: dict | None = None, out_dir: s
         static: :func:`static_parts` already prepared (by a helper process); computed when None.
         out_dir: Folder for ``sweep.png`` when the static parts are computed here.
         events: Pre-merged events of the recording (computed when needed and None).
+        overalls: The other estimators' overall metrics, already computed (:func:`estimator_overalls`).
 
     Returns:
         A new Analysis with a new summary dict; the given one is left as it is.
@@ -249,14 +275,13 @@ def complete_analysis(analysis: Analysis, static: dict | None = None, out_dir: s
     summary = dict(analysis.summary)
     est = summary["estimator"]
     qsrc = summary.get("qdot_source", "positions")
-    if summary.get("estimators") is None or summary.get("qdot_sources") is None:
-        events = events if events is not None else events_from_recording(rec, model)
-        if summary.get("estimators") is None:
-            summary["estimators"], _ = estimator_overview(rec, qsrc, model, events, known={est: analysis.main},
-                                                          baseline=summary["baseline_classroom"])
-        if summary.get("qdot_sources") is None:
-            summary["qdot_sources"] = {"estimator": est,
-                                       **qdot_source_overview(rec, est, model, events, known_qdot_overalls(summary))}
+    if summary.get("estimators") is None:
+        summary["estimators"], _ = estimator_overview(rec, qsrc, model, events, known={est: analysis.main},
+                                                      baseline=summary["baseline_classroom"],
+                                                      known_overalls=overalls)
+    if summary.get("qdot_sources") is None:  # merges the events itself if it has to replay
+        summary["qdot_sources"] = {"estimator": est,
+                                   **qdot_source_overview(rec, est, model, events, known_qdot_overalls(summary))}
     if static is None:
         if out_dir is None:
             raise ValueError("complete_analysis: give out_dir (for sweep.png) or the prepared static parts")

@@ -479,6 +479,14 @@ def _warm() -> bool:
     return True
 
 
+def _warm_reader() -> bool:
+    """Import what reading a recording and replaying it needs (the background helper's next job)."""
+    import xsarm_twist.analysis.evaluate  # noqa: F401
+    import xsarm_twist.analysis.recording  # noqa: F401
+
+    return True
+
+
 def _draw(kind: str, args: tuple, kwargs: dict) -> str:
     """Draw one figure by name (runs in this process or in a :class:`ReportWorker`)."""
     from xsarm_twist.analysis import plots
@@ -513,6 +521,7 @@ class ReportWorker:
         self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
         self._pools = (self._drawing, self._background)
         self.static: Future = self._background.submit(static_parts, str(out_dir), model)
+        self._background.submit(_warm_reader)  # then ready for start_overalls the moment the run ends
         self._out_dir, self._model = out_dir, model
         self._warm = self._drawing.submit(_warm)  # starts the process and its imports now
         self._turn = 0
@@ -522,6 +531,19 @@ class ReportWorker:
         for a ``sweep`` other than the default)."""
         return _result(self.static if sweep is None else None,
                        lambda: static_parts(self._out_dir, self._model, sweep))
+
+    def start_overalls(self, path: str | Path, skip: str, qdot_source: str) -> Future:
+        """Start :func:`~xsarm_twist.analysis.analyze.estimator_overalls` on a finished recording in
+        the background helper (idle once the static parts are ready), while this process reads the
+        recording for its table; pass the future to :meth:`overalls`."""
+        from xsarm_twist.analysis.analyze import estimator_overalls
+
+        return self._background.submit(estimator_overalls, str(path), skip, qdot_source)
+
+    def overalls(self, fut: Future | None) -> dict | None:
+        """The result of :meth:`start_overalls`; None when the helper has not started it or failed
+        (then :func:`~xsarm_twist.analysis.analyze.complete_analysis` computes it)."""
+        return _result(fut, lambda: None)
 
     def draw(self, kind: str, *args, **kwargs) -> Future:
         """Submit one figure (a :mod:`~xsarm_twist.analysis.plots` function name and its arguments),

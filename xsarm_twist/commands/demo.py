@@ -234,6 +234,9 @@ def _run(args, progress, worker, checked=None) -> int:
     if facts["commander_state"] == "refused":
         print(f"xsarm-twist demo: the dance was refused: {facts['refusal']}", file=sys.stderr)
         return 1
+    # the other estimators' overview for the report, in a helper while this process makes the table
+    overalls = (worker.start_overalls(facts["mcap"], args.estimator, args.qdot_source)
+                if worker is not None and args.qdot_source in ("positions", "measured") else None)
     try:
         rec = read_recording(facts["mcap"])
         analysis = summarize_recording(rec, estimator=args.estimator, qdot_source=args.qdot_source,
@@ -267,7 +270,7 @@ def _run(args, progress, worker, checked=None) -> int:
             # the figures draw in the helpers while this process completes the analysis
             figures = start_figures(analysis, out, worker)
             full = complete_analysis(analysis, static=worker.static_parts() if worker is not None else None,
-                                     out_dir=out)
+                                     out_dir=out, overalls=worker.overalls(overalls) if worker is not None else None)
             report_path = write_report(full, out, figures=figures)
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
