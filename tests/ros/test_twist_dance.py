@@ -137,3 +137,25 @@ def test_nod_on_the_ideal_profile_keeps_the_point_within_ten_times_tighter_targe
 
 def test_nod_on_the_hardware_profile_keeps_the_point_still(run):
     assert_nod(run("nod", "hardware"), 1.0)
+
+
+def test_circle_prediction_is_what_the_simulated_arm_did(run):
+    """The pre-flight prediction (the resolved-rate law integrated through the servo model from the
+    arm's start, what the commander checked) against the recorded joint states of the hardware run:
+    every joint within 0.01 rad at every state (measured 0.0043 rad: the commander closes its loop
+    on the encoder-rounded positions read 5 ms late, the prediction on the model's own q), ten times
+    tighter than the commander's end-pose tolerance (0.1 rad)."""
+    from xsarm_twist.commands.demo import preflight
+
+    rec = run("circle", "hardware")
+    prediction = preflight(str(DANCES / "circle.yaml"), "hardware").verdict.prediction
+    model = px100_model()
+    t_start = next(ns for ns, name in rec.phases if name == "rise")  # the dance's first segment
+    js = rec.joint_states
+    idx = [list(js.names).index(n) for n in model.joint_names]
+    t = (js.stamps_ns - t_start) * 1e-9
+    during = (t >= 0.0) & (t <= prediction.t[-1])
+    assert during.sum() > 2000  # 100 Hz over the 21 s dance
+    predicted = np.stack([np.interp(t[during], prediction.t, prediction.q[:, j]) for j in range(model.n)], axis=1)
+    deviation = np.abs(js.position[during][:, idx] - predicted).max(axis=0)
+    assert np.all(deviation < 0.01), dict(zip(model.joint_names, deviation))
