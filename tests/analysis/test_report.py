@@ -175,6 +175,36 @@ def test_a_helper_closed_before_the_report_leaves_no_process(tmp_path):
     assert [p for p in procs if p.is_alive()] == []
 
 
+def test_the_cache_keeps_the_newest_entries_of_each_part(tmp_path, monkeypatch):
+    """Each code version writes new entries; only the CACHE_KEEP newest of a part stay (the others
+    parts' untouched, stray temporary files older than an hour removed)."""
+    import os
+    import time
+
+    from xsarm_twist.analysis import analyze as R
+
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    monkeypatch.setenv("XSARM_TWIST_CACHE", str(folder))
+    now = time.time()
+    old = [folder / f"part-{k:032x}.json" for k in range(6)]
+    for age, p in enumerate(reversed(old)):
+        p.write_text("{}")
+        os.utime(p, (now - 100 * (age + 1), now - 100 * (age + 1)))
+    other = folder / f"part-png-{7:032x}.png"
+    other.write_bytes(b"png")
+    os.utime(other, (now - 10_000, now - 10_000))
+    stray = folder / f".part-{1:032x}.json.123"
+    stray.write_text("{}")
+    os.utime(stray, (now - 7200, now - 7200))
+    assert R._cached("part", px100_model(), lambda: {"x": 1}) == {"x": 1}  # a new entry, then pruning
+    left = sorted(p.name for p in folder.glob("part-*.json"))
+    newest = R._cache_path("part", px100_model(), ".json").name
+    assert newest in left and len(left) == R.CACHE_KEEP
+    assert set(left) - {newest} == {p.name for p in old[-(R.CACHE_KEEP - 1):]}  # the most recent of the old
+    assert other.exists() and not stray.exists()
+
+
 def test_cached_parts_are_keyed_by_the_model_and_can_be_switched_off(tmp_path, monkeypatch):
     """J_s and the sweep are cached per model and code version: another model is another entry."""
     import dataclasses

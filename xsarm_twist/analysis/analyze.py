@@ -417,6 +417,7 @@ def static_parts(out_dir: str | Path, model: RobotModel | None = None, sweep: di
                 cpy = cached_png.with_name(f".{cached_png.name}.{os.getpid()}")
                 cpy.write_bytes(tmp.read_bytes())
                 os.replace(cpy, cached_png)
+                _prune_cache(cached_png)
             except OSError:
                 pass
     os.replace(tmp, final)
@@ -510,6 +511,30 @@ def _cached(name: str, model: RobotModel, compute):
             tmp = path.with_name(f".{path.name}.{os.getpid()}")
             tmp.write_text(json.dumps(value), encoding="utf-8")
             os.replace(tmp, path)
+            _prune_cache(path)
         except OSError:
             pass
     return value
+
+
+#: Entries kept per cached part: one per code version, so an old checkout's are still there.
+CACHE_KEEP = 4
+
+
+def _prune_cache(newest: Path, keep: int = CACHE_KEEP) -> None:
+    """Remove all but the ``keep`` most recent entries of the part ``newest`` belongs to (its name up
+    to the key), and stray temporary files of that part older than an hour: every code version
+    writes new entries, and the folder would otherwise only grow."""
+    import time
+
+    stem = newest.name.rsplit("-", 1)[0]  # "sweep-png-<key>.png" -> "sweep-png"
+    suffix = newest.suffix
+    entries = sorted((p for p in newest.parent.glob(f"{stem}-*{suffix}")
+                      if p.name.rsplit("-", 1)[0] == stem), key=lambda p: p.stat().st_mtime, reverse=True)
+    stale = entries[keep:]
+    stale += [p for p in newest.parent.glob(f".{stem}-*") if time.time() - p.stat().st_mtime > 3600]
+    for p in stale:
+        try:
+            p.unlink()
+        except OSError:
+            pass
