@@ -4,7 +4,10 @@
 any node, sets every node's ROS clock to it (the same override ``use_sim_time`` applies from
 ``/clock``, set directly so that no ``/clock`` callback runs per node and step), publishes
 ``/clock`` when a process outside this one subscribes to it, and runs callbacks in rounds until
-no node has work left for another before advancing again. Messages between nodes of one process
+no node has work left for another before advancing again. The rounds poll the nodes' timers and
+subscriptions directly, as the executor's wait would find them ready, without rebuilding a wait set
+per callback; the executor itself still waits every few steps, and every step while a request is
+pending, for what only it serves (services, clients, guard conditions, QoS events). Messages between nodes of one process
 are delivered by Fast DDS intra-process inside ``publish``, so each step's chain (arm → joint
 state → TF → monitor → recorder) completes within that step. Before the first step it waits, in
 wall time, for discovery and for transient-local history (``/tf_static``), so a run is
