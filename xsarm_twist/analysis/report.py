@@ -479,9 +479,12 @@ def _warm() -> bool:
     return True
 
 
-def _warm_reader() -> bool:
-    """Import what reading a recording and replaying it needs (the background helper's next job)."""
+def _warm_background() -> bool:
+    """Import what the background helper's jobs after the run need: reading and replaying the
+    recording (:func:`~xsarm_twist.analysis.analyze.estimator_overalls`) and drawing (matplotlib,
+    half a second, which static parts from the cache no longer import)."""
     import xsarm_twist.analysis.evaluate  # noqa: F401
+    import xsarm_twist.analysis.plots  # noqa: F401
     import xsarm_twist.analysis.recording  # noqa: F401
 
     return True
@@ -521,7 +524,7 @@ class ReportWorker:
         self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
         self._pools = (self._drawing, self._background)
         self.static: Future = self._background.submit(static_parts, str(out_dir), model)
-        self._background.submit(_warm_reader)  # then ready for start_overalls the moment the run ends
+        self._background.submit(_warm_background)  # ready for start_overalls and draw when the run ends
         self._out_dir, self._model = out_dir, model
         self._warm = self._drawing.submit(_warm)  # starts the process and its imports now
         self._turn = 0
