@@ -462,7 +462,8 @@ def _nearest_sweep(sweep: dict | None, rate_hz: float | None, est: str) -> dict 
 
 
 def _lower_priority() -> None:
-    """Initializer of the helper processes: run at a lower CPU priority than the nodes (POSIX nice 10)."""
+    """Initializer of the helper processes: run at a lower CPU priority than the nodes and the table
+    (POSIX nice 10)."""
     import os
 
     try:
@@ -500,15 +501,17 @@ def _draw(kind: str, args: tuple, kwargs: dict) -> str:
 class ReportWorker:
     """Two helper processes that prepare a report's recording-independent parts and draw figures.
 
-    Start it before a run. One process, at a lower CPU priority than the run's nodes (the
-    lock-stepped clock must not wait for a CPU it holds), prepares the parts that do not depend on
-    the recording (J_s in closed form, the sweep and its plot; cached after the first run); the
-    other, at normal priority, imports matplotlib and the analysis while the run goes, so that the
-    figures are drawn at once after it. Pass it to :func:`start_figures`, take the prepared parts
-    with :meth:`static_parts` for :func:`~xsarm_twist.analysis.analyze.complete_analysis` (which
-    computes the estimator overview in this process meanwhile), then :meth:`close` it. Uses the ``spawn``
-    start method: no state of a running ROS process is inherited. Work a helper has not started
-    when it is needed, or that fails there, is done in the calling process.
+    Start it before a run. Both processes run at a lower CPU priority than the run's nodes (the
+    lock-stepped clock must not wait for a CPU they hold, and after the run the table comes first;
+    then this process only waits, so they have the CPUs to themselves). One prepares the parts that
+    do not depend on the recording (J_s in closed form, the sweep and its plot; cached after the
+    first run) and then imports the reader and matplotlib; the other imports matplotlib and the
+    analysis while the run goes. When the run ends, :meth:`start_overalls` replays the other
+    estimators from the recording in the first while this process makes the table; then
+    :func:`start_figures` has both draw, :meth:`static_parts` and :meth:`overalls` hand their
+    results to :func:`~xsarm_twist.analysis.analyze.complete_analysis`, and :meth:`close` ends
+    them. Uses the ``spawn`` start method: no state of a running ROS process is inherited. Work a
+    helper has not started when it is needed, or that fails there, is done in the calling process.
 
     Args:
         out_dir: Folder of the report.
@@ -521,7 +524,7 @@ class ReportWorker:
 
         ctx = multiprocessing.get_context("spawn")
         self._background = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_lower_priority)
-        self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_lower_priority)
         self._pools = (self._drawing, self._background)
         self.static: Future = self._background.submit(static_parts, str(out_dir), model)
         self._background.submit(_warm_background)  # ready for start_overalls and draw when the run ends
