@@ -70,6 +70,18 @@ def report_for_browser(demo_run: Path, out: Path) -> Path:
     return write_report(complete_analysis(analysis, out_dir=out), out)
 
 
+def find_browser(names: tuple[str, ...], package: str) -> str:
+    """The first of ``names`` on PATH; the test is skipped, naming the Debian package, if none is."""
+    import pytest
+
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip(f"no {names[0]} binary on PATH (looked for {', '.join(names)}); "
+                f"Debian: apt-get install -y {package} (.ci/run does)")
+
+
 def fresh_profile(prefix: str) -> Path:
     """An empty browser profile directory under the system temp dir (removed by :func:`stop_browser`)."""
     return Path(tempfile.mkdtemp(prefix=prefix))

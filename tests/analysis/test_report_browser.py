@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import base64
 import json
-import shutil
 import subprocess
 import time
 import urllib.request
@@ -31,6 +30,7 @@ from tests.analysis.report_browser_checks import (
     PAGE_SIZE_JS,
     WIDTH,
     ReportInBrowser,
+    find_browser,
     fresh_profile,
     stop_browser,
 )
@@ -41,12 +41,7 @@ BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stab
 
 
 def _browser() -> str:
-    for name in BROWSERS:
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.skip(f"no Chromium binary on PATH (looked for {', '.join(BROWSERS)}); "
-                "Debian: apt-get install -y chromium (.ci/run does)")
+    return find_browser(BROWSERS, "chromium")
 
 
 class DevTools:

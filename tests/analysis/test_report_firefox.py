@@ -23,7 +23,6 @@ from __future__ import annotations
 import base64
 import json
 import os
-import shutil
 import subprocess
 import time
 
@@ -34,6 +33,7 @@ from tests.analysis.report_browser_checks import (
     HEIGHT,
     WIDTH,
     ReportInBrowser,
+    find_browser,
     fresh_profile,
     stop_browser,
 )
@@ -80,12 +80,7 @@ USER_JS = "\n".join(f'user_pref("{k}", {json.dumps(v)});' for k, v in {
 
 
 def _firefox() -> str:
-    for name in BROWSERS:
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.skip(f"no Firefox binary on PATH (looked for {', '.join(BROWSERS)}); "
-                "Debian: apt-get install -y firefox-esr (.ci/run does)")
+    return find_browser(BROWSERS, "firefox-esr")
 
 
 class BiDi:

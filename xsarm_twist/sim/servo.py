@@ -139,6 +139,17 @@ __all__ = [
 ]
 
 
+
+def _time_step(dt) -> float:
+    """``dt`` as a float [s]; ValueError unless a finite number >= 0."""
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a number, got {dt!r}") from None
+    if not (math.isfinite(dt) and dt >= 0.0):
+        raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+    return dt
+
 class ServoBank:
     """The servos of one arm, stepped in model time.
 
@@ -589,12 +600,7 @@ class ServoBank:
         Raises:
             ValueError: negative or non-finite dt.
         """
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            raise ValueError(f"dt must be a number, got {dt!r}") from None
-        if not (math.isfinite(dt) and dt >= 0.0):
-            raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+        dt = _time_step(dt)
         t_a = self._time
         y = dt - self._time_c
         t_b = t_a + y
@@ -623,12 +629,7 @@ class ServoBank:
         """
         if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
             raise ValueError(f"count must be an int >= 0, got {count!r}")
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            raise ValueError(f"dt must be a number, got {dt!r}") from None
-        if not (math.isfinite(dt) and dt >= 0.0):
-            raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+        dt = _time_step(dt)
         times = np.empty(int(count))
         events: list[StopEvent] = []
         advance, joints = self._engine.advance, self._joints
