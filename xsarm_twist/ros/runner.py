@@ -104,6 +104,8 @@ class Runner:
         self._unmatched = False
         self._feeds: dict = {}
         self._published: set[str] = set()  # topics runner nodes published to since the last poll round
+        self._always_polled: set[str] = set()  # topics of publishers that could not be watched
+        self._unwatchable: set[int] = set()
         self._given_up: set[int] = set()  # service requests that no longer hold the clock
         self._steps = 0
 
@@ -276,7 +278,8 @@ class Runner:
                         round_ran += 1
                         more = more or feeds
                 for sub in node.subscriptions:
-                    if not first and sub not in again and sub.topic_name not in published:
+                    if (not first and sub not in again and sub.topic_name not in published
+                            and sub.topic_name not in self._always_polled):
                         continue
                     if _take_and_call(sub):
                         again.add(sub)
@@ -294,7 +297,7 @@ class Runner:
         """Note the topic of every publication by a runner node (for :meth:`_poll_rounds`)."""
         for node in self.nodes:
             for pub in node.publishers:
-                if getattr(pub, "_xsarm_watched", False):
+                if getattr(pub, "_xsarm_watched", False) or id(pub) in self._unwatchable:
                     continue
                 original = pub.publish
                 topic = pub.topic_name
@@ -303,8 +306,12 @@ class Runner:
                     self._published.add(_topic)
                     return _original(msg)
 
-                pub.publish = publish
-                pub._xsarm_watched = True
+                try:
+                    pub.publish = publish
+                    pub._xsarm_watched = True
+                except AttributeError:  # a Publisher class without instance attributes (slots)
+                    self._unwatchable.add(id(pub))
+                    self._always_polled.add(topic)  # its subscribers are polled in every round
 
     def _pending_requests(self) -> bool:
         return any(not f.done() and id(f) not in self._given_up
