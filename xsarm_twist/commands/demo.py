@@ -144,6 +144,23 @@ def format_twist_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def format_filter_flags(flags: dict[str, int]) -> str:
+    """How often the safety filter changed a command, rule by rule, in words.
+
+    Example:
+        >>> format_filter_flags({"limit": 15})
+        '15 commands slowed or stopped near a joint limit (limit)'
+        >>> format_filter_flags({})
+        'no interventions'
+    """
+    from xsarm_twist.core.safety import RULE_EFFECTS
+
+    if not flags:
+        return "no interventions"
+    return "; ".join(f"{n} command{'s' if n != 1 else ''} {RULE_EFFECTS.get(rule, 'changed')} ({rule})"
+                     for rule, n in flags.items())
+
+
 def run(args) -> int:
     from xsarm_twist.ros.launch import local_dds_for_demo
 
@@ -254,8 +271,7 @@ def _run(args, progress, worker, checked=None) -> int:
         if twist:
             print("\n" + twist)
         print(f"\nrun: {facts['wall_s']:.2f} s wall, commander {facts['commander_state']}, "
-              f"{facts['live_comparisons']} live comparisons; safety filter: "
-              f"{facts['filter_flags'] or 'no interventions'}")
+              f"{facts['live_comparisons']} live comparisons; safety filter: {format_filter_flags(facts['filter_flags'])}")
         if facts["stop_events"]:
             print(f"mechanical stops hit: {facts['stop_events']}")
         sys.stdout.flush()

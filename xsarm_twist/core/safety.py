@@ -85,6 +85,16 @@ LIMIT = "limit"
 SINGULAR = "singular"
 ACCEL = "accel"
 
+#: What each rule does to a command, in a few words (for reports of how often it did).
+RULE_EFFECTS = {
+    NONFINITE: "zeroed for non-finite input",
+    STALE: "zeroed for a stale joint state",
+    CLAMPED: "clamped to the velocity limit",
+    LIMIT: "slowed or stopped near a joint limit",
+    SINGULAR: "slowed near the straight-arm singularity",
+    ACCEL: "rate-limited in acceleration",
+}
+
 
 def _array(value: Any, name: str, n: int | None = None) -> np.ndarray:
     arr = np.array(value, dtype=float)
