@@ -435,7 +435,9 @@ CACHE_ENV = "XSARM_TWIST_CACHE"
 """Environment variable: the folder for cached report parts; ``off`` disables the cache."""
 
 
-def _cache_dir() -> Path | None:
+def cache_dir() -> Path | None:
+    """The folder of cached report parts (:data:`CACHE_ENV`, else ``$XDG_CACHE_HOME/xsarm_twist`` or
+    ``~/.cache/xsarm_twist``); None when the cache is off."""
     import os
 
     where = os.environ.get(CACHE_ENV, "")
@@ -484,7 +486,7 @@ def _has_dist(name: str) -> bool:
 
 
 def _cache_path(name: str, model: RobotModel, suffix: str) -> Path | None:
-    folder = _cache_dir()
+    folder = cache_dir()
     return None if folder is None else folder / f"{name}-{_cache_key(name, model)}{suffix}"
 
 
@@ -497,7 +499,7 @@ def _cached(name: str, model: RobotModel, compute):
     import json
     import os
 
-    folder = _cache_dir()
+    folder = cache_dir()
     path = _cache_path(name, model, ".json")
     if path is not None and path.is_file():
         try:

@@ -424,9 +424,9 @@ def _template():
     """The report's template, its compiled form kept in the report cache (a tenth of a second saved per
     report; jinja2 keys it by the template's source, so an edited template is compiled anew)."""
     if _ENV.bytecode_cache is None:
-        from xsarm_twist.analysis.analyze import _cache_dir
+        from xsarm_twist.analysis.analyze import cache_dir
 
-        folder = _cache_dir()
+        folder = cache_dir()
         if folder is not None:
             try:
                 (folder / "jinja").mkdir(parents=True, exist_ok=True)

@@ -116,7 +116,7 @@ class DanceCommanderNode(Node):
         # a pre-flight verdict of this very dance (xsarm-twist demo's): taken instead of a second
         # prediction when the arm's first joint state, servo ramp, margin and compensation are the
         # ones it was computed with (CheckedStart.applies_to), else the node computes its own
-        self._checked = checked if checked is not None and checked.dance is dance else None
+        self._checked, self._given_dance = checked, dance
         self.robot = declare(self, "robot_name", "px100")
         self.group = declare(self, "group", "arm")
         self.dance_file = declare(self, "dance_file", "") or (
@@ -461,7 +461,7 @@ class DanceCommanderNode(Node):
             return
         try:
             checked = self._checked
-            if checked is not None and checked.applies_to(checked.dance, self.model, self._q, servo=self.servo,
+            if checked is not None and checked.applies_to(self._given_dance, self.model, self._q, servo=self.servo,
                                                           margin=self.margin, compensate_servo=self.compensate_servo):
                 verdict = checked.verdict  # the same computation, already done
                 self.get_logger().info("pre-flight verdict taken: the arm's start, servo ramp and margin are "
