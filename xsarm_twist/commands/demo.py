@@ -4,9 +4,10 @@ Starts, in one process over real ROS 2: the arm simulator (xs_sdk contract), the
 publisher (robot_state_publisher contract), the twist monitor, the dance commander and the MCAP
 recorder; plays the dance with a live progress line; then re-evaluates the recording with the
 monitor's estimator and with classroom_timer (the handout's node: a 10 Hz timer, fixed 0.1 s)
-and prints both, phase by phase, the table first. DIR becomes a rosbag2 bag folder (run.mcap
-and metadata.yaml: ros2 bag info/play DIR opens it) and gets summary.json and report.html with
-its PNGs (twist, error, contributions, manipulability, sweep).
+and prints both, phase by phase, the table first (for a dance with twist segments also their path
+error). DIR becomes a rosbag2 bag folder (run.mcap and metadata.yaml: ros2 bag info/play DIR opens
+it) and gets summary.json and report.html with its PNGs (twist, error, contributions,
+manipulability, sweep; with twist segments also twist_path and twist_velocity).
 """
 
 from __future__ import annotations
