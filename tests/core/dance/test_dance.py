@@ -529,7 +529,7 @@ def planar_heights(q: np.ndarray) -> np.ndarray:
 
 
 def test_planar_height_oracle_matches_the_documented_sleep_pose():
-    assert planar_heights(SLEEP)[2] == pytest.approx(0.0868, abs=1e-4)  # px100-facts.md
+    assert planar_heights(SLEEP)[2] == pytest.approx(0.0868, abs=1e-4)  # the sleep pose: gripper 0.087 m above base_link (dance headers)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
