@@ -38,7 +38,7 @@ from xsarm_twist.resources import data_path
 MODEL = px100_model()
 NAMES = list(MODEL.joint_names)
 LOWER, UPPER, VMAX = np.asarray(MODEL.lower), np.asarray(MODEL.upper), np.asarray(MODEL.velocity_limits)
-SHIPPED = ("handout", "wave", "figure_eight", "circle")
+SHIPPED = sorted(p.stem for p in data_path("dances").glob("*.yaml"))  # every shipped dance, twist dances too
 
 
 def assert_same_prediction(new, old) -> None:
