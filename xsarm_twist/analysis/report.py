@@ -473,20 +473,11 @@ def _lower_priority() -> None:
 
 
 def _warm() -> bool:
-    """Import what the figures and the estimator overview need (run in a fresh helper process)."""
-    import xsarm_twist.analysis.analyze  # noqa: F401
+    """Import what a helper's jobs after the run need (run in a fresh helper process, during the
+    run): the analysis, with the recording reader and the replay (for
+    :func:`~xsarm_twist.analysis.analyze.estimator_overalls`), and the figures' matplotlib."""
+    import xsarm_twist.analysis.analyze  # noqa: F401  (imports evaluate and recording)
     import xsarm_twist.analysis.plots  # noqa: F401
-
-    return True
-
-
-def _warm_background() -> bool:
-    """Import what the background helper's jobs after the run need: reading and replaying the
-    recording (:func:`~xsarm_twist.analysis.analyze.estimator_overalls`) and drawing (matplotlib,
-    half a second, which static parts from the cache no longer import)."""
-    import xsarm_twist.analysis.evaluate  # noqa: F401
-    import xsarm_twist.analysis.plots  # noqa: F401
-    import xsarm_twist.analysis.recording  # noqa: F401
 
     return True
 
@@ -527,7 +518,7 @@ class ReportWorker:
         self._drawing = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_lower_priority)
         self._pools = (self._drawing, self._background)
         self.static: Future = self._background.submit(static_parts, str(out_dir), model)
-        self._background.submit(_warm_background)  # ready for start_overalls and draw when the run ends
+        self._background.submit(_warm)  # then ready for start_overalls and draw when the run ends
         self._out_dir, self._model = out_dir, model
         self._warm = self._drawing.submit(_warm)  # starts the process and its imports now
         self._turn = 0
