@@ -42,28 +42,34 @@ help:
 
 $(STAMP)/venv:
 	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found. The ROS 2 wheels need CPython 3.11: install python3.11 (Debian 12: apt-get install -y python3.11 python3.11-venv) or run make PYTHON=/path/to/python3.11"; exit 1; }
-	@echo "[1/4] creating $(VENV) with $$($(PYTHON) --version)"
+	@echo "[1/5] creating $(VENV) with $$($(PYTHON) --version)"
 	@$(PYTHON) -m venv $(VENV) || { echo "error: venv creation failed; on Debian install it with: apt-get install -y python3.11-venv"; exit 1; }
 	@mkdir -p $(STAMP) && touch $@
 
 $(STAMP)/reqs: $(STAMP)/venv $(REQS)
-	@echo "[2/4] installing pinned dependencies (ROS 2 wheels, numpy, test oracles) - first time takes a few minutes"
+	@echo "[2/5] installing pinned dependencies (ROS 2 wheels, numpy, test oracles) - first time takes a few minutes"
 	@$(PY) -m pip install -q -r requirements/ros.txt -r requirements/runtime.txt -r requirements/test.txt 2>&1 | grep -v "^WARNING: Location" || true
 	@$(PY) -c "import rclpy, numpy, yaml, mcap, pinocchio" || { echo "error: dependency install failed (see pip output above)"; exit 1; }
 	@touch $@
 
 $(STAMP)/interfaces: $(STAMP)/reqs tools/build_interfaces.py $(shell find interfaces -type f)
-	@echo "[3/4] message packages: tf2_msgs, interbotix_xs_msgs"
+	@echo "[3/5] message packages: tf2_msgs, interbotix_xs_msgs"
 	@$(PY) tools/build_interfaces.py
 	@touch $@
 
+# The embedded tf2_ros/tf2_py (compat/tf2_ros), only where no real tf2_ros imports (docs/environment.md).
+$(STAMP)/tf2_ros: $(STAMP)/interfaces tools/install_tf2_ros.py $(shell find compat -type f -not -path '*/__pycache__/*' -not -path '*/build/*' -not -path '*.egg-info*')
+	@echo "[4/5] tf2_ros: the real one if importable, else the embedded one"
+	@$(PY) tools/install_tf2_ros.py
+	@touch $@
+
 $(STAMP)/package: $(STAMP)/interfaces setup.py setup.cfg package.xml
-	@echo "[4/4] installing xsarm_twist (editable)"
+	@echo "[5/5] installing xsarm_twist (editable)"
 	@$(PY) -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | grep -v "^WARNING: Location" || true
 	@cd /tmp && $(abspath $(PY)) -c "import xsarm_twist" || { echo "error: editable install of xsarm_twist failed (see pip output above)"; exit 1; }
 	@touch $@
 
-env: $(STAMP)/package
+env: $(STAMP)/tf2_ros $(STAMP)/package
 	@echo "environment ready: $(VENV) (ROS_DOMAIN_ID=$(ROS_DOMAIN_ID), discovery $(ROS_AUTOMATIC_DISCOVERY_RANGE))"
 
 demo: env
@@ -89,7 +95,7 @@ bench: env
 	@$(PY) bench/run.py $(if $(UPDATE_README),--update-readme) $(if $(ONLY),--only $(ONLY))
 
 lint: env
-	@$(VENV)/bin/ruff check xsarm_twist tests bench tools
+	@$(VENV)/bin/ruff check xsarm_twist tests bench tools compat
 	@$(PY) -m pytest -q tests/test_py310_syntax.py
 
 clean:

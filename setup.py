@@ -14,7 +14,7 @@ def share(folder: str, pattern: str = "*"):
 setup(
     name=package_name,
     version="0.1.0",
-    packages=find_packages(exclude=["tests", "tests.*", "bench", "bench.*", "tools"]),
+    packages=find_packages(exclude=["tests", "tests.*", "bench", "bench.*", "tools", "compat", "compat.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),

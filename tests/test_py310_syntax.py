@@ -35,7 +35,7 @@ def test_every_source_file_compiles_with_python_3_10(tmp_path):
     py310 = find_python310()
     if py310 is None:
         pytest.skip("no Python 3.10 interpreter on this machine")
-    files = [str(p) for d in ("xsarm_twist", "tests", "bench", "tools", "launch") for p in (ROOT / d).rglob("*.py")]
+    files = [str(p) for d in ("xsarm_twist", "tests", "bench", "tools", "launch", "compat") for p in (ROOT / d).rglob("*.py")]
     files.append(str(ROOT / "setup.py"))
     code = (
         "import sys, py_compile\n"
