@@ -73,8 +73,8 @@ def test_a_distribution_of_its_own_that_colcon_and_the_main_package_ignore():
     assert (COMPAT / "COLCON_IGNORE").is_file()
     # the main package's setup.py finds neither tf2_ros nor tf2_py
     out = run(
-        "import os, setuptools, distutils.core as d; os.chdir(%r); "
-        "dist = d.run_setup('setup.py', stop_after='init'); print(' '.join(dist.packages))" % str(ROOT))
+        f"import os, setuptools, distutils.core as d; os.chdir({str(ROOT)!r}); "
+        "dist = d.run_setup('setup.py', stop_after='init'); print(' '.join(dist.packages))")
     assert out.returncode == 0, out.stderr
     packages = out.stdout.split()
     assert "xsarm_twist" in packages

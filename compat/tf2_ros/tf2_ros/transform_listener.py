@@ -4,7 +4,7 @@ Subscriptions as tf2_ros makes them: ``/tf`` reliable, volatile, keep-last 100; 
 reliable, transient-local (so a late joiner receives what static broadcasters latched), keep-last
 100; both in a reentrant callback group of their own, so a callback waiting on the buffer does not
 block them under a multi-threaded executor. ``spin_thread=True`` spins the node in a thread of its own
-with a single-threaded executor (stopped when the listener is deleted).
+with a single-threaded executor in the node's context (stopped when the listener is deleted).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class TransformListener:
         self.tf_static_sub = node.create_subscription(
             TFMessage, tf_static_topic, self.static_callback, static_qos, callback_group=self.group)
         if spin_thread:
-            self.executor = SingleThreadedExecutor()
+            self.executor = SingleThreadedExecutor(context=node.context)
 
             def run() -> None:
                 self.executor.add_node(self.node)
