@@ -243,15 +243,16 @@ def test_lookup_transform_full_through_a_fixed_frame():
 def test_can_transform_returns_false_with_tf2s_reason_and_never_raises():
     b = chain_buffer()
     b.set_transform(transform("elsewhere", "island", 2.0), "test")
-    assert b.can_transform("world", "b", at(2.0)) is True
-    assert b.can_transform("world", "nope", Time()) is False
-    assert b.can_transform("world", "b", at(99.0)) is False
-    assert b.can_transform("world", "island", Time()) is False
-    assert b.can_transform("", "b", Time()) is False
+    assert b.can_transform("world", "b", at(2.0)) == 1
+    assert b.can_transform("world", "nope", Time()) == 0
+    assert b.can_transform("world", "b", at(99.0)) == 0
+    assert b.can_transform("world", "island", Time()) == 0
+    assert b.can_transform("", "b", Time()) == 0
+    assert type(b.can_transform("world", "b", at(2.0))) is int  # 1 or 0, as the real bindings return
     assert b.can_transform("world", "nope", Time(), return_debug_tuple=True) == (
-        False, 'Invalid frame ID "nope" passed to canTransform argument source_frame - frame does not exist')
+        0, 'Invalid frame ID "nope" passed to canTransform argument source_frame - frame does not exist')
     assert b.can_transform("/world", "b", Time(), return_debug_tuple=True) == (
-        False, "Invalid frame ID \"/world\" passed to canTransform argument target_frame - in tf2 frame_ids "
+        0, "Invalid frame ID \"/world\" passed to canTransform argument target_frame - in tf2 frame_ids "
         "cannot start with a '/'")
 
 

@@ -547,34 +547,34 @@ class BufferCore:
                                          time_point_ns(source_time), fixed_frame)
         return self._message(target_frame, source_frame, transform, t)
 
-    def _can(self, target: int, source: int, t: int) -> tuple[bool, str]:
+    def _can(self, target: int, source: int, t: int) -> tuple[int, str]:
         if target == 0 or source == 0:
-            return False, "Source or target frame is not yet defined"
+            return 0, "Source or target frame is not yet defined"
         if target == source:
-            return True, ""
+            return 1, ""
         code, msg = self._walk(_CanAccum, t, target, source)
-        return code == NO_ERROR, ("" if code == NO_ERROR else msg)
+        return (1, "") if code == NO_ERROR else (0, msg)
 
-    def can_transform_core(self, target_frame, source_frame, time) -> tuple[bool, str]:
-        """(possible, tf2's reason if not): whether ``lookup_transform_core`` would succeed. Never raises
-        for a frame or time problem."""
+    def can_transform_core(self, target_frame, source_frame, time) -> tuple[int, str]:
+        """(1 if possible else 0, tf2's reason if not): whether ``lookup_transform_core`` would succeed.
+        Never raises for a frame or time problem. An int, not a bool, as the real bindings return."""
         target_frame = _frame_string(target_frame, "target_frame")
         source_frame = _frame_string(source_frame, "source_frame")
         t = time_point_ns(time)
         if target_frame == source_frame:
-            return True, ""
+            return 1, ""
         with self._lock:
             target, msg = self._validate_for_message("canTransform argument target_frame", target_frame)
             if target == 0:
-                return False, msg
+                return 0, msg
             source, msg = self._validate_for_message("canTransform argument source_frame", source_frame)
             if source == 0:
-                return False, msg
+                return 0, msg
             return self._can(target, source, t)
 
     def can_transform_full_core(self, target_frame, target_time, source_frame, source_time,
-                                fixed_frame) -> tuple[bool, str]:
-        """(possible, reason): whether ``lookup_transform_full_core`` would succeed."""
+                                fixed_frame) -> tuple[int, str]:
+        """(1 or 0, reason): whether ``lookup_transform_full_core`` would succeed."""
         target_frame = _frame_string(target_frame, "target_frame")
         source_frame = _frame_string(source_frame, "source_frame")
         fixed_frame = _frame_string(fixed_frame, "fixed_frame")
@@ -586,12 +586,12 @@ class BufferCore:
                                ("fixed_frame", fixed_frame)):
                 n, msg = self._validate_for_message(f"canTransform argument {what}", name)
                 if n == 0:
-                    return False, msg
+                    return 0, msg
                 ids.append(n)
             target, source, fixed = ids
             ok, msg = self._can(target, fixed, target_t)
             if not ok:
-                return False, msg
+                return 0, msg
             return self._can(fixed, source, source_t)
 
     def get_latest_common_time(self, target_frame, source_frame):

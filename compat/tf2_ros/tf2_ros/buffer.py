@@ -136,8 +136,9 @@ class Buffer(tf2.BufferCore, BufferInterface):
 
     def can_transform(self, target_frame: str, source_frame: str, time, timeout: Duration = NO_WAIT,
                       return_debug_tuple: bool = False):
-        """Whether the transform is available (after waiting up to ``timeout``); never raises for a
-        missing frame or time. With ``return_debug_tuple``: (available, tf2's reason)."""
+        """Whether the transform is available (after waiting up to ``timeout``): 1 or 0, an int as in
+        tf2_ros; never raises for a missing frame or time. With ``return_debug_tuple``: (1 or 0, tf2's
+        reason)."""
         self._wait(timeout, lambda: self.can_transform_core(target_frame, source_frame, time)[0])
         result = self.can_transform_core(target_frame, source_frame, time)
         return result if return_debug_tuple else result[0]

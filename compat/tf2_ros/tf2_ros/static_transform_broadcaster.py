@@ -2,8 +2,9 @@
 
 The publisher is transient-local with depth 1, so only the last message is kept for a subscriber
 that joins later: each ``sendTransform`` therefore publishes every static transform this
-broadcaster has sent so far, one per child frame. A transform for a child frame already sent
-replaces the earlier one (as the C++ broadcaster does; see docs/environment.md).
+broadcaster has sent so far, one per child frame. As in tf2_ros's Python broadcaster (Jazzy and
+newer), the first transform sent for a child frame is the one kept: a later one for the same child
+is not published (the C++ broadcaster replaces it instead; docs/environment.md).
 """
 
 from __future__ import annotations
@@ -29,15 +30,13 @@ class StaticTransformBroadcaster:
             qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
         self.pub_tf = node.create_publisher(TFMessage, "/tf_static", qos)
         self.net_message = TFMessage()
-        self._child_frame_ids: dict[str, int] = {}
+        self._child_frame_ids: set[str] = set()
 
     def sendTransform(self, transform) -> None:  # noqa: N802 - tf2_ros's name
-        """Add one transform or a list of them to the latched set and publish the whole set."""
+        """Add one transform or a list of them (children not sent before) to the latched set and publish
+        the whole set."""
         for t in _as_list(transform):
-            i = self._child_frame_ids.get(t.child_frame_id)
-            if i is None:
-                self._child_frame_ids[t.child_frame_id] = len(self.net_message.transforms)
+            if t.child_frame_id not in self._child_frame_ids:
+                self._child_frame_ids.add(t.child_frame_id)
                 self.net_message.transforms.append(t)
-            else:
-                self.net_message.transforms[i] = t
         self.pub_tf.publish(self.net_message)
