@@ -96,6 +96,115 @@ def lookups(mcap_path: str, out_path: str) -> int:
     return 0
 
 
+def random_lookups(seed: int, steps: int, out_path: str) -> int:
+    """The same comparison on a synthetic, seeded stream built to reach every branch of tf2: random
+    trees with re-parenting and loops, statics, stamps out of order, duplicates, data older than the
+    cache, scaled, negated, zero and NaN inputs, clear(), and lookups at every kind of time."""
+    import random
+
+    import tf2_ros
+    from geometry_msgs.msg import TransformStamped
+    from rclpy.duration import Duration
+    from rclpy.time import Time
+    from tf2_ros.buffer import Buffer
+
+    rng = random.Random(seed)
+    buffer = Buffer(cache_time=Duration(seconds=2))
+    frames = ["world"] + [f"f{i}" for i in range(7)]
+    stamps: list[int] = [1_000_000_000]
+    results = []
+
+    def unit_quaternion():
+        q = [rng.gauss(0, 1) for _ in range(4)]
+        n = math.sqrt(sum(c * c for c in q))
+        q = [c / n for c in q]
+        r = rng.random()
+        if r < 0.05:
+            q = [0.0, 0.0, 0.0, 0.0]
+        elif r < 0.15:
+            q = [c * 1.003 for c in q]
+        elif r < 0.2:
+            q = [0.0, 0.0, 0.0, rng.choice([1.0, -1.0])]
+        return q
+
+    def when() -> int:
+        r = rng.random()
+        base = rng.choice(stamps)
+        if r < 0.15:
+            return 0
+        if r < 0.45:
+            return base
+        if r < 0.8:
+            return max(1, base + rng.randint(-300_000_000, 300_000_000))
+        return max(1, base + rng.choice([-1, 1]) * rng.randint(1_000_000_000, 4_000_000_000))
+
+    for step in range(steps):
+        op = rng.random()
+        if op < 0.75:
+            child = rng.choice(frames[1:])
+            i = frames.index(child)
+            parent = rng.choice(frames[:i]) if rng.random() < 0.97 else rng.choice(frames)
+            r = rng.random()
+            if r < 0.7:
+                t = stamps[-1] + rng.randint(10_000_000, 120_000_000)
+            elif r < 0.85:
+                t = max(1, stamps[-1] - rng.randint(0, 300_000_000))
+            elif r < 0.95:
+                t = rng.choice(stamps)
+            else:
+                t = max(1, stamps[-1] - rng.randint(2_000_000_000, 5_000_000_000))
+            stamps.append(max(stamps[-1], t))
+            m = TransformStamped()
+            m.header.frame_id = parent if rng.random() < 0.95 else "/" + parent
+            m.child_frame_id = child
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 1_000_000_000)
+            xyz = [rng.uniform(-1, 1) for _ in range(3)]
+            if rng.random() < 0.02:
+                xyz[0] = math.nan
+            m.transform.translation.x, m.transform.translation.y, m.transform.translation.z = xyz
+            q = unit_quaternion()
+            m.transform.rotation.x, m.transform.rotation.y, m.transform.rotation.z, m.transform.rotation.w = q
+            if rng.random() < 0.08:
+                buffer.set_transform_static(m, "fuzz")
+            else:
+                buffer.set_transform(m, "fuzz")
+        elif op < 0.77:
+            buffer.clear()
+        for _ in range(6):
+            target, source = rng.choice(frames + ["ghost"]), rng.choice(frames)
+            t1, t2 = when(), when()
+            key = f"{step} {target}<-{source} @{t1}"
+            results.append([key, answer(lambda a=target, b=source, n=t1: buffer.lookup_transform(
+                a, b, Time(nanoseconds=n)))])
+            results.append([key + " can", answer(lambda a=target, b=source, n=t1: buffer.can_transform(
+                a, b, Time(nanoseconds=n)))])
+            fixed = rng.choice(frames)
+            results.append([key + f" full @{t2} via {fixed}", answer(
+                lambda a=target, b=source, n=t1, m=t2, f=fixed: buffer.lookup_transform_full(
+                    a, Time(nanoseconds=n), b, Time(nanoseconds=m), f))])
+            results.append([key + " latest", answer(lambda a=target, b=source: _time_answer(
+                buffer.get_latest_common_time(a, b)))])
+        if step % 25 == 0:
+            results.append([f"{step} yaml", {"text": buffer.all_frames_as_yaml()}])
+            results.append([f"{step} string", {"text": buffer.all_frames_as_string()}])
+    with open(out_path, "w") as f:
+        json.dump({"tf2_ros": tf2_ros.__file__, "tf_messages": steps, "frames": frames, "results": results}, f)
+    print(f"{len(results)} answers after {steps} random steps, tf2_ros from {tf2_ros.__file__}")
+    return 0
+
+
+class _TimeValue:
+    def __init__(self, t):
+        self.header = type("H", (), {"stamp": t.to_msg(), "frame_id": "", })()
+        self.child_frame_id = ""
+        self.transform = type("T", (), {"translation": type("V", (), {"x": 0.0, "y": 0.0, "z": 0.0})(),
+                                        "rotation": type("Q", (), {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0})()})()
+
+
+def _time_answer(t):
+    return _TimeValue(t)
+
+
 def same_pose(a: dict, b: dict, atol: float) -> tuple[bool, float]:
     dt = max(abs(x - y) for x, y in zip(a["t"], b["t"]))
     dot = sum(x * y for x, y in zip(a["q"], b["q"]))
@@ -112,7 +221,7 @@ def compare(a_path: str, b_path: str, atol: float) -> int:
     if [k for k, _ in a["results"]] != [k for k, _ in b["results"]]:
         print("the two runs asked different questions (different recordings?)")
         return 2
-    counts = {"same transform": 0, "same error": 0, "same bool": 0, "different": 0}
+    counts = {"same transform": 0, "same error": 0, "same bool": 0, "same text": 0, "different": 0}
     worst = 0.0
     shown = 0
     for (key, x), (_, y) in zip(a["results"], b["results"]):
@@ -123,8 +232,8 @@ def compare(a_path: str, b_path: str, atol: float) -> int:
             kind = "same transform" if ok else "different"
         elif "error" in x and x == y:
             kind = "same error"
-        elif "value" in x and x == y:
-            kind = "same bool"
+        elif ("value" in x or "text" in x) and x == y:
+            kind = "same bool" if "value" in x else "same text"
         else:
             kind = "different"
         counts[kind] += 1
@@ -144,6 +253,10 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("lookups", help="replay a recording into tf2_ros.Buffer and write every answer")
     p.add_argument("mcap")
     p.add_argument("out")
+    r = sub.add_parser("random", help="the same on a seeded synthetic stream (every branch of tf2)")
+    r.add_argument("seed", type=int)
+    r.add_argument("out")
+    r.add_argument("--steps", type=int, default=2000)
     c = sub.add_parser("compare", help="compare two answer files")
     c.add_argument("a")
     c.add_argument("b")
@@ -151,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.cmd == "lookups":
         return lookups(args.mcap, args.out)
+    if args.cmd == "random":
+        return random_lookups(args.seed, args.steps, args.out)
     return compare(args.a, args.b, args.atol)
 
 
