@@ -7,6 +7,7 @@ import time
 import pytest
 import rclpy
 import tf2_ros
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
@@ -38,6 +39,9 @@ def test_listener_subscriptions_are_tf2_ros_qos():
                 100, DurabilityPolicy.VOLATILE, HistoryPolicy.KEEP_LAST, ReliabilityPolicy.RELIABLE)
             assert (static.depth, static.durability, static.history, static.reliability) == (
                 100, DurabilityPolicy.TRANSIENT_LOCAL, HistoryPolicy.KEEP_LAST, ReliabilityPolicy.RELIABLE)
+            # both in a reentrant group of their own: a callback waiting on the buffer does not block them
+            assert isinstance(listener.group, ReentrantCallbackGroup)
+            assert listener.tf_sub.callback_group is listener.group is listener.tf_static_sub.callback_group
             broadcaster = StaticTransformBroadcaster(node)
             pub = broadcaster.pub_tf.qos_profile
             assert (pub.depth, pub.durability) == (1, DurabilityPolicy.TRANSIENT_LOCAL)
