@@ -110,7 +110,9 @@ def test_static_broadcaster_latches_every_frame_for_a_late_listener():
 
 def test_spin_thread_lets_the_main_thread_wait_with_a_timeout():
     # rclpy's default context, as a student's node has it (tf2_ros's spin thread assumes it)
-    rclpy.init(args=[])
+    owns_default_context = not rclpy.ok()
+    if owns_default_context:
+        rclpy.init(args=[])
     try:
         sender = rclpy.create_node("thread_sender")
         receiver = rclpy.create_node("thread_receiver")
@@ -133,7 +135,8 @@ def test_spin_thread_lets_the_main_thread_wait_with_a_timeout():
             sender.destroy_node()
             receiver.destroy_node()
     finally:
-        rclpy.shutdown()
+        if owns_default_context:
+            rclpy.shutdown()
 
 
 def test_an_unknown_frame_is_a_transform_exception_a_node_can_catch():
