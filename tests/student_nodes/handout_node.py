@@ -19,7 +19,7 @@ Done right:
   (averaged over the same interval as the transforms), not what was commanded;
 - the dance clock starts at the first transform and runs on its stamps, so it works with a
   simulated clock (use_sim_time) as well as in real time;
-- on exit (Ctrl-C, kill) the arm gets a zero velocity command before the node ends.
+- on exit (Ctrl-C, kill, or an error) the arm gets a zero velocity command before the node ends.
 
 Parameters: target_frame (default px100/ee_gripper_link), dance_duration [s] (default 10: the
 handout's; the dance phase runs from 3 s to dance_duration).
@@ -356,14 +356,11 @@ def main(args=None):
     # arm after Ctrl-C (rclpy's handler would shut the context down first)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
-    def stop(signum, frame):
-        # one signal is enough: the ones that follow must not interrupt the zero command
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
+    # Ctrl-C or kill only asks the spin loop to end (an exception raised at an arbitrary point
+    # inside rclpy could leave it half-way through taking a message)
+    stop_requested = []
+    signal.signal(signal.SIGINT, lambda signum, frame: stop_requested.append(signum))
+    signal.signal(signal.SIGTERM, lambda signum, frame: stop_requested.append(signum))
 
     # Create the node
     frame_listener_node = FrameListener()
@@ -371,10 +368,10 @@ def main(args=None):
     # Spin the node so the callback function is called.
     # Publish any pending messages to the topics.
     try:
-        rclpy.spin(frame_listener_node)
-    except KeyboardInterrupt:
-        pass
+        while rclpy.ok() and not stop_requested:
+            rclpy.spin_once(frame_listener_node, timeout_sec=0.1)
     finally:
+        # whatever ended the loop, the arm must not keep the last velocity
         frame_listener_node.stop_arm()
 
     # Shutdown the ROS client library for Python

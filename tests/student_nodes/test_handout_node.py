@@ -75,7 +75,9 @@ def relative_rms(err: np.ndarray, ref: np.ndarray) -> float:
 
 def run_handout_node(tmp_path: Path, fast: bool) -> None:
     sim_args = ["sim", "--fast"] if fast else ["sim"]
-    node_args = ["--ros-args", "-p", "use_sim_time:=true"] if fast else []
+    # On the fast clock the dance is longer in sim time, so that it lasts a few seconds of wall time too
+    # (DDS discovery between the node and the probe takes wall time).
+    node_args = ["--ros-args", "-p", "use_sim_time:=true", "-p", "dance_duration:=30.0"] if fast else []
     with ros_context() as ctx, process(cli(*sim_args)) as sim:
         probe = Probe("handout_probe", context=ctx)
         probe.watch(JointState, "/px100/joint_states", qos=100)
@@ -93,7 +95,9 @@ def run_handout_node(tmp_path: Path, fast: bool) -> None:
 
                 wait_for(lambda: waist_speed() > 0.2, 90, "the dance (waist turning)", node)
                 t_dance = stamp_s(js[-1])
-                wait_for(lambda: stamp_s(js[-1]) > t_dance + 1.5, 60, "1.5 s of dance", node)
+                wait_for(lambda: stamp_s(js[-1]) > t_dance + 1.5 and len(probe.received["/vel_err"]) >= 20,
+                         60, "1.5 s of dance and 20 /vel_err messages", node)
+                assert waist_speed() > 0.2, "the dance ended before the probe heard the node"
                 twists = list(probe.received["/end_eff_vel"])
                 errors = list(probe.received["/vel_err"])
                 moved = {n: p for n, p in zip(js[-1].name, js[-1].position)}
@@ -106,8 +110,10 @@ def run_handout_node(tmp_path: Path, fast: bool) -> None:
             after = js[-1]
         assert sim.poll() is None, "the simulator died"
 
-    # it danced the arm: the stretch raised the shoulder, the dance turned the waist
-    assert abs(moved["shoulder"] - start["shoulder"]) > 0.5
+    # it danced the arm: the stretch raised the shoulder (1 rad/s for 1 s, less the 0.3 s ramp; on the
+    # fast clock the node's commands reach the arm late by a varying amount, so the stretch can be
+    # shorter), the dance turned the waist
+    assert abs(moved["shoulder"] - start["shoulder"]) > 0.2
     assert abs(moved["waist"] - start["waist"]) > 0.3
     # and published both twists, the measured one clearly moving
     assert len(twists) >= 20 and len(errors) >= 20, (len(twists), len(errors))
