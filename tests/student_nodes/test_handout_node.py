@@ -75,9 +75,7 @@ def relative_rms(err: np.ndarray, ref: np.ndarray) -> float:
 
 def run_handout_node(tmp_path: Path, fast: bool) -> None:
     sim_args = ["sim", "--fast"] if fast else ["sim"]
-    # On the fast clock the dance is longer in sim time, so that it lasts a few seconds of wall time too
-    # (DDS discovery between the node and the probe takes wall time).
-    node_args = ["--ros-args", "-p", "use_sim_time:=true", "-p", "dance_duration:=30.0"] if fast else []
+    node_args = ["--ros-args", "-p", "use_sim_time:=true"] if fast else []
     with ros_context() as ctx, process(cli(*sim_args)) as sim:
         probe = Probe("handout_probe", context=ctx)
         probe.watch(JointState, "/px100/joint_states", qos=100)
@@ -95,9 +93,11 @@ def run_handout_node(tmp_path: Path, fast: bool) -> None:
 
                 wait_for(lambda: waist_speed() > 0.2, 90, "the dance (waist turning)", node)
                 t_dance = stamp_s(js[-1])
-                wait_for(lambda: stamp_s(js[-1]) > t_dance + 1.5 and len(probe.received["/vel_err"]) >= 20,
-                         60, "1.5 s of dance and 20 /vel_err messages", node)
-                assert waist_speed() > 0.2, "the dance ended before the probe heard the node"
+                # (the probe discovers the node over DDS in wall time, the fast clock runs ahead of it)
+                wait_for(lambda: stamp_s(js[-1]) > t_dance + 1.5 and len(probe.received["/vel_err"]) >= 20
+                         and len(probe.received["/end_eff_vel"]) >= 20,
+                         60, "1.5 s of dance and 20 messages on /end_eff_vel and /vel_err", node)
+                assert waist_speed() > 0.2, "the dance (7 s) ended before the probe had heard 20 messages of each"
                 twists = list(probe.received["/end_eff_vel"])
                 errors = list(probe.received["/vel_err"])
                 moved = {n: p for n, p in zip(js[-1].name, js[-1].position)}
