@@ -81,3 +81,11 @@ def test_a_distribution_of_its_own_that_colcon_and_the_main_package_ignore():
     assert not [p for p in packages if p.startswith(("tf2", "compat"))]
     own = importlib.metadata.distribution("xsarm_twist").files or []
     assert not [f for f in own if str(f).startswith(("tf2_ros", "tf2_py"))]
+
+
+def test_importing_tf2_py_loads_what_the_real_bindings_load():
+    # the real extension imports rclpy.time and the message modules when it loads; code written against
+    # it (tf2_py's own tests, say) may use rclpy.time after only "import rclpy"
+    out = run("import rclpy, tf2_py; print(rclpy.time.Time(seconds=1).nanoseconds)")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "1000000000"

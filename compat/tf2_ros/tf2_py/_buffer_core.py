@@ -20,6 +20,14 @@ import math
 import threading
 import warnings
 
+# Imported when the module is, as the real bindings do (so ``rclpy.time`` is loaded after
+# ``import tf2_py``, as code written against them may assume).
+import rclpy
+import rclpy.logging
+import rclpy.time
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import TransformStamped
+
 from . import _rotation as rot
 from ._cache import (
     BACKWARD_EXTRAPOLATION_ERROR,
@@ -63,8 +71,6 @@ _FULL_PATH = 3
 
 
 def _logger():
-    import rclpy.logging
-
     return rclpy.logging.get_logger("tf2")
 
 
@@ -502,13 +508,10 @@ class BufferCore:
 
     @staticmethod
     def _message(target_frame: str, source_frame: str, transform: _Transform, t: int):
-        from builtin_interfaces.msg import Time
-        from geometry_msgs.msg import TransformStamped
-
         q = rot.quaternion(transform.basis)
         msg = TransformStamped()
         sec, nanosec = to_sec_nanosec(t)
-        msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+        msg.header.stamp = TimeMsg(sec=sec, nanosec=nanosec)
         msg.header.frame_id = target_frame
         msg.child_frame_id = source_frame
         tr = msg.transform.translation
@@ -597,8 +600,6 @@ class BufferCore:
     def get_latest_common_time(self, target_frame, source_frame):
         """The latest time at which the chain between the two frames is known, as ``rclpy.time.Time``
         (time zero if every transform of the chain is static)."""
-        import rclpy.time
-
         target_frame = _frame_string(target_frame, "target_frame")
         source_frame = _frame_string(source_frame, "source_frame")
         with self._lock:
