@@ -10,6 +10,8 @@ from xsarm_twist.core.kinematics import fk_space, twist_space
 from xsarm_twist.core.lie import adjoint, quaternion_xyzw_from_rotation
 from xsarm_twist.core.monitor import JointSample, TwistMonitor
 from xsarm_twist.core.tf_graph import TransformItem
+from xsarm_twist.core.urdf import Urdf
+from xsarm_twist.resources import data_path
 
 SEC = 1_000_000_000
 DT = 10_000_000  # 100 Hz, as in test_comparison, whose 2e-3 bound for this motion holds here
@@ -35,8 +37,24 @@ def T_world_base():
     return T
 
 
+URDF = Urdf.from_file(data_path("urdf", "px100.urdf"))
+ARM_JOINTS = ("waist", "shoulder", "elbow", "wrist_angle")
+
+
 def static_items():
-    return [item("world", BASE, 0, T_world_base())]
+    """/tf_static as a state publisher sends it: world -> base and the URDF's fixed joints."""
+    fixed = [item(j.parent, j.child, 0, j.transform()) for j in URDF.fixed_joints() if j.child != BASE]
+    return [item("world", BASE, 0, T_world_base()), *fixed]
+
+
+def arm_items(q, stamp_ns):
+    """/tf for joint positions q (the arm's four; the gripper's joints at their lower limits)."""
+    positions = dict(zip(ARM_JOINTS, q))
+    out = []
+    for j in URDF.moving_joints():
+        value = positions.get(j.name, j.lower if np.isfinite(j.lower) else 0.0)
+        out.append(item(j.parent, j.child, stamp_ns, j.transform(value)))
+    return out
 
 
 def test_event_driven_equals_the_comparator_and_the_analytic_twist(model):
@@ -51,7 +69,7 @@ def test_event_driven_equals_the_comparator_and_the_analytic_twist(model):
         s = mon.add_joint_state(JointSample(t_ns, q, None), t_ns)
         got += s.comparisons
         want += oracle.add_joint_state(t_ns, q, None)
-        s = mon.add_tf([item(BASE, EE, t_ns, fk_space(model, q))], t_ns)
+        s = mon.add_tf(arm_items(q, t_ns), t_ns)
         got += s.comparisons
         skips += s.skips
         c = oracle.add_pose(t_ns, T_world_base() @ fk_space(model, q))
@@ -80,15 +98,15 @@ def test_typed_reasons_for_joint_states_and_stale_data(model):
     kinds = []
     for k in range(80):
         t_ns = T0 + k * DT
-        kinds += [s.kind for s in mon.add_tf([item(BASE, EE, t_ns, fk_space(model, q))], t_ns).skips]
+        kinds += [s.kind for s in mon.add_tf(arm_items(q, t_ns), t_ns).skips]
     assert kinds[0] is Skip.FIRST_POSE and kinds[-1] is Skip.STALE_JOINTS
-    assert "stale" in str(mon.add_tf([item(BASE, EE, T0 + 80 * DT, fk_space(model, q))], T0 + 80 * DT).skips[0])
+    assert "stale" in str(mon.add_tf(arm_items(q, T0 + 80 * DT), T0 + 80 * DT).skips[0])
 
 
 def test_a_static_shortcut_of_the_arm_chain_is_reported(model):
     mon = TwistMonitor(model)
     step = mon.add_tf([item("world", EE, 0, np.eye(4))], T0, static=True)
-    assert len(step.tf_rejected) == 1 and "belongs to the arm's chain" in step.tf_rejected[0]
+    assert len(step.tf_rejected) == 1 and "belongs to the arm's tree" in step.tf_rejected[0]
     assert mon.tf.rejected == []  # handed over, not kept twice
     assert not step.world_base_found and mon.T_world_base is None
 
@@ -103,9 +121,9 @@ def test_classroom_ticks(model):
     mon.add_joint_state(JointSample(T0 + 50_000_000, q2, None), T0 + 50_000_000)
     assert [s.kind for s in mon.tick(T0 + 60_000_000).skips] == [Skip.NO_TRANSFORM]
     mon.add_tf(static_items(), T0, static=True)
-    mon.add_tf([item(BASE, EE, T0, fk_space(model, q1))], T0)
+    mon.add_tf(arm_items(q1, T0), T0)
     assert [s.kind for s in mon.tick(T0 + 100_000_000).skips] == [Skip.FIRST_TICK]
-    mon.add_tf([item(BASE, EE, T0 + 50_000_000, fk_space(model, q2))], T0 + 50_000_000)
+    mon.add_tf(arm_items(q2, T0 + 50_000_000), T0 + 50_000_000)
     step = mon.tick(T0 + 200_000_000)
     assert step.skips == [] and len(step.comparisons) == 1
     c = step.comparisons[0]

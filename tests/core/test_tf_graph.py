@@ -217,13 +217,91 @@ def test_fixed_parents_hold_whatever_arrives_first():
     """The arm's own chain, named up front: a shortcut that is first on the wire is still refused."""
     g = TfGraph(fixed_parents={"ee": "l1", "l1": "base"})
     assert not g.set_transform(item("world", "ee", 0, (0.2, 0, 0.2)), static=True, now_ns=0)
-    assert "belongs to the arm's chain under 'l1'" in g.rejected[-1]
+    assert "belongs to the arm's tree under 'l1'" in g.rejected[-1]
     g.set_transform(item("world", "base", 0, (0, 0, 0)), static=True, now_ns=0)
     moving(g, 0)
     assert g.chain("world", "ee") == ([], ["ee", "l1", "base"])
-    # a moving source of the same frame (motion capture) is not the arm's chain: first come
+    # a moving source of the same frame (motion capture) is refused too, first or not
     h = TfGraph(fixed_parents={"ee": "l1"})
-    assert h.set_transform(item("world", "ee", SEC, (0.2, 0, 0.2)), now_ns=0)
+    assert not h.set_transform(item("world", "ee", SEC, (0.2, 0, 0.2)), now_ns=0)
+    assert h.counts == {"foreign": 1} and h.parent("ee") is None
+
+
+ARM_TREE = {"base": "world", "l1": "base", "ee": "l1", "fingers": "ee", "tip": "fingers"}
+
+
+def arm_graph():
+    return TfGraph(fixed_parents=ARM_TREE, cache_time_s=10.0)
+
+
+def arm_static(g, now_ns):
+    """The latched /tf_static of the arm: its fixed edges, sent once."""
+    return g.set_transforms([item("world", "base", 0, (0, 0, 0.1)), item("ee", "fingers", 0, (0.02, 0, 0)),
+                             item("fingers", "tip", 0, (0.03, 0, 0))], static=True, now_ns=now_ns)
+
+
+def arm_moving(g, k):
+    """The state publisher at 20 Hz: the arm's moving edges at stamp k / 20 s, received at once."""
+    t = k * SEC // 20
+    return g.set_transforms([item("base", "l1", t, (0, 0, 0.05), (0, 0, 0.01 * k)),
+                             item("l1", "ee", t, (0.1, 0, 0), (0, 0.01 * k, 0))], now_ns=t)
+
+
+#: The three foreign publishers of issue 19, at 100 Hz: what they send, and whether they start
+#: before the arm's /tf_static.
+FOREIGN = {
+    "mocap_world_to_ee": (("world", "ee"), False),
+    "evil_to_fingers_first": (("evil", "fingers"), True),
+    "evil_to_base_first": (("evil", "base"), True),
+}
+
+
+@pytest.mark.parametrize("case", list(FOREIGN))
+def test_a_foreign_publisher_never_displaces_the_arm_tree_and_it_recovers_within_a_second(case):
+    """Whatever the order, a foreign moving edge into the arm's tree is refused: the chain events
+    keep coming while it publishes, and still come when it stops (no 'already has parent')."""
+    (parent, child), first = FOREIGN[case]
+    g = arm_graph()
+    seen = []
+    g.watch("world", "tip", lambda t, T: seen.append(t))
+
+    def foreign(j):  # 100 Hz, at current stamps
+        return g.set_transform(item(parent, child, j * SEC // 100, (0.2, 0, 0.2)), now_ns=j * SEC // 100)
+
+    if first:
+        assert not foreign(0)
+    assert arm_static(g, 0) == 3
+    for k in range(1, 41):  # 2 s of the arm with the foreign publisher, five of its samples per arm sample
+        for j in range(5 * k - 4, 5 * k + 1):
+            assert not foreign(j)
+        arm_moving(g, k)
+    assert seen == [k * SEC // 20 for k in range(1, 41)]  # every arm sample
+    stopped = len(seen)
+    for k in range(41, 61):  # the foreign publisher stopped
+        arm_moving(g, k)
+    assert seen[stopped] == 41 * SEC // 20  # the first sample after it stopped
+    assert g.chain("world", "tip") == ([], ["tip", "fingers", "ee", "l1", "base"])
+    assert g.counts == {"foreign": 201 if first else 200}
+    assert all("belongs to the arm's tree" in r for r in g.rejected)
+
+
+def test_an_arm_edge_displaces_a_foreign_edge_that_would_make_it_a_loop():
+    """A publisher that makes world a child of the arm's base, before the arm's /tf_static: the
+    URDF's world -> base wins when it arrives (the foreign edge goes), then the arm runs."""
+    g = arm_graph()
+    seen = []
+    g.watch("world", "tip", lambda t, T: seen.append(t))
+    assert g.set_transform(item("base", "world", 0, (0, 0, -0.1)), now_ns=0)
+    assert g.set_transform(item("base", "l1", 0, (0, 0, 0.05)), now_ns=0)
+    assert arm_static(g, 0) == 3
+    assert g.parent("world") is None and g.parent("base") == "world"
+    assert g.counts == {"displaced": 1} and "closed a loop" in g.rejected[-1]
+    for k in range(1, 5):
+        arm_moving(g, k)
+    assert len(seen) == 4
+    # the other way around: the arm's edge is there first, the foreign one is the loop
+    assert not g.set_transform(item("tip", "world", 5 * SEC, (0, 0, 0)), now_ns=5 * SEC)
+    assert g.counts["loop"] == 1
 
 
 def test_one_sample_stamped_far_ahead_poisons_nothing_and_a_real_jump_restarts_the_edge():

@@ -149,7 +149,35 @@ def test_a_latched_shortcut_that_reaches_the_monitor_first_is_still_refused():
         urdf = Urdf.from_file(data_path("urdf", "px100.urdf"))
         for joint in urdf.chain("px100/base_link", EE):
             assert w.monitor.tf.parent(joint.child) == joint.parent
-        assert w.monitor.tf.counts["parent"] >= 1
+        assert w.monitor.tf.counts["foreign"] >= 1
+
+
+#: Issue 19's foreign publishers at 100 Hz of sim time: (parent, child) of what they send.
+FOREIGN_PUBLISHERS = {
+    "mocap_world_to_ee": ("world", EE),
+    "evil_to_fingers": ("evil", "px100/fingers_link"),
+    "evil_to_base": ("evil", "px100/base_link"),
+}
+
+
+@pytest.mark.parametrize("case", list(FOREIGN_PUBLISHERS))
+def test_a_foreign_tf_publisher_never_stops_the_monitor(case):
+    """A valid pose at current stamps into one of the arm's frames, for 3 s at 100 Hz, then
+    stopped: /vel_err runs at its rate throughout and in the first second after."""
+    parent, child = FOREIGN_PUBLISHERS[case]
+    with ros_context() as ctx, fast_runner(ctx) as runner:
+        w = ArmWorld(runner)
+        w.run(1.0)
+        before = w.rate_over(1.0)
+        assert before >= 0.8 * TF_HZ
+        n0 = len(w.vel_err)
+        for _ in range(300):
+            w.tf_pub.publish(TFMessage(transforms=[tf(parent, child, runner.now_ns, (0.2, 0.0, 0.2))]))
+            w.run(0.01)
+        assert len(w.vel_err) - n0 >= 3 * before - 3  # never stopped while it published
+        assert w.rate_over(1.0) >= before - 2  # and the first second after it stopped
+        assert w.monitor.tf.parent(child) != parent
+        assert w.monitor.tf.counts["foreign"] >= 250
 
 
 def test_a_flood_of_new_names_is_bounded_and_expires():

@@ -172,6 +172,59 @@ class RecordingInput:
     """Short name of the run: the bag folder's name (plus the file's for a split bag), else the file's."""
 
 
+#: Most storage files one bag folder may list (ros2 bag splits a long recording into files).
+MAX_BAG_FILES = 1000
+#: Longest storage file path accepted in ``relative_file_paths`` [characters].
+MAX_BAG_PATH_CHARS = 4096
+
+
+def _relative_paths(folder: Path, rels) -> list[str]:
+    """``relative_file_paths`` checked: a list of distinct relative paths inside the folder.
+
+    Raises:
+        BagError: Not a list, an entry that is not a non-empty string, an absolute path or one with
+            ``..``, a duplicate, or more than :data:`MAX_BAG_FILES` entries; one line naming it.
+    """
+    where = f"{folder}: {METADATA_FILE}: relative_file_paths"
+    if rels is None:
+        return []
+    if not isinstance(rels, list):
+        raise BagError(f"{where} must be a list of file names, got {type(rels).__name__}")
+    if len(rels) > MAX_BAG_FILES:
+        raise BagError(f"{where} lists {len(rels)} files, more than the {MAX_BAG_FILES} accepted (MAX_BAG_FILES)")
+    seen: set[str] = set()
+    for i, rel in enumerate(rels):
+        if not isinstance(rel, str) or not rel:
+            raise BagError(f"{where}[{i}] must be a non-empty file name, got {type(rel).__name__} {str(rel)[:40]!r}")
+        if len(rel) > MAX_BAG_PATH_CHARS or "\0" in rel:
+            raise BagError(f"{where}[{i}] is not a file name ({len(rel)} characters)")
+        pure = Path(rel)
+        if pure.is_absolute() or ".." in pure.parts:
+            raise BagError(f"{where}[{i}] {rel[:80]!r} leaves the bag folder (an absolute path or '..'): refused")
+        key = pure.as_posix()
+        if key in seen:
+            raise BagError(f"{where}[{i}] {rel[:80]!r} is listed twice")
+        seen.add(key)
+    return rels
+
+
+def _storage_file(folder: Path, rel: str) -> Path:
+    """The storage file ``rel`` of a bag folder: as listed, else by its name in the folder (a bag
+    folder that was renamed lists ``old_name/file.mcap``); never outside the folder (symlinks
+    resolved).
+
+    Raises:
+        BagError: The file resolves outside the folder.
+    """
+    path = folder / rel
+    if not path.exists():
+        path = folder / Path(rel).name
+    inside = folder.resolve()
+    if path.exists() and inside not in path.resolve().parents:
+        raise BagError(f"{folder}: {METADATA_FILE} lists {rel[:80]!r}, which resolves outside the bag folder: refused")
+    return path
+
+
 def _bag_files(folder: Path) -> list[Path]:
     if (folder / METADATA_FILE).is_file():
         info = read_bag_metadata(folder)
@@ -179,8 +232,7 @@ def _bag_files(folder: Path) -> list[Path]:
         if storage != "mcap":
             raise BagError(f"{folder}: storage {storage!r}; only 'mcap' bags can be analysed "
                            "(convert with: ros2 bag convert, or record with -s mcap)")
-        rels = info.get("relative_file_paths") or []
-        files = [folder / Path(r).name if not (folder / r).exists() else folder / r for r in rels]
+        files = [_storage_file(folder, r) for r in _relative_paths(folder, info.get("relative_file_paths"))]
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise BagError(f"{folder}: {METADATA_FILE} lists files that do not exist: {', '.join(missing)}")

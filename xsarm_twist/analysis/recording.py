@@ -33,6 +33,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from xsarm_twist.analysis.schemas import schema_problem
 from xsarm_twist.core import contract
 from xsarm_twist.core.tf_graph import TransformItem, stamp_to_ns, tf_message_items
 
@@ -46,6 +47,17 @@ REQUIRABLE = ("joint_states", "tf", "tf_static", "phases", "monitor")
 MAX_CHUNK_BYTES = 32 * 2**20
 #: Most bytes decompressed from all the chunks of one file together [bytes].
 MAX_UNCOMPRESSED_BYTES = 2 * 2**30
+#: Largest message decoded [bytes]; a larger one is counted and skipped. A joint state of the PX100
+#: is about 200 bytes, a TF message of its links 1.5 KB; a robot with 1000 links sends 150 KB.
+MAX_MESSAGE_BYTES = 1 * 2**20
+#: Joint names the joint-state arrays have columns for: the PX100's own (always), then this many
+#: others in order of appearance; later names are ignored with a warning (issue 19: 40 new names per
+#: message asked for arrays of 6 GiB).
+MAX_OTHER_JOINT_NAMES = 16
+#: Phase events kept; later ones are ignored with a warning (the last phase runs to the end).
+MAX_PHASES = 1000
+#: Longest phase name kept [characters]; a longer one is cut there and ends with an ellipsis.
+MAX_PHASE_NAME_CHARS = 120
 
 
 class RecordingError(ValueError):
@@ -270,8 +282,16 @@ class _Collector:
         self.footer = False
         self.metadata: dict[str, dict[str, str]] = {}
         self.warnings: list[str] = []
-        # raw rows per role
-        self.js: list[tuple[int, int, list[str], list[float], list[float], list[float]]] = []
+        #: Decoded messages per topic (a topic may have channels that were not decoded).
+        self.decoded: dict[str, int] = {}
+        self.too_large: dict[str, int] = {}
+        # joint-state columns: the arm's joints first, then at most MAX_OTHER_JOINT_NAMES others
+        self.js_columns: dict[str, int] = {n: i for i, n in enumerate(contract.JOINT_NAMES)}
+        self.js_ignored_names = 0
+        self.phases_ignored = 0
+        self.phase_names_cut = 0
+        # raw rows per role (joint states: column indices instead of names)
+        self.js: list[tuple[int, int, list[int], list[float], list[float], list[float]]] = []
         self.tf: list[tuple[int, list[TransformItem]]] = []
         self.tf_static: list[tuple[int, list[TransformItem]]] = []
         self.phases: list[tuple[int, str]] = []
@@ -302,10 +322,13 @@ class _Collector:
         decoder = None
         schema = self.schemas.get(channel.schema_id)
         expected = _EXPECTED_TYPES[role]
+        problem = None if schema is None else schema_problem(schema.name, schema.data)
         if schema is None:
             self.skip_reasons[channel.topic] = "it has no schema"
         elif _normal_type(schema.name) != expected:
-            self.skip_reasons[channel.topic] = f"it has type {schema.name}, expected {expected}"
+            self.skip_reasons[channel.topic] = f"it has type {schema.name[:80]}, expected {expected}"
+        elif problem is not None:
+            self.skip_reasons[channel.topic] = problem
         else:
             try:
                 decoder = self.factory.decoder_for(channel.message_encoding, schema)
@@ -337,9 +360,13 @@ class _Collector:
         decoder = self._decoder(channel, role)
         if decoder is None:
             return
+        if len(record.data) > MAX_MESSAGE_BYTES:
+            self.too_large[topic] = self.too_large.get(topic, 0) + 1
+            return
         try:
             msg = decoder(record.data)
             self._store(role, record.log_time, msg)
+            self.decoded[topic] = self.decoded.get(topic, 0) + 1
         except Exception as exc:
             self.n_undecodable += 1
             if self.n_undecodable <= 3:
@@ -354,14 +381,37 @@ class _Collector:
                     f"{len(names)} names but {len(pos)} positions, {len(vel)} velocities, {len(eff)} efforts"
                 )
             if len(set(names)) != len(names):
-                raise ValueError(f"joint names repeat: {names}")
-            self.js.append((stamp_to_ns(msg.header.stamp), log_time, names, pos, vel, eff))
+                raise ValueError(f"joint names repeat: {[n[:40] for n in names[:10]]}")
+            columns = self.js_columns
+            keep = []
+            for i, n in enumerate(names):
+                col = columns.get(n)
+                if col is None and len(columns) < len(contract.JOINT_NAMES) + MAX_OTHER_JOINT_NAMES:
+                    col = columns[n] = len(columns)
+                if col is None:
+                    self.js_ignored_names += 1
+                else:
+                    keep.append((i, col))
+            if len(keep) != len(names):
+                pos = [pos[i] for i, _ in keep]
+                vel = [vel[i] for i, _ in keep] if vel else vel
+                eff = [eff[i] for i, _ in keep] if eff else eff
+            self.js.append((stamp_to_ns(msg.header.stamp), log_time, [c for _, c in keep], pos, vel, eff))
         elif role == "tf":
             self.tf.append((log_time, tf_message_items(msg)))
         elif role == "tf_static":
             self.tf_static.append((log_time, tf_message_items(msg)))
         elif role == "phases":
-            self.phases.append((log_time, str(msg.data)))
+            if not isinstance(msg.data, str):
+                raise ValueError(f"a phase is {type(msg.data).__name__}, not a string")
+            if len(self.phases) >= MAX_PHASES:
+                self.phases_ignored += 1
+                return
+            name = msg.data
+            if len(name) > MAX_PHASE_NAME_CHARS:
+                name = name[:MAX_PHASE_NAME_CHARS - 1] + "…"
+                self.phase_names_cut += 1
+            self.phases.append((log_time, name))
         elif role == "twist_commanded":
             v, w = msg.twist.linear, msg.twist.angular
             self.commanded.append((stamp_to_ns(msg.header.stamp), log_time, [v.x, v.y, v.z, w.y]))
@@ -378,22 +428,21 @@ class _Collector:
             )
 
 
-def _joint_states(rows) -> JointStates:
-    names: list[str] = []
-    column: dict[str, int] = {}
-    for row in rows:
-        for n in row[2]:
-            if n not in column:
-                column[n] = len(names)
-                names.append(n)
+def _joint_states(rows, columns: dict[str, int]) -> JointStates:
+    """The joint-state arrays, one column per name that appears (arm's joints first, as ``columns``
+    numbered them); memory is rows × (7 + MAX_OTHER_JOINT_NAMES) floats at most."""
+    used = sorted({c for r in rows for c in r[2]})
+    by_column = {c: n for n, c in columns.items()}
+    names = [by_column[c] for c in used]
+    compact = {c: i for i, c in enumerate(used)}
     N, n = len(rows), len(names)
     stamps = np.array([r[0] for r in rows], dtype=np.int64)
     logs = np.array([r[1] for r in rows], dtype=np.int64)
     position = np.full((N, n), np.nan)
     velocity = np.full((N, n), np.nan) if any(r[4] for r in rows) else None
     effort = np.full((N, n), np.nan) if any(r[5] for r in rows) else None
-    for i, (_, _, row_names, pos, vel, eff) in enumerate(rows):
-        idx = [column[name] for name in row_names]
+    for i, (_, _, cols, pos, vel, eff) in enumerate(rows):
+        idx = [compact[c] for c in cols]
         position[i, idx] = pos
         if velocity is not None and vel:
             velocity[i, idx] = vel
@@ -653,7 +702,18 @@ def read_recording(
         rows = collector.twists[role]
         if rows:
             monitor[role] = _twist_series(topics[role], rows, stamped=role not in ("end_eff_vel", "vel_err"))
-    joint_states = _joint_states(collector.js)
+    joint_states = _joint_states(collector.js, collector.js_columns)
+    if collector.js_ignored_names:
+        warnings.append(f"joint states name more than {MAX_OTHER_JOINT_NAMES} joints besides the arm's: "
+                        f"{collector.js_ignored_names} values of later names were ignored (MAX_OTHER_JOINT_NAMES)")
+    if collector.phases_ignored:
+        warnings.append(f"{collector.phases_ignored} phase events after the first {MAX_PHASES} were ignored "
+                        f"(MAX_PHASES): the last phase kept runs to the end")
+    if collector.phase_names_cut:
+        warnings.append(f"{collector.phase_names_cut} phase names longer than {MAX_PHASE_NAME_CHARS} characters "
+                        "were cut there (MAX_PHASE_NAME_CHARS; they end with …)")
+    for topic, n in sorted(collector.too_large.items()):
+        warnings.append(f"{topic}: {n} messages larger than {MAX_MESSAGE_BYTES} bytes were skipped (MAX_MESSAGE_BYTES)")
     twist_commands = _twist_commands(collector)
 
     have = {
@@ -674,7 +734,11 @@ def read_recording(
         prefix = f"{warnings[0]}; " if truncated else f"{path}: "
         raise RecordingError(f"{prefix}{'; '.join(parts)} (topics present: {_present(collector.counts)})")
     for topic, reason in collector.skip_reasons.items():
-        warnings.append(f"{topic} was not read: {reason}")
+        if collector.decoded.get(topic):
+            warnings.append(f"{topic}: another channel on it was not read ({reason}); "
+                            f"{collector.decoded[topic]} messages of the expected type were")
+        else:
+            warnings.append(f"{topic} was not read: {reason}")
 
     types = {}
     for channel in collector.channels.values():

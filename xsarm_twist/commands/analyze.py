@@ -150,7 +150,7 @@ def _default_out(inputs):
 
     if len(inputs) == 1:
         inp = inputs[0]
-        return (inp.bag if inp.bag is not None and inp.mcap.parent == inp.bag else inp.mcap.parent) / "analysis"
+        return (inp.bag if inp.bag is not None else inp.mcap.parent) / "analysis"
     homes = [str((i.bag.parent if i.bag is not None else i.mcap.parent).resolve()) for i in inputs]
     return Path(os.path.commonpath(homes)) / "analysis"
 

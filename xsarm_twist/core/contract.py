@@ -23,6 +23,8 @@ BASE_LINK = "base_link"
 EE_LINK = "ee_gripper_link"
 #: The joint group of the four arm joints, as in the motor config's ``groups:``.
 ARM_GROUP = "arm"
+#: The joints a PX100's joint states name (xs_sdk: the arm's four, the gripper and its two fingers).
+JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist_angle", "gripper", "left_finger", "right_finger")
 
 
 def base_frame(robot: str = DEFAULT_ROBOT) -> str:

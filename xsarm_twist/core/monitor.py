@@ -2,8 +2,8 @@
 
 :class:`TwistMonitor` owns everything between the inputs and the comparisons:
 
-- the TF graph (:class:`~xsarm_twist.core.tf_graph.TfGraph`) with the arm's own chain fixed, so no
-  ``/tf_static`` shortcut can re-parent it;
+- the TF graph (:class:`~xsarm_twist.core.tf_graph.TfGraph`) with the arm's own tree fixed from its
+  URDF, so no other publisher's edge (static or moving, first or not) can re-parent one of its frames;
 - ``world ← base`` read from the graph (static transforms, or the first pose that finds it) and
   handed to the comparator, rather than assumed to be identity;
 - the event-driven comparator (:class:`~xsarm_twist.core.comparison.TwistComparator`), fed by the
@@ -95,6 +95,25 @@ def arm_chain_parents(robot: str, base_frame: str, ee_frame: str) -> dict[str, s
     except (UrdfError, OSError):
         return {}
     return {from_urdf(j.child): from_urdf(j.parent) for j in chain}
+
+
+def arm_tree_parents(robot: str = DEFAULT_ROBOT) -> dict[str, str]:
+    """``{child: parent}`` of every edge of the arm's URDF tree, ``world -> <robot>/base_link`` included.
+
+    The monitor's TF graph keeps these frames under these parents whatever else is published
+    (:class:`~xsarm_twist.core.tf_graph.TfGraph` ``fixed_parents``): a motion-capture
+    ``world -> <robot>/ee_gripper_link`` or an ``evil -> <robot>/fingers_link`` is refused, static
+    or moving, whichever arrives first. Frames named ``px100/...`` in the URDF are renamed
+    ``<robot>/...``. Returns {} when the URDF cannot be read.
+    """
+    def from_urdf(frame: str) -> str:
+        return f"{robot}/" + frame[len(_URDF_PREFIX):] if frame.startswith(_URDF_PREFIX) else frame
+
+    try:
+        urdf = Urdf.from_file(data_path("urdf", "px100.urdf"))
+    except (UrdfError, OSError):
+        return {}
+    return {from_urdf(j.child): from_urdf(j.parent) for j in urdf.joints.values()}
 
 
 @dataclass(frozen=True)
@@ -232,7 +251,7 @@ class TwistMonitor:
         self.stale_ns = int(round(float(stale_s) * 1e9))
         self._now_ns = 0
         # the clock only times out frames that are no longer updated (TfGraph expire_s)
-        self.tf = TfGraph(fixed_parents=arm_chain_parents(robot, self.base_frame, self.ee_frame),
+        self.tf = TfGraph(fixed_parents=self._arm_parents(robot),
                           clock=lambda: self._now_ns)
         #: ``T_world_base`` once read from TF (4×4), else None (the comparator then uses the model's).
         self.T_world_base: np.ndarray | None = None
@@ -247,6 +266,13 @@ class TwistMonitor:
         else:
             self.comparator = TwistComparator(model, estimator, qdot_source)
             self.tf.watch(self.world_frame, self.ee_frame, self._on_pose)
+
+    def _arm_parents(self, robot: str) -> dict[str, str]:
+        """The arm's URDF tree when the monitor watches its frames, else the chain it watches."""
+        tree = arm_tree_parents(robot)
+        if self.ee_frame in tree and self.base_frame in tree:
+            return tree
+        return arm_chain_parents(robot, self.base_frame, self.ee_frame)
 
     # ------------------------------------------------------------------ inputs
     def add_joint_state(self, state: JointSample, now_ns: int) -> MonitorStep:

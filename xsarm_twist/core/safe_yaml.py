@@ -27,6 +27,7 @@ messages (type and size, a truncated text).
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import yaml
@@ -41,6 +42,7 @@ __all__ = [
     "MAX_YAML_BYTES",
     "MAX_YAML_DEPTH",
     "MAX_YAML_NODES",
+    "NumberLoader",
     "YamlError",
     "describe",
     "load_yaml",
@@ -57,6 +59,22 @@ MAX_YAML_NODES = 100_000
 1000 segments, has about 20 000)."""
 MAX_NUMBER_CHARS = 1000
 """Longest accepted plain scalar made of digits and number punctuation [characters]."""
+
+
+class NumberLoader(yaml.SafeLoader):
+    """``SafeLoader`` that reads ``1e-9``, ``2E3`` and ``.5e-3`` as floats (YAML 1.2, JSON, Python).
+
+    YAML 1.1, which PyYAML implements, only takes an exponent after a dot (``1.0e-9``): a plain
+    ``1e-9`` would be the string ``"1e-9"``, and a config that writes it would be refused as "not a
+    number". Every other scalar resolves as in ``SafeLoader``.
+    """
+
+
+NumberLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 
 _EXCERPT_CHARS = 60
 _NUMBER_CHARS = frozenset("0123456789_:+-.eExXoObB" + "abcdefABCDEF")

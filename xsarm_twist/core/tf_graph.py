@@ -24,8 +24,13 @@ Bounded, and safe against anything a topic can carry:
   :attr:`TfGraph.rejected` and counted by kind in :attr:`TfGraph.counts`;
 - a frame keeps its first parent, and a static edge never replaces a moving one nor the reverse:
   a transform that would re-parent a frame (a ``/tf_static`` ``world -> ee`` shortcut of the arm's
-  chain, say) is refused; ``fixed_parents`` names parents that no static transform can change,
-  whatever arrives first;
+  chain, say) is refused;
+- ``fixed_parents`` names the arm's own tree (every edge of its URDF): an edge that gives one of its
+  frames another parent is refused, static or moving, whatever arrives first, so no other publisher
+  (a motion-capture ``world -> ee``, an ``evil -> fingers_link`` before ``/tf_static``) ever holds
+  an arm frame; and an edge of the arm's tree that would close a loop through other publishers'
+  edges displaces the first of those (counted as ``displaced``): the URDF's edge wins as soon as it
+  arrives;
 - per moving edge, a stamp further than the cache time from the edge's newest sample is held back
   rather than stored, so one sample stamped years ahead poisons nothing; two in a row that agree
   restart the edge (:mod:`xsarm_twist.core.stamps`);
@@ -238,9 +243,10 @@ class TfGraph:
         max_depth: Most edges between a frame and the root of its tree.
         max_samples: Most samples kept per moving edge.
         max_translation_m: Largest accepted translation of one edge [m].
-        fixed_parents: ``{child: parent}`` of the arm's own chain: a static transform giving one of
-            these children another parent is refused even if it arrives first. (A moving one, a
-            motion-capture ``world -> ee`` say, is taken when the frame has no parent yet.)
+        fixed_parents: ``{child: parent}`` of the arm's own tree (its URDF's joints): a transform,
+            static or moving, giving one of these children another parent is refused even if it
+            arrives first; one of these edges displaces other publishers' edges that would make it
+            a loop.
         clock: Returns the time [ns] used for expiry when :meth:`set_transforms` is given none;
             default ``time.monotonic_ns``.
     """
@@ -351,10 +357,10 @@ class TfGraph:
         if parent == child:
             return "frame_id", f"frame {child!r} cannot be its own parent"
         # structure first: the cheap refusals (a flood of names costs a few dict look-ups each)
-        fixed = self._fixed_parents.get(child) if static else None
+        fixed = self._fixed_parents.get(child)
         if fixed is not None and fixed != parent:
-            return "parent", (f"{parent} -> {child}: {child!r} belongs to the arm's chain under {fixed!r}; "
-                              f"a transform from {parent!r} would replace it: refused")
+            return "foreign", (f"{parent} -> {child}: {child!r} belongs to the arm's tree under {fixed!r} "
+                               f"(its URDF); a transform from {parent!r} would replace it: refused")
         edge = self._edges.get(child)
         if edge is not None:
             if edge.parent != parent:
@@ -453,7 +459,10 @@ class TfGraph:
         if isinstance(subtree, tuple):
             return subtree
         if child in self._children and self._is_ancestor(child, parent):
-            return "loop", f"{parent} -> {child}: would make a loop in the tree"
+            if self._fixed_parents.get(child) != parent or not self._displace_foreign(child, parent):
+                return "loop", f"{parent} -> {child}: would make a loop in the tree"
+            # the loop went through another publisher's edge, now gone: the depths changed
+            return self._add_edge(parent, child, static)
         height = max(self._depth[f] for f in subtree) - self._depth[child] if child in self._depth else 0
         if depth_parent + 1 + height > self._max_depth:
             return "depth", (f"{parent} -> {child}: the chain would be {depth_parent + 1 + height} edges deep, "
@@ -488,6 +497,28 @@ class TfGraph:
             edge = self._edges.get(f)
             if edge is None:
                 return False
+            f = edge.parent
+        return False
+
+    def _displace_foreign(self, frame: str, below: str) -> bool:
+        """Remove the first edge on the path from ``below`` up to ``frame`` that is not the arm's.
+
+        Called when the arm's edge ``below -> frame`` would close a loop: ``frame`` is an ancestor
+        of ``below``, and the arm's tree alone has no loop, so some edge on that path belongs to
+        another publisher. Returns False when there is none (a loop in ``fixed_parents`` itself).
+        At most max_depth steps.
+        """
+        f = below
+        for _ in range(self._max_depth + 1):
+            self.visits += 1
+            edge = self._edges.get(f)
+            if f == frame or edge is None:
+                return False
+            if self._fixed_parents.get(f) != edge.parent:
+                self._remove_edge(f)
+                self._reject(("displaced", f"{edge.parent} -> {f}: removed, it closed a loop with the arm's "
+                                           f"edge {below} -> {frame} (its URDF)"))
+                return True
             f = edge.parent
         return False
 

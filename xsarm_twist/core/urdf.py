@@ -186,14 +186,15 @@ class Urdf:
         name = _attr(root_el, "name", "<robot>")
 
         links: list[str] = []
+        link_set: set[str] = set()  # a set, so that a URDF of n links is read in O(n)
         for el in root_el.findall("link"):
             lname = _attr(el, "name", "<link>")
-            if lname in links:
+            if lname in link_set:
                 raise UrdfError(f"link {lname!r} is defined twice")
             links.append(lname)
+            link_set.add(lname)
         if not links:
             raise UrdfError(f"robot {name!r} has no <link>")
-        link_set = set(links)
 
         joints: dict[str, UrdfJoint] = {}
         parent_joint: dict[str, str] = {}

@@ -34,9 +34,17 @@ Trajectories (``commands/joint_trajectory``) are executed as xs_sdk executes the
 point k at ``time_from_start[k] − time_from_start[0]`` later (seconds and nanoseconds, unlike
 xs_sdk, which reads only the nanoseconds), using ``positions`` in position modes, ``velocities`` in
 velocity mode and ``effort`` in pwm/current mode; rejected (with a warning) if it has fewer than two
-points, if one is running, or if a point lacks values for the group's mode. The points are
+points, if one is running, or if a point lacks values for the group's mode, and, with the bound in the
+message, if it has more than :data:`MAX_TRAJECTORY_POINTS` points, lasts more than
+:data:`MAX_TRAJECTORY_DURATION_S` or is larger than :data:`MAX_TRAJECTORY_BYTES` serialised (refused
+before it is deserialised, so the joint-state timer never waits for it). The points are
 scheduled against the node clock and written from the timer, at their exact model time, so the
 executor is never blocked. A mode switch of its joints cancels it.
+
+Position goals act as on the XL430 (:mod:`xsarm_twist.sim.servo`): clamped to the motor config's
+Min/Max_Position_Limit, reached no faster than its Velocity_Limit. The gripper's fingers stop at
+their URDF limits in every mode (the gripper servo's angle is limited where the left finger meets
+them), PWM included.
 
 A mode switch (``set_operating_modes``) starts the joints from rest: into a position mode the goal
 becomes the present position, into velocity mode the goal velocity is 0 (the real servo's
@@ -73,8 +81,17 @@ from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, quiet_publisher, run_node
-from xsarm_twist.sim.configs import finger_position, load_mode_config, load_motor_config
+from xsarm_twist.sim.configs import finger_position, gripper_angle_from_finger, load_mode_config, load_motor_config
 from xsarm_twist.sim.servo import POSITION_MODES, JointSpec, ServoBank, get_profile
+
+#: Most points a trajectory may have; more are refused (xs_sdk's own clients send tens).
+MAX_TRAJECTORY_POINTS = 2000
+#: Longest trajectory accepted, from its first point to its last [s].
+MAX_TRAJECTORY_DURATION_S = 600.0
+#: Largest serialised JointTrajectoryCommand read [bytes]: MAX_TRAJECTORY_POINTS points of five
+#: joints' positions, velocities and efforts fit in 400 kB; a larger message is refused before it is
+#: deserialised, so no message blocks the joint-state timer for longer than its size allows.
+MAX_TRAJECTORY_BYTES = 1 << 20
 
 _GAIN_FIELDS = (
     ("kp_pos", "Position_P_Gain"), ("ki_pos", "Position_I_Gain"), ("kd_pos", "Position_D_Gain"),
@@ -125,15 +142,15 @@ class ArmSimNode(Node):
             if name not in joints:
                 raise ValueError(f"motor config joint {name!r} is not in the URDF")
             j = joints[name]
-            specs.append(
-                JointSpec(
-                    name=name,
-                    lower=-np.inf if j.type == "continuous" or j.lower is None else j.lower,
-                    upper=np.inf if j.type == "continuous" or j.upper is None else j.upper,
-                    velocity_limit=j.velocity,
-                    has_stops=j.type != "continuous",
-                )
-            )
+            stops = self._gripper_stops(name, joints)
+            if stops is not None:
+                lower, upper, has_stops = *stops, True
+            else:
+                has_stops = j.type != "continuous"
+                lower = -np.inf if not has_stops or j.lower is None else j.lower
+                upper = np.inf if not has_stops or j.upper is None else j.upper
+            specs.append(JointSpec(name=name, lower=lower, upper=upper, velocity_limit=j.velocity,
+                                   has_stops=has_stops))
         self.limits = {s.name: s for s in specs}
         if len(initial) == len(self.joint_order):
             q0 = initial
@@ -149,6 +166,8 @@ class ArmSimNode(Node):
         self._apply_mode_config()
         self._last_cmd_ns: dict[str, int] = {}
         self._traj: dict | None = None  # the running trajectory (see _on_trajectory)
+        #: Why trajectories were refused, newest last (at most 100).
+        self.trajectory_refusals: list[str] = []
 
         self._throttle = Throttle(self)
         self.stop_events: list = []
@@ -161,8 +180,8 @@ class ArmSimNode(Node):
             JointSingleCommand, f"{ns}/{contract.JOINT_SINGLE_COMMAND}", self._on_single, STATE_QOS
         )
         self.create_subscription(
-            JointTrajectoryCommand, f"{ns}/{contract.JOINT_TRAJECTORY_COMMAND}", self._on_trajectory,
-            STATE_QOS,
+            JointTrajectoryCommand, f"{ns}/{contract.JOINT_TRAJECTORY_COMMAND}", self._on_trajectory_bytes,
+            STATE_QOS, raw=True,
         )
         self.create_service(OperatingModes, f"{ns}/{contract.SET_OPERATING_MODES}", self._srv_modes)
         self.create_service(RobotInfo, f"{ns}/{contract.GET_ROBOT_INFO}", self._srv_info)
@@ -179,6 +198,25 @@ class ArmSimNode(Node):
         )
 
     # ------------------------------------------------------------------ configuration
+    def _gripper_stops(self, name: str, joints) -> tuple[float, float] | None:
+        """The gripper servo's angle limits [rad] where its left finger meets the URDF's limits.
+
+        The gripper joint is continuous in the URDF (the servo turns a horn); its fingers are
+        prismatic with mechanical limits. The servo stops where a finger does, in every mode (PWM
+        included: Interbotix's API closes the gripper in PWM mode and stops it by a timer). None
+        for a joint that is not a gripper, or a URDF without finger limits.
+        """
+        g = self.motors.grippers.get(name)
+        finger = joints.get(g.left_finger) if g is not None else None
+        if finger is None or not (math.isfinite(finger.lower) and math.isfinite(finger.upper)):
+            return None
+        try:
+            lo, hi = (float(gripper_angle_from_finger(d, g.horn_radius, g.arm_length))
+                      for d in (finger.lower, finger.upper))
+        except ValueError:  # limits the horn cannot reach: no stops from them
+            return None
+        return (lo, hi) if lo < hi else None
+
     def _apply_mode_config(self) -> None:
         for group, joints in self.motors.groups.items():
             m = self.modes.groups.get(group)
@@ -320,37 +358,68 @@ class ArmSimNode(Node):
             )
 
     # ------------------------------------------------------------------ trajectories
+    def _refuse_trajectory(self, why: str) -> None:
+        self.trajectory_refusals = [*self.trajectory_refusals[-99:], why]
+        self.get_logger().error(f"trajectory rejected: {why}")
+
+    def _on_trajectory_bytes(self, data: bytes) -> None:
+        """A serialised JointTrajectoryCommand: refused unread beyond MAX_TRAJECTORY_BYTES."""
+        if len(data) > MAX_TRAJECTORY_BYTES:
+            self._refuse_trajectory(
+                f"the message is {len(data)} bytes, more than {MAX_TRAJECTORY_BYTES} "
+                f"(MAX_TRAJECTORY_BYTES; at most {MAX_TRAJECTORY_POINTS} points)")
+            return
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, JointTrajectoryCommand)
+        except Exception as exc:  # a message that does not deserialise
+            self._refuse_trajectory(f"cannot deserialise it ({type(exc).__name__})")
+            return
+        self._on_trajectory(msg)
+
     def _on_trajectory(self, msg: JointTrajectoryCommand) -> None:
         """Check a JointTrajectoryCommand and schedule its points (executed from the timer)."""
         if self._traj is not None:
-            self.get_logger().warning("trajectory rejected: another one is still running")
+            self._refuse_trajectory("another one is still running")
+            return
+        n_points = len(msg.traj.points)
+        if n_points > MAX_TRAJECTORY_POINTS:
+            self._refuse_trajectory(f"{n_points} points, more than {MAX_TRAJECTORY_POINTS} "
+                                    "(MAX_TRAJECTORY_POINTS)")
             return
         try:
             joints = self._resolve(msg.cmd_type, msg.name)
         except ValueError as exc:
-            self.get_logger().error(f"trajectory rejected: {exc}")
+            self._refuse_trajectory(f"{exc}")
             return
         points = list(msg.traj.points)
         if len(points) < 2:
-            self.get_logger().warning(f"trajectory rejected: it has {len(points)} point(s), at least 2 are needed")
+            self._refuse_trajectory(f"it has {len(points)} point(s), at least 2 are needed")
             return
         mode = self.bank.mode(joints[0])
         if any(self.bank.mode(j) != mode for j in joints):
-            self.get_logger().error(f"trajectory rejected: the joints {joints} are not all in one mode")
+            self._refuse_trajectory(f"the joints {joints} are not all in one mode")
             return
         field = "positions" if mode in POSITION_MODES else "velocities" if mode == "velocity" else "effort"
         times, values = [], []
         for k, p in enumerate(points):
-            vals = [float(v) for v in getattr(p, field)]
+            raw = getattr(p, field)
+            vals = [float(v) for v in raw] if len(raw) == len(joints) else []
             t = p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
-            if len(vals) != len(joints) or not all(math.isfinite(v) for v in vals):
-                self.get_logger().error(
-                    f"trajectory rejected: point {k} needs {len(joints)} finite '{field}' for {joints} "
-                    f"in {mode} mode, got {vals}"
+            if len(raw) != len(joints) or not all(math.isfinite(v) for v in vals):
+                self._refuse_trajectory(
+                    f"point {k} needs {len(joints)} finite '{field}' for {joints} "
+                    f"in {mode} mode, got {len(raw)} values {[float(v) for v in raw[:8]]}"
                 )
                 return
             if times and t < times[-1]:
-                self.get_logger().error(f"trajectory rejected: time_from_start goes backwards at point {k}")
+                self._refuse_trajectory(f"time_from_start goes backwards at point {k}")
+                return
+            if times and t - times[0] > MAX_TRAJECTORY_DURATION_S:
+                self._refuse_trajectory(
+                    f"point {k} is {t - times[0]:.6g} s after the first, more than "
+                    f"{MAX_TRAJECTORY_DURATION_S:g} s (MAX_TRAJECTORY_DURATION_S)")
                 return
             times.append(t)
             values.append(vals)

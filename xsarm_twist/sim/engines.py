@@ -157,12 +157,34 @@ class ExactEngine:
             q, _ = evaluate(j.plan, t)
             j.plan = [Piece(t, q, self._effort_speed(j), 0.0)]
         else:
-            goal = self.position_goal_at_rest(value)
+            goal = self.position_goal_at_rest(self._clamp_position_goal(j, value))
             if goal == j.pos_goal:
                 return
             j.pos_goal = goal
             q, v = evaluate(j.plan, t)
             j.plan = self._plan_position(j, q, v, goal, t)
+
+    def _clamp_position_goal(self, j: ServoState, value: float) -> float:
+        """A Goal_Position [rad] kept within Min/Max_Position_Limit, as the XL430 keeps it in
+        single-turn position mode (the motor config writes these registers; xs_sdk reads its joint
+        limits from them), and within the register's ±256 turns in the multi-turn modes. Without
+        ``enforce_limits`` (``xs_sdk_sim.py``) the goal is taken as it is."""
+        if not self.profile.enforce_limits:
+            return value
+        if j.mode in ("position", "linear_position"):  # single-turn: the limit registers
+            lo = float(dxl.position_from_raw(j.regs["Min_Position_Limit"]))
+            hi = float(dxl.position_from_raw(j.regs["Max_Position_Limit"]))
+        else:  # multi-turn: the Goal_Position register's range (±256 turns)
+            reg = dxl.CONTROL_TABLE["Goal_Position"]
+            lo, hi = float(dxl.position_from_raw(reg.low)), float(dxl.position_from_raw(reg.high))
+        if lo > hi:  # registers written inconsistently: the servo then refuses to move; hold here
+            lo = hi = min(max(value, lo), hi)
+        return min(max(value, lo), hi)
+
+    def velocity_limit(self, j: ServoState) -> float:
+        """The fastest a position move may go [rad/s]: the Velocity_Limit register (131 = π rad/s),
+        which bounds every profile on the servo (a Profile_Velocity of 0, "unlimited", included)."""
+        return float(j.regs["Velocity_Limit"]) * dxl.VELOCITY_UNIT
 
     def enter_mode(self, j: ServoState, t: float) -> None:
         """Start the present mode from rest at the present position (after a torque cycle)."""
@@ -240,15 +262,20 @@ class ExactEngine:
         )
 
     def _plan_position(self, j: ServoState, q: float, v: float, goal: float, t: float) -> list[Piece]:
+        """The move to ``goal``: the Dynamixel profile, never faster than Velocity_Limit when the
+        profile clamps velocities (``hardware``): a time profile too fast for it is stretched
+        (same acceleration time, cruise at the limit), a velocity profile's Profile_Velocity is
+        capped at it, and 0 ("unlimited") means the limit."""
+        v_limit = self.velocity_limit(j) if self.profile.clamp_velocity else math.inf
         if j.profile_type == "time":
             t_acc, t_total = dxl.time_profile_durations(j.profile_velocity, j.profile_acceleration)
+            distance = abs(goal - q - 0.5 * v * t_acc)  # what the cruise at v_peak must cover
+            if distance > 0 and distance > v_limit * (t_total - t_acc):
+                t_total = t_acc + distance / v_limit
             return plan_time_profile(t, q, v, goal, t_acc, t_total)
         pv = j.profile_velocity
-        if pv == 0:
-            v_max = math.inf
-        else:
-            raw = min(pv, dxl.VELOCITY_LIMIT_RAW) if self.profile.clamp_velocity else pv
-            v_max = raw * dxl.VELOCITY_UNIT
+        v_max = math.inf if pv == 0 else pv * dxl.VELOCITY_UNIT
+        v_max = min(v_max, v_limit)
         a_max = dxl.profile_acceleration_rad_s2(j.profile_acceleration)
         if math.isinf(v_max) and math.isinf(a_max):
             return hold(t, goal)

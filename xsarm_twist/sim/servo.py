@@ -46,9 +46,13 @@ Behaviour common to the non-nominal profiles (``hardware``, ``ideal``):
   its velocity becomes 0, and one :class:`StopEvent` is reported per contact. It stays there
   until a new goal moves it away. On the real arm nothing in the servo stops a joint in velocity
   mode (Min/Max_Position_Limit only act in position mode), so the stop is the arm's structure.
-  In single-turn position mode the real firmware keeps goals inside Min/Max_Position_Limit
-  (equal to the URDF limits; whether it rejects or clamps a goal beyond them is not in the
-  documentation); the model instead drives to the stop and reports it, so the mistake is visible.
+  In single-turn position mode the servo keeps Goal_Position inside Min/Max_Position_Limit (the
+  motor config writes these registers; xs_sdk takes its joint limits from them): the model clamps
+  a position goal to them (``hardware``, ``ideal``), so ``[3.4e38, ...]`` or ``[10, 10, 10, 10]``
+  moves each joint to its limit, not through it.
+- Position moves never exceed the Velocity_Limit register in the ``hardware`` profile (131 counts
+  = π rad/s, as the servo): a Profile_Velocity above it, or 0 ("unlimited"), moves at the limit,
+  and a time profile too short for its distance is stretched to cruise at the limit.
 - ``linear_position`` (the driver's gripper pseudo-mode, finger position in m) is a position mode
   here with its goal in rad: convert with :func:`xsarm_twist.sim.configs.gripper_angle_from_finger`.
 - Mode switches (:meth:`ServoBank.set_operating_mode`) are done with torque off and on again, as

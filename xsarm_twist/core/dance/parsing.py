@@ -55,7 +55,7 @@ from xsarm_twist.core.dance.model import (
     TwistSpec,
     _error,
 )
-from xsarm_twist.core.safe_yaml import YamlError, describe, load_yaml
+from xsarm_twist.core.safe_yaml import NumberLoader, YamlError, describe, load_yaml
 
 __all__ = ["MAX_FILE_BYTES", "MAX_SEGMENTS", "load_dance", "parse_dance", "parse_dance_text"]
 
@@ -76,8 +76,9 @@ _VECTOR_PARAMS = {"center_direction": 3, "first_edge": 3, "delta": 3}
 _BOOL_PARAMS = ("counterclockwise",)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A safe YAML loader that refuses duplicate mapping keys (the last one would win silently)."""
+class _UniqueKeyLoader(NumberLoader):
+    """A safe YAML loader that refuses duplicate mapping keys (the last one would win silently) and
+    reads ``1e-9`` as a number (:class:`~xsarm_twist.core.safe_yaml.NumberLoader`)."""
 
 
 def _construct_unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode,
