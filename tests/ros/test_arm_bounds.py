@@ -85,12 +85,14 @@ def test_a_non_finite_goal_is_refused_with_a_warning_and_nothing_moves():
         arm = _arm(runner)
         api = XsApiClient(runner)
         api.connect()
-        q0 = arm.bank.true_positions().copy()
+        api.wait(2.5)  # at rest on its encoder ticks (the mode file's 2 s time profile)
+        q0, goals = arm.bank.true_positions().copy(), arm.bank.goals
         for bad in (math.nan, math.inf):
             api.pub_group.publish(JointGroupCommand(name="arm", cmd=[0.0, bad, 0.0, 0.0]))
             api.pub_single.publish(JointSingleCommand(name="elbow", cmd=bad))
         api.wait(1.0)
         np.testing.assert_array_equal(arm.bank.true_positions(), q0)
+        assert arm.bank.goals == goals
         assert arm._throttle.counts.get("group_value", 0) == 2 and arm._throttle.counts.get("single", 0) == 2
 
 

@@ -82,6 +82,7 @@ from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, quiet_publisher, run_node
 from xsarm_twist.sim.configs import finger_position, gripper_angle_from_finger, load_mode_config, load_motor_config
+from xsarm_twist.sim import dynamixel as dxl
 from xsarm_twist.sim.servo import POSITION_MODES, JointSpec, ServoBank, get_profile
 
 #: Most points a trajectory may have; more are refused (xs_sdk's own clients send tens).
@@ -215,6 +216,10 @@ class ArmSimNode(Node):
                       for d in (finger.lower, finger.upper))
         except ValueError:  # limits the horn cannot reach: no stops from them
             return None
+        # on the encoder tick at or just beyond each limit: the reading then shows the finger at its
+        # limit (the API's "passed the limit" check sees it), less than one tick (15 µm) past it
+        tick = dxl.RAD_PER_TICK
+        lo, hi = math.floor(lo / tick) * tick, math.ceil(hi / tick) * tick
         return (lo, hi) if lo < hi else None
 
     def _apply_mode_config(self) -> None:
