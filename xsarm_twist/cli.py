@@ -121,6 +121,11 @@ def _main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # Ctrl-C in a command without a node (analyze, sweep, ...): no traceback
         print(f"{parser.prog} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except ValueError as exc:  # a node parameter refused at the door (ros.node_utils.ParameterError)
+        if getattr(exc, "exit_status", None) != 2:
+            raise
+        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

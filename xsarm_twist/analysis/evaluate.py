@@ -9,6 +9,8 @@ transform, fixed 0.1 s).
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
@@ -169,6 +171,19 @@ def replay_classroom(
     return TwistSeries.from_comparisons(out, estimator=CLASSROOM_TIMER, qdot_source="measured")
 
 
+#: An RMS twist error below this [rad/s, m/s] is float64 rounding, not a measurement: the twist
+#: chain (FK, log, Jacobian) is a few hundred operations on values of order 1, whose rounding is
+#: about 1e-13; a ratio with such an error is a ratio of round-off (issue 19: "64014328678468×").
+NUMERICAL_FLOOR = 1e-10
+
+
+def improvement(baseline_rms, ours_rms) -> float | None:
+    """``baseline_rms / ours_rms``, or None unless both are finite and above :data:`NUMERICAL_FLOOR`."""
+    ok = all(isinstance(x, (int, float)) and math.isfinite(x) and x > NUMERICAL_FLOOR
+             for x in (baseline_rms, ours_rms))
+    return float(baseline_rms) / float(ours_rms) if ok else None
+
+
 def build_summary(rec, estimator: str = DEFAULT_ESTIMATOR, qdot_source: str = "positions", profile: str | None = None,
                   model: RobotModel | None = None) -> tuple[dict, dict[str, TwistSeries]]:
     """The ``summary.json`` contract for a recording, and the series behind it.
@@ -199,8 +214,7 @@ def build_summary(rec, estimator: str = DEFAULT_ESTIMATOR, qdot_source: str = "p
         summary["with_reported_velocities"] = summarize(measured, phases, origin)["overall"]
     o, b = summary["overall"], summary["baseline_classroom"]
     summary["improvement_over_classroom"] = {
-        part: (b[f"rms_error_{part}"] / o[f"rms_error_{part}"]) if o[f"rms_error_{part}"] > 0 else None
-        for part in ("angular", "linear")
+        part: improvement(b[f"rms_error_{part}"], o[f"rms_error_{part}"]) for part in ("angular", "linear")
     }
     return summary, {estimator: main, CLASSROOM_TIMER: classroom}
 

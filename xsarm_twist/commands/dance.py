@@ -74,7 +74,7 @@ def run(args) -> int:
         holder["node"] = DanceCommanderNode(model=m, dance=dance, parameter_overrides=params)
         return holder["node"]
 
-    code = run_node(make, args=args.ros_args, on_exit=_on_exit)
+    code = run_node(make, args=args.ros_args, on_exit=_on_exit, parameter_errors="raise")
     node = holder.get("node")
     if node is None:
         return code or 1

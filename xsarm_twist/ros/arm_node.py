@@ -80,11 +80,33 @@ from xsarm_twist.core import contract
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
-from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, quiet_publisher, run_node
-from xsarm_twist.sim.configs import finger_position, gripper_angle_from_finger, load_mode_config, load_motor_config
+from xsarm_twist.ros.node_utils import (
+    STATE_QOS,
+    ParameterError,
+    Throttle,
+    arm_namespace,
+    check_choice,
+    check_number,
+    declare,
+    quiet_publisher,
+    run_node,
+)
 from xsarm_twist.sim import dynamixel as dxl
+from xsarm_twist.sim.configs import (
+    finger_position,
+    gripper_angle_from_finger,
+    load_mode_config,
+    load_motor_config,
+)
 from xsarm_twist.sim.servo import POSITION_MODES, JointSpec, ServoBank, get_profile
 
+#: Joint-state rates accepted [Hz] (0: the profile's): at most what the bus gives at 1 Mbps for five
+#: motors, at least one state every 10 s.
+MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 1000.0
+#: Largest read latency and stamp jitter accepted [s] (the hardware profile's: 2 ms and 0.2 ms).
+MAX_LATENCY_S, MAX_JITTER_S = 1.0, 0.1
+#: Longest command timeout accepted [s] (0 = off).
+MAX_COMMAND_TIMEOUT_S = 3600.0
 #: Most points a trajectory may have; more are refused (xs_sdk's own clients send tens).
 MAX_TRAJECTORY_POINTS = 2000
 #: Longest trajectory accepted, from its first point to its last [s].
@@ -109,24 +131,43 @@ class ArmSimNode(Node):
         super().__init__("xs_sdk_sim", **kwargs)
         #: The namespace of the xs_sdk names: /<robot_name> when started in the root namespace (where
         #: Interbotix's launch file puts xs_sdk), else the node's own (``-r __ns:=/arm1``).
+        # every parameter checked here, at the door: a bad one is a ParameterError (one line, exit 2)
         self.arm_ns = arm_namespace(self, declare(self, "robot_name", "px100"))
         motor_path = declare(self, "motor_configs", "") or str(data_path("config", "px100.yaml"))
         mode_path = declare(self, "mode_configs", "") or str(data_path("config", "modes_velocity.yaml"))
         description = declare(self, "robot_description", "")
-        profile_name = declare(self, "profile", "hardware")
-        rate_hz = float(declare(self, "rate_hz", 0.0))
-        latency = float(declare(self, "read_latency_s", -1.0))
-        jitter = float(declare(self, "stamp_jitter_s", -1.0))
-        initial = [float(v) for v in declare(self, "initial_positions", [0.0]) if v is not None]
-        seed = int(declare(self, "seed", 0))
-        timeout = float(declare(self, "command_timeout_s", 0.0))
-        if not (math.isfinite(timeout) and timeout >= 0.0):
-            raise ValueError(f"command_timeout_s must be finite and >= 0 (0 = off), got {timeout!r}")
+        profile_name = check_choice("profile", declare(self, "profile", "hardware"), contract.PROFILE_NAMES)
+        rate_hz = check_number("rate_hz", declare(self, "rate_hz", 0.0), low=MIN_RATE_HZ, high=MAX_RATE_HZ,
+                               allow=(0.0,))
+        latency = declare(self, "read_latency_s", -1.0)
+        latency = latency if latency < 0 else check_number("read_latency_s", latency, low=0.0, high=MAX_LATENCY_S)
+        jitter = declare(self, "stamp_jitter_s", -1.0)
+        jitter = jitter if jitter < 0 else check_number("stamp_jitter_s", jitter, low=0.0, high=MAX_JITTER_S)
+        initial = declare(self, "initial_positions", [0.0])
+        for i, v in enumerate(initial):
+            check_number(f"initial_positions[{i}]", v, low=-2 * math.pi, high=2 * math.pi)
+        seed = declare(self, "seed", 0)
+        timeout = check_number("command_timeout_s", declare(self, "command_timeout_s", 0.0), low=0.0,
+                               high=MAX_COMMAND_TIMEOUT_S)
         self.command_timeout_ns = int(round(timeout * 1e9))
 
-        self.motors = load_motor_config(motor_path)
-        self.modes = load_mode_config(mode_path)
-        urdf = Urdf.from_string(description) if description else Urdf.from_file(data_path("urdf", "px100.urdf"))
+        try:
+            self.motors = load_motor_config(motor_path)
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"parameter 'motor_configs': {' '.join(str(exc).split())[:300]}") from None
+        try:
+            self.modes = load_mode_config(mode_path)
+            self.modes.joint_settings(self.motors)  # its groups and singles are the motor config's
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"parameter 'mode_configs': {' '.join(str(exc).split())[:300]}") from None
+        try:
+            urdf = Urdf.from_string(description) if description else Urdf.from_file(data_path("urdf", "px100.urdf"))
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"parameter 'robot_description': {' '.join(str(exc).split())[:300]}") from None
+        n_joints = len(self.motors.joint_order)
+        if initial != [0.0] and len(initial) not in (0, n_joints, n_joints - 1):
+            raise ParameterError(f"parameter 'initial_positions' must have {n_joints} values (or {n_joints - 1}: "
+                                 f"the arm's, gripper at 0), got {len(initial)}")
         overrides = {"seed": seed}
         if rate_hz > 0:
             overrides["rate_hz"] = rate_hz
@@ -141,7 +182,7 @@ class ArmSimNode(Node):
         specs = []
         for name in self.joint_order:
             if name not in joints:
-                raise ValueError(f"motor config joint {name!r} is not in the URDF")
+                raise ParameterError(f"parameter 'robot_description': it has no joint {name!r} of the motor config")
             j = joints[name]
             stops = self._gripper_stops(name, joints)
             if stops is not None:
@@ -159,7 +200,10 @@ class ArmSimNode(Node):
             q0 = initial + [0.0]
         else:
             q0 = list(self.motors.sleep_positions)
-        self.bank = ServoBank(specs, self.profile, q0)
+        try:
+            self.bank = ServoBank(specs, self.profile, q0)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'initial_positions': {' '.join(str(exc).split())[:300]}") from None
         self.gripper = next(iter(self.motors.grippers.items()), None)  # (name, GripperConfig) or None
         self._gripper_index = self.joint_order.index(self.gripper[0]) if self.gripper is not None else -1
         self._js_msg: JointState | None = None

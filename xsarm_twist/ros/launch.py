@@ -165,7 +165,8 @@ def run_monitor(ros_args: Sequence[str], **params) -> int:
     from xsarm_twist.ros.monitor_node import TwistMonitorNode
 
     overrides = node_parameters(ros_args, **params)
-    return node_utils.run_node(lambda: TwistMonitorNode(parameter_overrides=overrides), args=list(ros_args))
+    return node_utils.run_node(lambda: TwistMonitorNode(parameter_overrides=overrides), args=list(ros_args),
+                               parameter_errors="raise")
 
 
 # ------------------------------------------------------------------------------ record
@@ -271,7 +272,8 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
         return node
 
     # every stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) ends the spin; close() writes the footer
-    code = node_utils.run_node(make_node, args=list(ros_args), on_exit=lambda node: node.close())
+    code = node_utils.run_node(make_node, args=list(ros_args), on_exit=lambda node: node.close(),
+                               parameter_errors="raise")
     recorder = state["recorder"]
     if recorder is None:
         return RecordResult(code=code, error=state["error"])

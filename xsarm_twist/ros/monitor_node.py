@@ -29,6 +29,7 @@ into a namespace (``-r __ns:=/arm1``) every name is in it (``/arm1/joint_states`
 
 from __future__ import annotations
 
+import math
 import time
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
@@ -38,12 +39,20 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist.core import contract
-from xsarm_twist.core.comparison import DEFAULT_QDOT_SOURCE, ROUTINE_SKIPS, Comparison, NoComparison, Skip
+from xsarm_twist.core.comparison import (
+    DEFAULT_QDOT_SOURCE,
+    QDOT_SOURCES,
+    ROUTINE_SKIPS,
+    Comparison,
+    NoComparison,
+    Skip,
+)
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.monitor import (  # noqa: F401 - arm_chain_parents and STALE_S re-exported
     CLASSROOM_PERIOD_S,
     DEFAULT_ESTIMATOR,
     DEFAULT_ROBOT,
+    MONITOR_ESTIMATORS,
     NO_JOINT_STATES_WARN_S,
     STALE_S,
     WORLD_FRAME,
@@ -54,6 +63,7 @@ from xsarm_twist.core.monitor import (  # noqa: F401 - arm_chain_parents and STA
     base_frame_of,
     ee_frame_of,
 )
+from xsarm_twist.core.tf_graph import MAX_FRAME_ID_CHARS
 from xsarm_twist.ros.conversions import (
     MessageError,
     joint_sample,
@@ -68,8 +78,12 @@ from xsarm_twist.ros.node_utils import (
     STATE_QOS,
     TF_QOS,
     TF_STATIC_QOS,
+    ParameterError,
     Throttle,
     arm_namespace,
+    check_choice,
+    check_number,
+    check_robot_name,
     declare,
     quiet_publisher,
     run_node,
@@ -79,20 +93,34 @@ from xsarm_twist.ros.node_utils import (
 _JOINT_SKIP_KEYS = {Skip.JOINT_REFUSED: "js_refused", Skip.JOINT_HELD: "js_held", Skip.JOINT_LATE: "js_stamp"}
 
 
+def _frame(name: str, frame: str) -> str:
+    """A frame-id parameter: non-empty, at most the TF graph's frame-id length."""
+    if not frame or len(frame) > MAX_FRAME_ID_CHARS:
+        raise ParameterError(f"parameter {name!r} must be a frame id of 1 to {MAX_FRAME_ID_CHARS} characters, "
+                             f"got {len(frame)}: {frame[:40]!r}")
+    return frame
+
+
 class TwistMonitorNode(Node):
     """Compare the TF-derived end-effector twist with the Jacobian twist and publish both."""
 
     def __init__(self, model: RobotModel | None = None, **kwargs):
         super().__init__("twist_monitor", **kwargs)
-        self.robot = declare(self, "robot_name", DEFAULT_ROBOT)
-        self.world_frame = declare(self, "world_frame", WORLD_FRAME)
-        self.ee_frame = declare(self, "ee_frame", ee_frame_of(self.robot))
-        self.base_frame = declare(self, "base_frame", base_frame_of(self.robot))
-        self.estimator = declare(self, "estimator", DEFAULT_ESTIMATOR)
-        self.qdot_source = declare(self, "qdot_source", DEFAULT_QDOT_SOURCE)
-        self.classroom_period = float(declare(self, "classroom_period", CLASSROOM_PERIOD_S))
-        self.singular_warn = float(declare(self, "singular_warn_rad", contract.NEAR_SINGULAR_RAD))
-        no_js_warn = float(declare(self, "joint_state_warn_s", NO_JOINT_STATES_WARN_S))
+        # every parameter checked at the door: a bad one is a ParameterError (one line, exit 2)
+        self.robot = check_robot_name(declare(self, "robot_name", DEFAULT_ROBOT))
+        self.world_frame = _frame("world_frame", declare(self, "world_frame", WORLD_FRAME))
+        self.ee_frame = _frame("ee_frame", declare(self, "ee_frame", ee_frame_of(self.robot)))
+        self.base_frame = _frame("base_frame", declare(self, "base_frame", base_frame_of(self.robot)))
+        self.estimator = check_choice("estimator", declare(self, "estimator", DEFAULT_ESTIMATOR), MONITOR_ESTIMATORS)
+        self.qdot_source = check_choice("qdot_source", declare(self, "qdot_source", DEFAULT_QDOT_SOURCE),
+                                        QDOT_SOURCES)
+        self.classroom_period = check_number("classroom_period", declare(self, "classroom_period", CLASSROOM_PERIOD_S),
+                                             low=1e-3, high=10.0)
+        self.singular_warn = check_number("singular_warn_rad",
+                                          declare(self, "singular_warn_rad", contract.NEAR_SINGULAR_RAD),
+                                          low=0.0, high=math.pi)
+        no_js_warn = check_number("joint_state_warn_s", declare(self, "joint_state_warn_s", NO_JOINT_STATES_WARN_S),
+                                  low=0.1, high=3600.0)
         #: With parameter measure_latency: per TF message that completed a comparison, the times
         #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
         self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import signal
 import sys
@@ -56,22 +57,117 @@ def quiet_subscription(node: Node, msg_type, topic: str, callback, qos, **kwargs
     )
 
 
+class ParameterError(ValueError):
+    """A node parameter that cannot be used; the message is one line that names it.
+
+    ``xsarm-twist`` prints it as ``xsarm-twist <cmd>: error: <message>`` and exits with status 2,
+    as for a bad option (``exit_status``, read by :mod:`xsarm_twist.cli`); a node's own entry point
+    (``ros2 run``) prints ``error: <message>`` and exits with 2 (:func:`run_node`).
+    """
+
+    exit_status = 2
+
+
+def _shown(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _kind(default) -> str:
+    if isinstance(default, bool):
+        return "a boolean"
+    if isinstance(default, (int, float)):
+        return "a number"
+    if isinstance(default, str):
+        return "a string"
+    if isinstance(default, (list, tuple)):
+        return f"a list of {_kind(default[0]).split(' ', 1)[1]}s" if default else "a list"
+    return type(default).__name__
+
+
+def _coerce(name: str, value, default):
+    """``value`` as the type of ``default`` (an int for a float is fine), else ParameterError."""
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        value = float(value) if ok else value
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+    elif isinstance(default, (list, tuple)):
+        item = default[0] if default else None
+        ok = isinstance(value, (list, tuple))
+        if ok and item is not None:
+            try:
+                value = [_coerce(name, v, item) for v in value]
+            except ParameterError:
+                ok = False
+        ok = ok or (not default and value is None)
+    else:
+        ok = True
+    if not ok:
+        raise ParameterError(f"parameter {name!r} must be {_kind(default)}, got {_shown(value)}")
+    return value
+
+
 def declare(node: Node, name: str, default):
-    """Declare a parameter once and return its value."""
-    return node.declare_parameter(name, default).value
+    """Declare a parameter once and return its value, of the default's type.
+
+    Any value may be given (``-p``, a params file, an override), and an integer stands for a
+    float; one of another type is a :class:`ParameterError` naming the parameter and what it must
+    be (rclpy would raise its own exception, a traceback at the command line). Nodes that own
+    parameters call this; range checks follow with :func:`check_number` and :func:`check_choice`.
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    try:
+        value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+    except Exception as exc:  # rclpy's ParameterException family: one line instead of a traceback
+        raise ParameterError(f"parameter {name!r}: {' '.join(str(exc).split())[:200]}") from None
+    return _coerce(name, value, default)
+
+
+def check_number(name: str, value: float, *, low: float | None = None, high: float | None = None,
+                 allow: tuple[float, ...] = ()) -> float:
+    """``value`` if finite and within ``[low, high]`` (or one of ``allow``), else ParameterError."""
+    v = float(value)
+    if v in allow:
+        return v
+    if not math.isfinite(v) or (low is not None and v < low) or (high is not None and v > high):
+        span = f"[{low:g}, {high:g}]" if low is not None and high is not None else (
+            f">= {low:g}" if low is not None else f"<= {high:g}")
+        extra = f" (or {', '.join(f'{a:g}' for a in allow)})" if allow else ""
+        raise ParameterError(f"parameter {name!r} must be finite and in {span}{extra}, got {_shown(value)}")
+    return v
+
+
+def check_choice(name: str, value: str, choices) -> str:
+    """``value`` if one of ``choices``, else ParameterError listing them."""
+    if value not in choices:
+        raise ParameterError(f"parameter {name!r} must be one of {list(choices)}, got {_shown(value)}")
+    return value
 
 
 #: A robot name is one ROS name token: it prefixes topics (``/<robot>/joint_states``) and frames.
 _ROBOT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+#: Longest robot name [characters]: its frames (``<robot>/ee_gripper_link``) stay well inside the
+#: TF graph's frame-id bound and DDS's topic-name limit.
+MAX_ROBOT_NAME_CHARS = 64
 
 
 def check_robot_name(robot_name: str) -> str:
     """Return ``robot_name`` if it is one ROS name token (letters, digits, ``_``; not starting with a
-    digit, no ``__``), else raise ValueError naming it."""
+    digit, no ``__``) of at most :data:`MAX_ROBOT_NAME_CHARS` characters, else raise ValueError
+    naming it (a :class:`ParameterError`)."""
+    if isinstance(robot_name, str) and len(robot_name) > MAX_ROBOT_NAME_CHARS:
+        raise ParameterError(f"robot_name must be at most {MAX_ROBOT_NAME_CHARS} characters, got "
+                             f"{len(robot_name)} ({robot_name[:20]!r}...)")
     if not isinstance(robot_name, str) or not _ROBOT_NAME.match(robot_name) or "__" in robot_name:
-        raise ValueError(
+        raise ParameterError(
             f"robot_name must be one ROS name token (letters, digits and '_', not starting with a digit), "
-            f"got {robot_name!r}"
+            f"got {_shown(robot_name)}"
         )
     return robot_name
 
@@ -128,7 +224,8 @@ STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SI
 STOP_SEQUENCE_TIMEOUT_S = 15.0
 
 
-def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None) -> int:
+def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None,
+             parameter_errors: str = "print") -> int:
     """Spin one node until it is ``finished``, a stop signal, an exception or the context ends.
 
     Stop signals are SIGINT, SIGTERM, SIGHUP (also: the terminal closed) and SIGQUIT. rclpy's
@@ -139,6 +236,10 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
     so its stop sequence (zeros, proof the arm is at rest, mode switch back) runs with the
     executor spinning. An exception in a callback does the same (exit code 1). Finally
     ``on_exit(node)`` runs while ROS is still up, if it still is.
+
+    A :class:`ParameterError` while the node is made is one line ``error: ...`` and exit status 2
+    (``parameter_errors="print"``), or raised after ROS is shut down (``"raise"``: the command line
+    prints it with its own prefix).
     """
     from rclpy.signals import SignalHandlerOptions
 
@@ -157,7 +258,14 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
     node = None
     code = 0
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except ParameterError as exc:  # a bad parameter: one line, exit 2, like a bad option
+            if parameter_errors == "raise":
+                raise
+            print(f"error: {exc}", file=sys.stderr)
+            code = 2
+            return code
         from rclpy.executors import SingleThreadedExecutor
 
         executor = SingleThreadedExecutor()
@@ -192,6 +300,8 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
                         break
                 elif errors > 100 or not hasattr(node, "request_stop"):
                     break
+    except ParameterError:
+        raise
     except Exception as exc:  # keep the way out (zero command) even after a bug
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1

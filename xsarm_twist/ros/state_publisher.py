@@ -42,8 +42,10 @@ from xsarm_twist.ros.node_utils import (
     STATE_QOS,
     TF_QOS,
     TF_STATIC_QOS,
+    ParameterError,
     Throttle,
     arm_namespace,
+    check_number,
     check_robot_name,
     declare,
     quiet_publisher,
@@ -146,10 +148,15 @@ class StatePublisherNode(Node):
         super().__init__("robot_state_publisher", **kwargs)
         self.robot = check_robot_name(declare(self, "robot_name", "px100"))
         description = declare(self, "robot_description", "")
-        self.publish_frequency = float(declare(self, "publish_frequency", 20.0))
+        # 0 = every joint state; else a cap [Hz], at most what any arm sends
+        self.publish_frequency = check_number("publish_frequency", declare(self, "publish_frequency", 20.0),
+                                              low=0.1, high=1000.0, allow=(0.0,))
         if not description:
             description = px100_description(self.robot)
-        urdf = Urdf.from_string(description)
+        try:
+            urdf = Urdf.from_string(description)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'robot_description': {' '.join(str(exc).split())[:300]}") from None
         self.tree = StateTree(urdf)
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
         self._last_ns: int | None = None

@@ -343,6 +343,8 @@ def load_motor_config(path) -> MotorConfig:
         for i, joint in enumerate(members):
             if joint not in joint_order:
                 raise ValueError(f"{where}: {key}[{i}]: {joint!r} is not in joint_order {list(joint_order)}")
+            if joint in members[:i]:
+                raise ValueError(f"{where}: {key}[{i}]: {joint!r} is listed twice (a group names each joint once)")
         groups[str(name)] = tuple(members)
 
     grippers: dict[str, GripperConfig] = {}

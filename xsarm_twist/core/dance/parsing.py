@@ -61,6 +61,9 @@ __all__ = ["MAX_FILE_BYTES", "MAX_SEGMENTS", "load_dance", "parse_dance", "parse
 
 MAX_SEGMENTS = 1000
 MAX_FILE_BYTES = 1_000_000
+#: Longest dance or segment name [characters]: a name is a label in tables, logs and the phase topic
+#: (issue 19: a 300 KB segment name made the demo print a 300 KB line and take 91 s).
+MAX_NAME_CHARS = 120
 """Largest accepted dance file [bytes]; aliases and nesting are bounded too (:mod:`xsarm_twist.core.safe_yaml`)."""
 
 _TOP_KEYS = ("name", "description", "joints", "rate_hz", "segments")
@@ -173,6 +176,9 @@ def parse_dance(mapping: Any, source: str = "<string>",
     name = mapping.get("name", _default_name(source))
     if not isinstance(name, str) or not name.strip():
         raise _error(source, f"must be a non-empty string, got {describe(name)}", field_name="name")
+    if len(name.strip()) > MAX_NAME_CHARS:
+        raise _error(source, f"is {len(name.strip())} characters long, more than {MAX_NAME_CHARS} (MAX_NAME_CHARS): "
+                     f"{name.strip()[:40]!r}...", field_name="name")
     description = mapping.get("description", "")
     if not isinstance(description, str):
         raise _error(source, f"must be a string, got {type(description).__name__}",
@@ -250,6 +256,9 @@ def _parse_segment(raw: Any, i: int, t_start: float, joints: tuple[str, ...], ra
     if not isinstance(name, str) or not name.strip():
         raise _error(source, f"must be a non-empty string, got {describe(name)}", i, None, "name")
     name = name.strip()
+    if len(name) > MAX_NAME_CHARS:
+        raise _error(source, f"is {len(name)} characters long, more than {MAX_NAME_CHARS} (MAX_NAME_CHARS): "
+                     f"{name[:40]!r}...", i, None, "name")
     _check_keys(raw, _SEGMENT_KEYS, source, i, name)
     has_duration, has_until = "duration" in raw, "until" in raw
     if has_duration == has_until:
