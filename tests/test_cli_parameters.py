@@ -46,7 +46,7 @@ def _cases(tmp: Path):
     return [
         ("'initial_positions' must be a list of numbers", [*sim, "--ros-args", "-p", "initial_positions:=[a, b]"]),
         ("'initial_positions' must have 5 values", [*sim, "--ros-args", "-p", "initial_positions:=[1.0, 2.0]"]),
-        ("'initial_positions'", [*sim, "--ros-args", "-p", "initial_positions:=[9.0, 0.0, 0.0, 0.0]"]),
+        ("'initial_positions[0]' must be finite", [*sim, "--ros-args", "-p", "initial_positions:=[9.0, 0.0, 0.0, 0.0]"]),
         ("'profile' must be one of", [*sim, "--ros-args", "-p", "profile:=fast"]),
         ("'command_timeout_s' must be finite", [*sim, "--ros-args", "-p", "command_timeout_s:=-1"]),
         ("'robot_description': not well-formed XML", [*sim, "--ros-args", "-p", "robot_description:=<robot"]),

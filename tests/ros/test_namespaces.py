@@ -188,7 +188,7 @@ def _captured_run(monkeypatch, argv):
 
     seen = {}
 
-    def fake_run_node(make_node, args=None, on_exit=None):
+    def fake_run_node(make_node, args=None, on_exit=None, parameter_errors="print"):
         seen["args"] = args
         seen["env"] = dict(os.environ)
         return 0

@@ -119,8 +119,7 @@ class TwistMonitorNode(Node):
         self.singular_warn = check_number("singular_warn_rad",
                                           declare(self, "singular_warn_rad", contract.NEAR_SINGULAR_RAD),
                                           low=0.0, high=math.pi)
-        no_js_warn = check_number("joint_state_warn_s", declare(self, "joint_state_warn_s", NO_JOINT_STATES_WARN_S),
-                                  low=0.1, high=3600.0)
+        no_js_warn = float(declare(self, "joint_state_warn_s", NO_JOINT_STATES_WARN_S))  # 0 = off; checked below
         #: With parameter measure_latency: per TF message that completed a comparison, the times
         #: (arrival → /vel_err published, arrival → all outputs published, stamp → arrival) [ns].
         self.latency_log: list[tuple[int, int, int]] | None = [] if declare(self, "measure_latency", False) else None
@@ -153,7 +152,10 @@ class TwistMonitorNode(Node):
         self.joint_states_topic = f"{ns}/{contract.JOINT_STATES}"
         self.create_subscription(JointState, self.joint_states_topic, self._on_joint_state, STATE_QOS)
         #: Says when joint states do not arrive (checked on each TF message and on a timer).
-        self.joint_state_silence = JointStateSilence(self._now_ns(), no_js_warn)
+        try:
+            self.joint_state_silence = JointStateSilence(self._now_ns(), no_js_warn)
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'joint_state_warn_s': {exc}") from None
         self._tf_seen = False
         if no_js_warn > 0:  # checked 4 times per period (at least once a second): said within 1/4 of it
             self.create_timer(min(1.0, no_js_warn / 4), self._check_joint_states)
