@@ -10,7 +10,6 @@ transform, fixed 0.1 s).
 from __future__ import annotations
 
 import math
-
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
