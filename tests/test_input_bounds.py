@@ -94,3 +94,17 @@ def test_a_300_kb_segment_name_is_refused_in_one_short_line():
     assert len(str(err.value)) < 300 and _cpu_s() - cpu < 5.0
     assert parse_dance_text(f"name: {'n' * MAX_NAME_CHARS}\njoints: [waist]\nsegments:\n"
                             "  - {duration: 1.0, velocity: [0.1]}\n").name == "n" * MAX_NAME_CHARS
+
+
+def test_node_warnings_escape_control_characters_from_topics():
+    """A TF frame id with ESC, quoted in the monitor's 'TF ignored' warning, is logged escaped."""
+    from xsarm_twist.ros.node_utils import Throttle
+
+    logged = []
+
+    class _Node:
+        def get_logger(self):
+            return type("L", (), {"warning": staticmethod(logged.append)})()
+
+    Throttle(_Node()).warn("tf", "TF ignored: evil\x1b]0;x\x07 -> px100/base_link\x00")
+    assert logged == ["TF ignored: evil\\x1b]0;x\\x07 -> px100/base_link\\x00"]

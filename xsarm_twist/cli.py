@@ -22,6 +22,8 @@ import importlib
 import re
 import sys
 
+from xsarm_twist.core.text import escape_control
+
 SUBCOMMANDS = ["demo", "sim", "monitor", "dance", "record", "kinematics", "analyze", "sweep", "derive", "columns", "singularities"]
 """Subcommand module names under ``xsarm_twist.commands``, in ``--help`` order."""
 
@@ -59,28 +61,19 @@ def build_parser() -> ArgumentParser:
     return parser
 
 
-#: Control characters never written to the terminal as they are: C0 but tab and newline, DEL, C1.
-#: A dance or phase name with ESC (0x1b: colours, cursor moves, OSC titles and links) or NUL would
-#: otherwise reach the terminal raw; each becomes its ``\\xNN`` escape.
-_CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x00, 0x09), *range(0x0b, 0x20), *range(0x7f, 0xa0))}
-
-
 class _EscapingStream:
-    """A text stream that writes control characters as ``\\xNN`` (see :data:`_CONTROL`)."""
+    """A text stream that writes control characters as ``\\xNN``
+    (:func:`xsarm_twist.core.text.escape_control`): a dance or phase name with ESC (colours, cursor
+    moves, OSC titles) or NUL never reaches the terminal raw."""
 
     def __init__(self, stream):
         self._stream = stream
 
     def write(self, text):
-        return self._stream.write(text.translate(_CONTROL) if isinstance(text, str) else text)
+        return self._stream.write(escape_control(text) if isinstance(text, str) else text)
 
     def __getattr__(self, name):
         return getattr(self._stream, name)
-
-
-def escape_control(text: str) -> str:
-    """``text`` with every control character but tab and newline written as ``\\xNN``."""
-    return text.translate(_CONTROL)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,6 +13,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from xsarm_twist.core.text import escape_control
+
 #: /tf_static is latched: a late subscriber still gets every static transform.
 TF_STATIC_QOS = QoSProfile(
     depth=100,
@@ -214,7 +216,8 @@ class Throttle:
             self._last[key] = now
             n = self.counts[key]
             suffix = f" ({n} so far)" if n > 1 else ""
-            self._node.get_logger().warning(f"{message}{suffix}")
+            # a frame id or a name from a topic may hold ESC or NUL: never raw into a terminal
+            self._node.get_logger().warning(escape_control(f"{message}{suffix}"))
 
 
 #: The signals that end a node cleanly: Ctrl-C, kill, the terminal closed, Ctrl-\\.
