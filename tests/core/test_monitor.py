@@ -169,3 +169,17 @@ def test_joint_state_silence_counts_on_the_receivers_clock():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="warn_after_s"):
             JointStateSilence(s, bad)
+
+
+def test_the_arm_tree_is_fixed_whatever_arrives_first_and_another_world_frees_the_base(model):
+    """Issue 19: a foreign edge into any frame of the arm's URDF tree is refused, static or moving."""
+    mon = TwistMonitor(model)
+    assert mon.tf.set_transform(item("evil", "px100/fingers_link", T0, np.eye(4)), now_ns=T0) is False
+    assert mon.tf.set_transform(item("evil", BASE, T0, np.eye(4)), now_ns=T0) is False
+    mon.add_tf(static_items(), T0, static=True)
+    assert mon.tf.parent(BASE) == "world" and mon.tf.parent("px100/fingers_link") == "px100/gripper_bar_link"
+    assert mon.tf.counts == {"foreign": 2}
+    # with world_frame 'map' the URDF's world -> base is not imposed: map -> base carries the arm
+    other = TwistMonitor(model, world_frame="map")
+    assert other.tf.set_transform(item("map", BASE, 0, T_world_base()), static=True, now_ns=T0)
+    assert not other.tf.set_transform(item("evil", "px100/fingers_link", T0, np.eye(4)), now_ns=T0)

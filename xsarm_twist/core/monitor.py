@@ -268,8 +268,13 @@ class TwistMonitor:
             self.tf.watch(self.world_frame, self.ee_frame, self._on_pose)
 
     def _arm_parents(self, robot: str) -> dict[str, str]:
-        """The arm's URDF tree when the monitor watches its frames, else the chain it watches."""
+        """The arm's URDF tree when the monitor watches its frames, else the chain it watches.
+
+        The URDF hangs the arm under ``world``; a monitor told another world frame (``map``, say)
+        leaves the base's parent free, so that ``map -> <robot>/base_link`` can carry it."""
         tree = arm_tree_parents(robot)
+        if self.world_frame != WORLD_FRAME:
+            tree = {child: parent for child, parent in tree.items() if parent != WORLD_FRAME}
         if self.ee_frame in tree and self.base_frame in tree:
             return tree
         return arm_chain_parents(robot, self.base_frame, self.ee_frame)
