@@ -89,7 +89,14 @@ def test_recording_reads_back_with_an_independent_reader(hardware_demo):
 
 
 # ---------------------------------------------------------------------------------- pitfalls
+#: The pose source of these tests: a motion-capture body on the gripper, published as world -> it.
+#: It is a frame of its own: an edge from world into the arm's URDF tree (world -> ee_gripper_link)
+#: is another publisher's, which the monitor refuses (issue 19).
+POSE_FRAME = "mocap/px100_ee"
+
+
 def _monitor_world(runner, **params):
+    params.setdefault("ee_frame", POSE_FRAME)
     monitor = runner.add(TwistMonitorNode(**runner.node_kwargs(**params)))
     probe = runner.add(Probe("feeder", **runner.node_kwargs()))
     probe.watch(TwistStamped, "/px100/twist/error")
@@ -118,7 +125,7 @@ def _publish_state(js, tf, model, t_ns, q, qdot, names=ARM, order=None):
     msg.velocity = [] if qdot is None else [float(qdot[i]) for i in idx]
     js.publish(msg)
     T = fk_space(model, q[:4])
-    tf.publish(TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", t_ns, T)]))
+    tf.publish(TFMessage(transforms=[transform_stamped("world", POSE_FRAME, t_ns, T)]))
 
 
 def test_pitfalls_4_7_10_reordered_names_no_velocity_no_first_spike():
@@ -198,14 +205,14 @@ def test_malformed_joint_states_and_tf_leave_the_monitor_alive_and_correct():
         T_bad = np.eye(4)
         T_bad[0, 3] = math.nan
         bad_tf = [
-            TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", t0 + 4 * dt,
+            TFMessage(transforms=[transform_stamped("world", POSE_FRAME, t0 + 4 * dt,
                                                     fk_space(model, _analytic(0.04)[0]))]),  # duplicate stamp
-            TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", t0 + dt, np.eye(4))]),  # backwards
+            TFMessage(transforms=[transform_stamped("world", POSE_FRAME, t0 + dt, np.eye(4))]),  # backwards
         ]
-        nan_tf = transform_stamped("world", "px100/ee_gripper_link", t0 + 9 * dt, np.eye(4))
+        nan_tf = transform_stamped("world", POSE_FRAME, t0 + 9 * dt, np.eye(4))
         nan_tf.transform.translation.x = math.nan
         bad_tf.append(TFMessage(transforms=[nan_tf]))
-        zero_q = transform_stamped("world", "px100/ee_gripper_link", t0 + 9 * dt, np.eye(4))
+        zero_q = transform_stamped("world", POSE_FRAME, t0 + 9 * dt, np.eye(4))
         zero_q.transform.rotation.w = 0.0
         bad_tf.append(TFMessage(transforms=[zero_q]))
         for b in bad_tf:
