@@ -48,7 +48,7 @@ def main(rate_hz: float, seconds: float) -> int:
         m = JointState(name=["waist", "shoulder", "elbow", "wrist_angle"], position=q.tolist())
         m.header.stamp = ns_to_stamp(stamp)
         js_pub.publish(m)
-        tf_pub.publish(TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", stamp,
+        tf_pub.publish(TFMessage(transforms=[transform_stamped("world", "mocap/px100_ee", stamp,
                                                                 fk_space(model, q))]))
     time.sleep(0.3)
     node.destroy_node()

@@ -25,6 +25,11 @@ def _trajectory(t):
     return q0 + a * np.sin(w * t), a * w * np.cos(w * t)
 
 
+#: The pose the benchmarks feed the monitor: a motion-capture body on the gripper, a frame of its own
+#: (an edge world -> px100/ee_gripper_link into the arm's URDF tree is another publisher's, refused).
+POSE_FRAME = "mocap/px100_ee"
+
+
 def monitor_cost(n: int = 3000) -> dict:
     """Per pose sample, without DDS: the core comparison alone, and the monitor's TF-graph path."""
     from xsarm_twist.core.comparison import TwistComparator
@@ -77,7 +82,8 @@ def monitor_wake_penalty(n: int = 300) -> dict:
     model = px100_model()
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)
-    node = TwistMonitorNode(context=ctx, parameter_overrides=[Parameter("measure_latency", value=True)])
+    node = TwistMonitorNode(context=ctx, parameter_overrides=[Parameter("measure_latency", value=True),
+                                                             Parameter("ee_frame", value=POSE_FRAME)])
     out = {}
     try:
         k = 0
@@ -89,7 +95,7 @@ def monitor_wake_penalty(n: int = 300) -> dict:
                 js = JointState(name=ARM, position=q.tolist())
                 js.header.stamp = ns_to_stamp(stamp)
                 node._on_joint_state(js)
-                node._on_tf(TFMessage(transforms=[transform_stamped("world", "px100/ee_gripper_link", stamp,
+                node._on_tf(TFMessage(transforms=[transform_stamped("world", POSE_FRAME, stamp,
                                                                     fk_space(model, q))]))
                 k += 1
                 if gap:
@@ -116,7 +122,8 @@ def latency(rate_hz: float, seconds: float) -> dict:
 
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)
-    node = TwistMonitorNode(context=ctx, parameter_overrides=[Parameter("measure_latency", value=True)])
+    node = TwistMonitorNode(context=ctx, parameter_overrides=[Parameter("measure_latency", value=True),
+                                                             Parameter("ee_frame", value=POSE_FRAME)])
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     feeder = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__), "feeder.py"), str(rate_hz),
