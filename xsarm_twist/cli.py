@@ -22,6 +22,8 @@ import importlib
 import re
 import sys
 
+from xsarm_twist.core.text import escape_control
+
 SUBCOMMANDS = ["demo", "sim", "monitor", "dance", "record", "kinematics", "analyze", "sweep", "derive", "columns", "singularities"]
 """Subcommand module names under ``xsarm_twist.commands``, in ``--help`` order."""
 
@@ -59,7 +61,37 @@ def build_parser() -> ArgumentParser:
     return parser
 
 
+class _EscapingStream:
+    """A text stream that writes control characters as ``\\xNN``
+    (:func:`xsarm_twist.core.text.escape_control`): a dance or phase name with ESC (colours, cursor
+    moves, OSC titles) or NUL never reaches the terminal raw."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        return self._stream.write(escape_control(text) if isinstance(text, str) else text)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status. What it prints goes through
+    :class:`_EscapingStream`: no control character from a file reaches the terminal raw.
+
+    Args:
+        argv: Arguments without the program name; default ``sys.argv[1:]``.
+    """
+    out, err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _EscapingStream(out), _EscapingStream(err)
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout, sys.stderr = out, err
+
+
+def _main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status.
 
     Args:
@@ -82,6 +114,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # Ctrl-C in a command without a node (analyze, sweep, ...): no traceback
         print(f"{parser.prog} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except ValueError as exc:  # a node parameter refused at the door (ros.node_utils.ParameterError)
+        if getattr(exc, "exit_status", None) != 2:
+            raise
+        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

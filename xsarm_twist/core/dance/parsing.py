@@ -55,12 +55,15 @@ from xsarm_twist.core.dance.model import (
     TwistSpec,
     _error,
 )
-from xsarm_twist.core.safe_yaml import YamlError, describe, load_yaml
+from xsarm_twist.core.safe_yaml import NumberLoader, YamlError, describe, load_yaml
 
 __all__ = ["MAX_FILE_BYTES", "MAX_SEGMENTS", "load_dance", "parse_dance", "parse_dance_text"]
 
 MAX_SEGMENTS = 1000
 MAX_FILE_BYTES = 1_000_000
+#: Longest dance or segment name [characters]: a name is a label in tables, logs and the phase topic
+#: (issue 19: a 300 KB segment name made the demo print a 300 KB line and take 91 s).
+MAX_NAME_CHARS = 120
 """Largest accepted dance file [bytes]; aliases and nesting are bounded too (:mod:`xsarm_twist.core.safe_yaml`)."""
 
 _TOP_KEYS = ("name", "description", "joints", "rate_hz", "segments")
@@ -76,8 +79,9 @@ _VECTOR_PARAMS = {"center_direction": 3, "first_edge": 3, "delta": 3}
 _BOOL_PARAMS = ("counterclockwise",)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A safe YAML loader that refuses duplicate mapping keys (the last one would win silently)."""
+class _UniqueKeyLoader(NumberLoader):
+    """A safe YAML loader that refuses duplicate mapping keys (the last one would win silently) and
+    reads ``1e-9`` as a number (:class:`~xsarm_twist.core.safe_yaml.NumberLoader`)."""
 
 
 def _construct_unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode,
@@ -172,6 +176,9 @@ def parse_dance(mapping: Any, source: str = "<string>",
     name = mapping.get("name", _default_name(source))
     if not isinstance(name, str) or not name.strip():
         raise _error(source, f"must be a non-empty string, got {describe(name)}", field_name="name")
+    if len(name.strip()) > MAX_NAME_CHARS:
+        raise _error(source, f"is {len(name.strip())} characters long, more than {MAX_NAME_CHARS} (MAX_NAME_CHARS): "
+                     f"{name.strip()[:40]!r}...", field_name="name")
     description = mapping.get("description", "")
     if not isinstance(description, str):
         raise _error(source, f"must be a string, got {type(description).__name__}",
@@ -249,6 +256,9 @@ def _parse_segment(raw: Any, i: int, t_start: float, joints: tuple[str, ...], ra
     if not isinstance(name, str) or not name.strip():
         raise _error(source, f"must be a non-empty string, got {describe(name)}", i, None, "name")
     name = name.strip()
+    if len(name) > MAX_NAME_CHARS:
+        raise _error(source, f"is {len(name)} characters long, more than {MAX_NAME_CHARS} (MAX_NAME_CHARS): "
+                     f"{name[:40]!r}...", i, None, "name")
     _check_keys(raw, _SEGMENT_KEYS, source, i, name)
     has_duration, has_until = "duration" in raw, "until" in raw
     if has_duration == has_until:
