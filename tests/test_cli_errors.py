@@ -44,7 +44,8 @@ def _bad_cases(tmp: Path) -> list[tuple[str, list]]:
         ("--margin", ["dance", "--check", "--margin", "-1"]),
         ("--margin", ["dance", "--check", "--margin", "inf"]),
         ("--out", ["record", "--out", tmp]),
-        ("--out", ["record", "--out", "/proc/xsarm_twist_test/run.mcap"]),
+        ("--out", ["record", "--out", "/proc/xsarm_twist_test/run"]),
+        ("--out", ["record", "--out", tmp / "bag" / "run.mcap"]),  # the bag is a folder
         ("--out", ["analyze", recording, "--out", a_file]),
         ("--out", ["demo", "--out", a_file]),
         ("--out", ["singularities", "--out", "/proc/xsarm_twist_test"]),
@@ -94,8 +95,8 @@ def test_nothing_is_created_by_a_refused_command(capsys, tmp_path):
     target = tmp_path / "new" / "dir"
     code, _, _ = _run(capsys, ["demo", "--out", target, "--rate", "nan"])
     assert code == 2 and not (tmp_path / "new").exists()
-    code, _, _ = _run(capsys, ["record", "--out", tmp_path / "r.mcap", "--duration", "-1"])
-    assert code == 2 and not (tmp_path / "r.mcap").exists()
+    code, _, _ = _run(capsys, ["record", "--out", tmp_path / "r", "--duration", "-1"])
+    assert code == 2 and not (tmp_path / "r").exists()
 
 
 def test_good_values_still_parse(tmp_path):
@@ -106,12 +107,12 @@ def test_good_values_still_parse(tmp_path):
     assert a.rate == 1000.0 and not (tmp_path / "not").exists()  # checked, not created
     a = parser.parse_args(["dance", "--check", "--margin", "0"])
     assert a.margin == 0.0
-    existing = tmp_path / "keep.mcap"
-    existing.write_bytes(b"data")
-    a = parser.parse_args(["record", "--out", str(existing), "--duration", "0.5"])
-    assert existing.read_bytes() == b"data" and a.duration == 0.5  # an existing file is not touched
-    a = parser.parse_args(["record", "--out", str(tmp_path / "sub" / "new.mcap")])
-    assert not (tmp_path / "sub" / "new.mcap").exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    a = parser.parse_args(["record", "--out", str(empty), "--duration", "0.5"])
+    assert a.duration == 0.5 and not any(empty.iterdir())  # an empty folder may become the bag
+    a = parser.parse_args(["record", "--out", str(tmp_path / "sub" / "new")])
+    assert not (tmp_path / "sub").exists()  # checked, not created
     a = parser.parse_args(["sweep", "--duration", "60"])
     assert a.duration == 60.0
 
@@ -143,7 +144,7 @@ def test_bad_dance_file_for_singularities_is_exit_2(capsys, tmp_path):
 @pytest.mark.parametrize("argv", [
     ["sim", "--rate", "nan"],
     ["dance", "--check", "--margin", "-1"],
-    ["record", "--out", "/proc/xsarm_twist_test.mcap"],
+    ["record", "--out", "/proc/xsarm_twist_test"],
 ])
 def test_as_a_user_runs_it(argv, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}

@@ -296,8 +296,8 @@ def test_one_qdot_source_default_for_cli_node_and_launch():
 def test_record_in_a_namespace_records_that_namespace(tmp_path, capsys):
     import json
 
-    out = tmp_path / "r.mcap"
-    code = cli_module.main(["record", "--out", str(out), "--duration", "0.3", "--json",
+    out = tmp_path / "r"
+    code = cli_module.main(["record", "--out", str(out), "--wait", "0.3", "--json",
                             "--ros-args", "-r", "__ns:=/arm1", "-p", "robot_name:=arm1"])
     assert code == 1  # nothing publishes here: record says so and exits 1, after naming what it subscribed to
     counts = json.loads(capsys.readouterr().out)["counts"]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from geometry_msgs.msg import TransformStamped, Twist
-from interbotix_xs_msgs.msg import JointGroupCommand
+from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand, JointTrajectoryCommand
 from mcap.reader import make_reader
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -21,12 +21,14 @@ from tf2_msgs.msg import TFMessage
 from tests.ros.helpers import fast_runner, ros_context
 from xsarm_twist.analysis.recording import read_recording
 from xsarm_twist.ros.msgdefs import MessageDefinitionError
+from xsarm_twist.commands.record import bag_file
+from xsarm_twist.ros.dance_node import PHASE_QOS
 from xsarm_twist.ros.node_utils import STATE_QOS, TF_QOS, TF_STATIC_QOS
 from xsarm_twist.ros.recorder import DEFAULT_TOPICS, RecorderNode
 from xsarm_twist.ros.runner import SIM_START_NS
 
 N_JS, N_TF, N_TWIST, N_CMD = 6, 4, 5, 3
-PHASES = ["wave", "done"]
+PHASES = ["rise", "wave", "done"]  # the first one is published before the recorder starts
 
 
 def _joint_state(k: int) -> JointState:
@@ -78,12 +80,21 @@ def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
         static_pub = pub.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
         # published before the recorder exists: only transient-local durability brings it in
         static_pub.publish(TFMessage(transforms=[_transform("world", "px100/base_link", 0.0, 1)]))
+        # the commander's phase and the URDF are latched too: the first phase must not be missed
+        phase_pub = pub.create_publisher(String, "/px100/dance/phase", PHASE_QOS)
+        phase_pub.publish(String(data=PHASES[0]))
+        description_pub = pub.create_publisher(String, "/px100/robot_description", TF_STATIC_QOS)
+        description_pub.publish(String(data="<robot name='px100'/>"))
         pubs = {
             "/px100/joint_states": pub.create_publisher(JointState, "/px100/joint_states", STATE_QOS),
             "/tf": pub.create_publisher(TFMessage, "/tf", TF_QOS),
             "/end_eff_vel": pub.create_publisher(Twist, "/end_eff_vel", 10),
-            "/px100/dance/phase": pub.create_publisher(String, "/px100/dance/phase", 10),
             "/px100/commands/joint_group": pub.create_publisher(JointGroupCommand, "/px100/commands/joint_group", 10),
+            # what Interbotix's Python API sends besides joint_group
+            "/px100/commands/joint_single": pub.create_publisher(JointSingleCommand, "/px100/commands/joint_single",
+                                                                 10),
+            "/px100/commands/joint_trajectory": pub.create_publisher(
+                JointTrajectoryCommand, "/px100/commands/joint_trajectory", 10),
         }
         recorder = RecorderNode(path, metadata={"profile": "test", "estimator": "log_midpoint"}, context=ctx)
         executor.add_node(pub)
@@ -97,16 +108,23 @@ def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
                                                       _transform("px100/shoulder_link", "px100/upper_arm_link", 0.2, k)]))
         for k in range(N_TWIST):
             pubs["/end_eff_vel"].publish(_twist(k))
-        for name in PHASES:
-            pubs["/px100/dance/phase"].publish(String(data=name))
+        assert _spin_until(executor, lambda: recorder.received_counts["/px100/dance/phase"] == 1, 10.0)
+        for name in PHASES[1:]:
+            phase_pub.publish(String(data=name))
         for k in range(N_CMD):
             pubs["/px100/commands/joint_group"].publish(JointGroupCommand(name="arm", cmd=[0.25 * k, 0.0, -0.5, 1.0]))
+        pubs["/px100/commands/joint_single"].publish(JointSingleCommand(name="gripper", cmd=0.5))
+        traj = JointTrajectoryCommand(cmd_type="group", name="arm")
+        traj.traj.joint_names = ["waist", "shoulder", "elbow", "wrist_angle"]
+        pubs["/px100/commands/joint_trajectory"].publish(traj)
 
         expected = {"/px100/joint_states": N_JS, "/tf": N_TF, "/tf_static": 1, "/end_eff_vel": N_TWIST,
-                    "/px100/dance/phase": len(PHASES), "/px100/commands/joint_group": N_CMD}
+                    "/px100/dance/phase": len(PHASES), "/px100/commands/joint_group": N_CMD,
+                    "/px100/commands/joint_single": 1, "/px100/commands/joint_trajectory": 1,
+                    "/px100/robot_description": 1}
         got = lambda: {t: recorder.message_counts[t] for t in expected}  # noqa: E731
         assert _spin_until(executor, lambda: got() == expected, 10.0), got()
-        assert recorder.write_errors == 0
+        assert recorder.write_errors == 0 and recorder.received_counts == recorder.message_counts
         recorder.close()
         recorder.close()  # idempotent
         assert recorder.closed
@@ -141,6 +159,9 @@ def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
     for k, m in enumerate(decoded["/end_eff_vel"]):
         assert (m.angular.x, m.angular.y, m.linear.x, m.linear.z) == (float(k), 0.5, -0.01 * k, 0.03)
     assert [m.data for m in decoded["/px100/dance/phase"]] == PHASES
+    assert [m.cmd for m in decoded["/px100/commands/joint_single"]] == [0.5]
+    assert [m.traj.joint_names for m in decoded["/px100/commands/joint_trajectory"]] == [
+        ["waist", "shoulder", "elbow", "wrist_angle"]]
     for k, m in enumerate(decoded["/px100/commands/joint_group"]):
         assert m.name == "arm"
         np.testing.assert_allclose(m.cmd, [0.25 * k, 0.0, -0.5, 1.0], rtol=0, atol=1e-7)  # float32
@@ -155,8 +176,9 @@ def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr"
             assert "offered_qos_profiles" in channel.metadata
-        static_channel = next(c for c in summary.channels.values() if c.topic == "/tf_static")
-        assert "durability: 1" in static_channel.metadata["offered_qos_profiles"]  # transient local
+        for latched in ("/tf_static", "/px100/dance/phase", "/px100/robot_description"):
+            channel = next(c for c in summary.channels.values() if c.topic == latched)
+            assert "durability: 1" in channel.metadata["offered_qos_profiles"]  # transient local
         sequences: dict[str, list[int]] = {}
         for _, channel, message in reader.iter_messages(log_time_order=False):
             assert message.publish_time == message.log_time > 0
@@ -174,28 +196,67 @@ def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
 
 
 @pytest.mark.timeout(60)
-def test_a_write_error_is_logged_not_fatal(ctx, tmp_path):
+def test_a_chunk_that_cannot_be_written_is_counted_lost_and_left_out_of_the_summary(ctx, tmp_path, monkeypatch):
+    from xsarm_twist.analysis import bag_writer
+
     path = tmp_path / "run.mcap"
     recorder = RecorderNode(path, {"/px100/joint_states": JointState}, context=ctx)
     try:
-        data = serialize_message(_joint_state(1))
-        real = recorder._writer.add_message
+        real = bag_writer._write_all
 
-        def disk_full(*args, **kwargs):
+        def disk_full(fd, data):
             raise OSError(28, "No space left on device")
 
-        recorder._writer.add_message = disk_full
-        recorder._on_message("/px100/joint_states", data)
-        assert recorder.write_errors == 1 and recorder.message_counts["/px100/joint_states"] == 0
-        recorder._writer.add_message = real
-        recorder._on_message("/px100/joint_states", data)
+        monkeypatch.setattr(bag_writer, "_write_all", disk_full)
+        for k in range(3):
+            recorder._on_message("/px100/joint_states", serialize_message(_joint_state(k)))
+        recorder.flush()  # the chunk of three fails: all three lost, the file cut back
+        assert recorder.lost_counts["/px100/joint_states"] == 3 and recorder.message_counts["/px100/joint_states"] == 0
+        assert "No space left on device" in recorder.errors[0]
+        monkeypatch.setattr(bag_writer, "_write_all", real)
+        recorder._on_message("/px100/joint_states", serialize_message(_joint_state(7)))
         recorder.on_shutdown()  # the runner's hook finishes the file
-        recorder._on_message("/px100/joint_states", data)  # after close: ignored, no error
-        assert recorder.message_counts["/px100/joint_states"] == 1 and recorder.write_errors == 1
+        recorder._on_message("/px100/joint_states", serialize_message(_joint_state(8)))  # after close: ignored
+        assert recorder.message_counts["/px100/joint_states"] == 1 and recorder.write_errors == 3
+        assert recorder.received_counts["/px100/joint_states"] == 4
     finally:
         recorder.destroy_node()
     rec = read_recording(path, require=("joint_states",))
-    assert len(rec.joint_states) == 1 and rec.joint_states.position[0, 0] == pytest.approx(0.1)
+    assert not rec.truncated and rec.joint_states.position.tolist() == [list(_joint_state(7).position)]
+    with open(path, "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count == 1  # the summary matches the file
+
+
+@pytest.mark.timeout(60)
+def test_a_folder_that_holds_a_recording_is_refused(ctx, tmp_path):
+    first = RecorderNode(tmp_path / "a.mcap", {"/px100/joint_states": JointState}, context=ctx)
+    first.destroy_node()
+    assert (tmp_path / "metadata.yaml").is_file()
+    with pytest.raises(FileExistsError, match=r"holds another recording already \(a.mcap, metadata.yaml\)"):
+        RecorderNode(tmp_path / "b.mcap", {"/px100/joint_states": JointState}, context=ctx)
+    assert not (tmp_path / "b.mcap").exists()
+
+
+@pytest.mark.timeout(60)
+def test_a_deleted_file_ends_the_recording_and_every_message_counts_as_lost(ctx, tmp_path):
+    import shutil
+
+    folder = tmp_path / "bag"
+    recorder = RecorderNode(folder / "bag_0.mcap", {"/px100/joint_states": JointState}, context=ctx)
+    try:
+        for k in range(4):
+            recorder._on_message("/px100/joint_states", serialize_message(_joint_state(k)))
+        recorder.flush()
+        assert recorder.message_counts["/px100/joint_states"] == 4
+        shutil.rmtree(folder)
+        recorder._on_message("/px100/joint_states", serialize_message(_joint_state(5)))
+        recorder.flush()  # the check at each flush notices
+        assert recorder.failed and "deleted" in recorder.failed and recorder.finished
+        recorder.close()
+        assert recorder.lost_counts["/px100/joint_states"] == 5 and recorder.message_counts["/px100/joint_states"] == 0
+        assert recorder.metadata_path is None and not folder.exists()
+    finally:
+        recorder.destroy_node()
 
 
 @pytest.mark.timeout(60)
@@ -229,20 +290,25 @@ def test_record_command_writes_a_file_for_the_duration(tmp_path, capsys):
 
     parser = argparse.ArgumentParser(prog="xsarm-twist")
     record.add_parser(parser.add_subparsers())
-    out = tmp_path / "rec.mcap"
-    args = parser.parse_args(["record", "--out", str(out), "--duration", "0.3", "--topics", "/px100/joint_states",
-                              "--meta", "profile=hardware", "--json"])
+    folder = tmp_path / "rec"
+    args = parser.parse_args(["record", "--out", str(folder), "--duration", "5", "--wait", "0.3",
+                              "--topics", "/px100/joint_states", "--meta", "profile=hardware", "--json"])
     assert args.run(args) == 1  # nothing was publishing: the file is written, and the command says so
     output = capsys.readouterr()
     assert '"/px100/joint_states": 0' in output.out
     assert "error: no messages received on /px100/joint_states" in output.err
+    out = folder / "rec_0.mcap"
+    assert sorted(p.name for p in folder.iterdir()) == ["metadata.yaml", "rec_0.mcap"]
     with open(out, "rb") as f:
         reader = make_reader(f)
         (meta,) = list(reader.iter_metadata())
         assert reader.get_summary() is not None  # finished: summary and footer written
     assert meta.metadata["profile"] == "hardware" and meta.metadata["topics"] == "/px100/joint_states"
-    bad = parser.parse_args(["record", "--out", str(out), "--meta", "no-equals-sign"])
+    bad = parser.parse_args(["record", "--out", str(tmp_path / "other"), "--meta", "no-equals-sign"])
     assert bad.run(bad) == 2
+    with pytest.raises(SystemExit):  # a second recording into the same folder is refused
+        parser.parse_args(["record", "--out", str(folder)])
+    assert "rec exists and is not empty; a recording needs a new folder" in capsys.readouterr().err
 
 
 def test_record_command_learns_unknown_topic_types_from_the_graph():
@@ -297,10 +363,15 @@ def test_flush_period_is_checked(ctx, tmp_path):
     assert not (tmp_path / "x.mcap").exists()
 
 
-def _record_process(out: Path):
+def _record_process(out: Path, *extra: str, file_limit_kib: int | None = None):
+    """``xsarm-twist record`` in a process of its own; ``file_limit_kib``: with ``ulimit -f`` (RLIMIT_FSIZE,
+    the file size a full disk would allow: writes past it fail with EFBIG, as they fail with ENOSPC)."""
     from tests.ros.helpers import cli, local_dds_env, process
 
-    return process(cli("record", "--out", str(out), "--topics", "/px100/joint_states"),
+    cmd = cli("record", "--out", str(out), "--topics", "/px100/joint_states", *extra)
+    if file_limit_kib is not None:
+        cmd = ["bash", "-c", f'ulimit -f {int(file_limit_kib)} && exec "$@"', "bash", *cmd]
+    return process(cmd,
                    {**local_dds_env(), "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
 
 
@@ -340,8 +411,9 @@ def test_sigkill_leaves_a_file_readable_up_to_the_last_flush(ctx, tmp_path):
     import os
     import signal
 
-    out = tmp_path / "killed.mcap"
-    with _record_process(out) as proc:
+    folder = tmp_path / "killed"
+    out = bag_file(folder)
+    with _record_process(folder) as proc:
         node, tail = _publish_joint_states(ctx, 20, proc, out)
         try:
             before = _positions_in(out)
@@ -360,8 +432,9 @@ def test_every_catchable_signal_writes_the_footer(ctx, tmp_path, signame):
     import os
     import signal
 
-    out = tmp_path / f"{signame}.mcap"
-    with _record_process(out) as proc:
+    folder = tmp_path / signame
+    out = bag_file(folder)
+    with _record_process(folder) as proc:
         node, tail = _publish_joint_states(ctx, 10, proc, out)
         try:
             os.kill(proc.pid, getattr(signal, signame))
@@ -374,3 +447,93 @@ def test_every_catchable_signal_writes_the_footer(ctx, tmp_path, signame):
         assert make_reader(f).get_summary() is not None  # summary and footer written
     rec = read_recording(out, require=("joint_states",))
     assert not rec.truncated and rec.joint_states.position.tolist()[-10:] == tail
+
+
+@pytest.mark.timeout(120)
+def test_a_full_disk_is_every_lost_message_counted_and_exit_1(ctx, tmp_path):
+    # the file may grow to 64 KiB; ~2000 joint states of ~150 bytes do not fit (zstd: about 2.5:1)
+    import json
+    import os
+    import signal
+
+    folder = tmp_path / "full"
+    out = bag_file(folder)
+    n = 2000
+    with _record_process(folder, "--json", file_limit_kib=64) as proc:
+        node, _ = _publish_joint_states(ctx, 1, proc, out)
+        try:
+            pub = node.create_publisher(JointState, "/px100/joint_states", STATE_QOS)
+            for k in range(n):
+                m = _joint_state(k)
+                m.position = [float(x) for x in np.random.default_rng(k).uniform(-1, 1, 5)]  # barely compressible
+                pub.publish(m)
+                if k % 20 == 0:
+                    time.sleep(0.01)
+            time.sleep(1.0)
+            os.killpg(proc.pid, signal.SIGINT)
+            output, _ = proc.communicate(timeout=30)
+        finally:
+            node.destroy_node()
+    assert proc.returncode == 1, output
+    report = json.loads(output[output.index("{"):output.rindex("}") + 1])
+    written, lost = report["counts"]["/px100/joint_states"], report["lost"]["/px100/joint_states"]
+    assert lost > 0 and report["lost_total"] == lost and "File too large" in report["errors"][0]
+    line = next(x for x in output.splitlines() if "error: lost" in x)
+    assert f"lost {lost} of {lost + written} messages (/px100/joint_states {lost})" in line
+    assert os.path.getsize(out) <= 64 * 1024
+    # the file is whole: its summary counts exactly what it holds, and so does metadata.yaml
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_summary().statistics.message_count == written
+        assert sum(1 for _ in reader.iter_messages()) == written
+    rec = read_recording(out, require=("joint_states",))
+    assert not rec.truncated and len(rec.joint_states) == written
+    from xsarm_twist.analysis.bag_metadata import read_bag_metadata
+
+    assert read_bag_metadata(folder)["message_count"] == written
+
+
+@pytest.mark.timeout(90)
+def test_a_deleted_folder_is_noticed_and_exit_1(ctx, tmp_path):
+    import shutil
+
+    folder = tmp_path / "gone"
+    out = bag_file(folder)
+    with _record_process(folder) as proc:
+        node, _ = _publish_joint_states(ctx, 5, proc, out)
+        try:
+            shutil.rmtree(folder)
+            output, _ = proc.communicate(timeout=30)  # the recorder stops by itself
+        finally:
+            node.destroy_node()
+    assert proc.returncode == 1, output
+    assert f"{out} was deleted while recording" in output and "wrote" not in output
+    assert not folder.exists()
+
+
+@pytest.mark.timeout(90)
+def test_duration_counts_from_the_first_message(ctx, tmp_path):
+    # nothing is published for longer than the duration: a duration counted from the start would
+    # end the recording before the first message
+    import json
+
+    folder = tmp_path / "late"
+    with _record_process(folder, "--duration", "1", "--wait", "60", "--json") as proc:
+        pub_node = Node("recorder_late_publisher", context=ctx)
+        pub = pub_node.create_publisher(JointState, "/px100/joint_states", STATE_QOS)
+        try:
+            deadline = time.monotonic() + 40.0
+            while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(2.0)
+            k = 0
+            while proc.poll() is None and time.monotonic() < deadline:
+                pub.publish(_joint_state(k))
+                k += 1
+                time.sleep(0.02)
+            output, _ = proc.communicate(timeout=30)
+        finally:
+            pub_node.destroy_node()
+    assert proc.returncode == 0, output
+    report = json.loads(output[output.index("{"):output.rindex("}") + 1])
+    assert report["counts"]["/px100/joint_states"] > 0 and report["duration_s"] >= 1.0

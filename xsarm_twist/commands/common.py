@@ -248,6 +248,31 @@ def output_file(text: str):
     return text
 
 
+def new_bag_dir(text: str):
+    """argparse type: a bag folder to create: a path that does not exist yet, or an empty directory.
+
+    A recording owns its folder (``ros2 bag record -o`` refuses an existing one too): a folder that
+    holds anything is refused, so that no stale ``metadata.yaml`` or storage file of an earlier run
+    can sit beside the new one. ``X.mcap`` is refused as well: the bag is the folder, the file
+    inside it is named by the recorder. Nothing is created here.
+    """
+    from pathlib import Path
+
+    if not text:
+        raise argparse.ArgumentTypeError("empty path")
+    path = Path(text)
+    if path.suffix in (".mcap", ".db3"):
+        raise argparse.ArgumentTypeError(f"{text}: give the bag folder to create, not a storage file "
+                                         f"(e.g. --out {path.with_suffix('')})")
+    if path.exists():
+        if not path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text} exists and is not a directory")
+        if any(path.iterdir()):
+            raise argparse.ArgumentTypeError(f"{text} exists and is not empty; a recording needs a new folder")
+    output_dir(text)
+    return text
+
+
 def input_file(text: str):
     """argparse type: an existing regular file (read later by the command)."""
     import os

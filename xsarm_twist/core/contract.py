@@ -81,6 +81,9 @@ TWIST_PITCH_ERROR = "twist/pitch_error"
 TOPIC_TYPES = {
     JOINT_STATES: "sensor_msgs/msg/JointState",
     JOINT_GROUP_COMMAND: "interbotix_xs_msgs/msg/JointGroupCommand",
+    JOINT_SINGLE_COMMAND: "interbotix_xs_msgs/msg/JointSingleCommand",
+    JOINT_TRAJECTORY_COMMAND: "interbotix_xs_msgs/msg/JointTrajectoryCommand",
+    ROBOT_DESCRIPTION: "std_msgs/msg/String",
     TF: "tf2_msgs/msg/TFMessage",
     TF_STATIC: "tf2_msgs/msg/TFMessage",
     HANDOUT_TWIST: "geometry_msgs/msg/Twist",
@@ -115,6 +118,14 @@ TWIST_DANCE_TOPICS = {
     "twist_commanded": TWIST_COMMANDED,
     "path_error": TWIST_PATH_ERROR,
     "pitch_error": TWIST_PITCH_ERROR,
+}
+#: The rest of what the xs_sdk driver subscribes to (Interbotix's Python API sends single-joint moves
+#: and the gripper on joint_single, Cartesian moves on joint_trajectory) and the latched URDF the
+#: state publisher offers; the recorder records these after the two sets above: role -> name.
+DRIVER_TOPICS = {
+    "joint_single": JOINT_SINGLE_COMMAND,
+    "joint_trajectory": JOINT_TRAJECTORY_COMMAND,
+    "robot_description": ROBOT_DESCRIPTION,
 }
 _HANDOUT_TOPICS = (HANDOUT_TWIST, HANDOUT_ERROR)
 
@@ -153,6 +164,15 @@ def twist_dance_topics(arm_ns: str) -> dict[str, tuple[str, str]]:
     ('/px100/twist/commanded', 'geometry_msgs/msg/TwistStamped')
     """
     return {role: (resolve_topic(name, arm_ns), TOPIC_TYPES[name]) for role, name in TWIST_DANCE_TOPICS.items()}
+
+
+def driver_topics(arm_ns: str) -> dict[str, tuple[str, str]]:
+    """``{role: (absolute topic, message type)}`` of :data:`DRIVER_TOPICS`.
+
+    >>> driver_topics("/px100")["joint_single"]
+    ('/px100/commands/joint_single', 'interbotix_xs_msgs/msg/JointSingleCommand')
+    """
+    return {role: (resolve_topic(name, arm_ns), TOPIC_TYPES[name]) for role, name in DRIVER_TOPICS.items()}
 
 
 #: The name of the MCAP metadata record our recorder writes and our reader looks for.

@@ -213,35 +213,51 @@ class RecordResult:
         code: The exit code of the node's run (0 = ended normally).
         started: Whether the recorder node was created.
         error: Why the topics could not be resolved (None when they were).
-        counts: Messages recorded per topic.
-        write_errors: Messages that could not be written.
+        counts: Messages in the file per topic (what its summary says).
+        lost_counts: Messages received but not in the file, per topic.
+        errors: One line per kind of failure (write, summary, deleted file, metadata).
+        warnings: Conditions that cost no message.
+        finished: The file has its summary and footer, and ``metadata.yaml`` is written.
+        vanished: The file was deleted while recording.
+        duration_s: Wall time from the first message to the end [s] (None: no message).
     """
 
     code: int
     started: bool = False
     error: str | None = None
     counts: dict[str, int] = field(default_factory=dict)
-    write_errors: int = 0
+    lost_counts: dict[str, int] = field(default_factory=dict)
+    errors: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    finished: bool = False
+    vanished: bool = False
+    duration_s: float | None = None
 
     @property
     def total_messages(self) -> int:
         return sum(self.counts.values())
 
+    @property
+    def write_errors(self) -> int:
+        """Messages lost (the sum of :attr:`lost_counts`)."""
+        return sum(self.lost_counts.values())
+
 
 def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[str] | None = None,
                metadata: dict[str, str] | None = None, use_sim_time: bool = False, duration_s: float | None = None,
-               progress: Callable[[float, int], None] | None = None) -> RecordResult:
+               wait_s: float | None = None, progress: Callable[[float, int], None] | None = None) -> RecordResult:
     """Record a live system's topics to the MCAP file ``out`` until a stop signal or ``duration_s``.
 
     Args:
         ros_args: ``--ros-args ...`` of the command line.
-        out: The MCAP file to write.
+        out: The MCAP file to write (in a bag folder of its own).
         robot: Robot name; the default topics are those of a monitor in the namespace the ROS
             arguments give (``-r __ns:=/arm1``).
         topics: Topics to record (None: the run's topics, :func:`xsarm_twist.ros.recorder.default_topics`).
         metadata: Key/value pairs for the file's metadata record.
         use_sim_time: Stamp with ``/clock``.
-        duration_s: Wall time to record [s] (None: until a stop signal).
+        duration_s: Wall time to record from the first message received [s] (None: until a stop signal).
+        wait_s: Wall time to wait for the first message before giving up [s] (None: no limit).
         progress: Called every 5 s of wall time with (elapsed [s], messages so far).
     """
     from xsarm_twist.ros.recorder import RecorderNode, default_topics
@@ -265,9 +281,20 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
         t0 = time.monotonic()
         if progress is not None:
             node.create_timer(5.0, lambda: progress(time.monotonic() - t0, node.total_messages()), clock=wall)
-        if duration_s is not None:
-            # Wall clock: a duration means seconds of recording, also when stamps follow /clock.
-            node.create_timer(duration_s, lambda: setattr(node, "finished", True), clock=wall)
+
+        def check_time() -> None:
+            # Wall clock: a duration means seconds of recording, also when stamps follow /clock; and
+            # from the first message, so that discovery does not eat into it.
+            first = node.first_message_monotonic
+            now = time.monotonic()
+            if first is None:
+                if wait_s is not None and now - t0 >= wait_s:
+                    node.finished = True
+            elif duration_s is not None and now - first >= duration_s:
+                node.finished = True
+
+        if duration_s is not None or wait_s is not None:
+            node.create_timer(0.01, check_time, clock=wall)
         return node
 
     # every stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) ends the spin; close() writes the footer
@@ -275,8 +302,12 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
     recorder = state["recorder"]
     if recorder is None:
         return RecordResult(code=code, error=state["error"])
-    return RecordResult(code=code, started=True, counts=dict(recorder.message_counts),
-                        write_errors=recorder.write_errors)
+    recorder.close()
+    first = recorder.first_message_monotonic
+    return RecordResult(code=code, started=True, counts=recorder.message_counts, lost_counts=recorder.lost_counts,
+                        errors=recorder.errors, warnings=recorder.warnings,
+                        finished=recorder.metadata_path is not None, vanished=recorder.failed is not None,
+                        duration_s=None if first is None else recorder.closed_monotonic - first)
 
 
 # ------------------------------------------------------------------------------ demo
