@@ -164,7 +164,8 @@ def read_bag_metadata(folder: str | Path) -> dict:
 
 @dataclass(frozen=True)
 class RecordingInput:
-    """One MCAP file to analyse, and the bag folder it came from (None for a bare file)."""
+    """One storage file to analyse (MCAP, or sqlite3 from a bag folder), and the bag folder it came from
+    (None for a bare file)."""
 
     mcap: Path
     bag: Path | None = None
@@ -172,13 +173,20 @@ class RecordingInput:
     """Short name of the run: the bag folder's name (plus the file's for a split bag), else the file's."""
 
 
+#: rosbag2 storage identifiers that can be analysed, and their files' suffix.
+STORAGE_SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
+
+
 def _bag_files(folder: Path) -> list[Path]:
     if (folder / METADATA_FILE).is_file():
         info = read_bag_metadata(folder)
         storage = info.get("storage_identifier")
-        if storage != "mcap":
-            raise BagError(f"{folder}: storage {storage!r}; only 'mcap' bags can be analysed "
-                           "(convert with: ros2 bag convert, or record with -s mcap)")
+        if storage not in STORAGE_SUFFIXES:
+            raise BagError(f"{folder}: storage {storage!r}; only 'mcap' and 'sqlite3' bags can be analysed "
+                           "(convert with: ros2 bag convert)")
+        if str(info.get("compression_mode") or "").lower() not in ("", "none") or info.get("compression_format"):
+            raise BagError(f"{folder}: compressed with {info.get('compression_format')!r} "
+                           f"({info.get('compression_mode')} mode); decompress it first (ros2 bag convert)")
         rels = info.get("relative_file_paths") or []
         files = [folder / Path(r).name if not (folder / r).exists() else folder / r for r in rels]
         missing = [str(f) for f in files if not f.is_file()]
@@ -189,15 +197,20 @@ def _bag_files(folder: Path) -> list[Path]:
         return files
     files = sorted(folder.glob("*.mcap"))
     if not files:
-        raise BagError(f"{folder}: neither a rosbag2 bag folder ({METADATA_FILE}) nor a folder with .mcap files")
+        hint = (f" ({', '.join(p.name for p in sorted(folder.glob('*.db3')))}: sqlite3 storage needs its "
+                f"{METADATA_FILE})") if any(folder.glob("*.db3")) else ""
+        raise BagError(f"{folder}: neither a rosbag2 bag folder ({METADATA_FILE}) nor a folder with .mcap files"
+                       + hint)
     return files
 
 
 def resolve_recordings(paths: Sequence[str | Path] | Iterable[str | Path]) -> list[RecordingInput]:
-    """Turn inputs (bag folders, ``.mcap`` files, several of either) into MCAP files to read.
+    """Turn inputs (bag folders, ``.mcap`` files, several of either) into storage files to read.
 
     A bag folder contributes the storage files its ``metadata.yaml`` lists (a bag split into
-    several files gives one input per file); a folder without metadata, its ``*.mcap`` files.
+    several files gives one input per file; MCAP or sqlite3 storage, not rosbag2-compressed); a
+    folder without metadata, its ``*.mcap`` files. A bare ``.db3`` file is refused with the name
+    of its folder: sqlite3 storage is analysed as the bag folder that holds it.
 
     Raises:
         BagError: A path does not exist, or a folder holds no MCAP storage.
@@ -209,6 +222,8 @@ def resolve_recordings(paths: Sequence[str | Path] | Iterable[str | Path]) -> li
             files = _bag_files(p)
             name = p.resolve().name
             out.extend(RecordingInput(f, p, name if len(files) == 1 else f"{name}/{f.name}") for f in files)
+        elif p.is_file() and p.suffix == ".db3":
+            raise BagError(f"{p}: a rosbag2 sqlite3 storage file; give its bag folder instead: {p.parent}")
         elif p.is_file():
             bag = p.parent if (p.parent / METADATA_FILE).is_file() else None
             out.append(RecordingInput(p, bag, bag.resolve().name if bag is not None else p.name))

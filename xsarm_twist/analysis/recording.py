@@ -33,6 +33,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from xsarm_twist.analysis.bag_sqlite import SqliteBagError, is_sqlite, sqlite_records
 from xsarm_twist.core import contract
 from xsarm_twist.core.tf_graph import TransformItem, stamp_to_ns, tf_message_items
 
@@ -563,6 +564,21 @@ def _stream(path: Path, collector: _Collector, size: int, max_chunk_bytes: int =
                 collector.handle(record)
 
 
+def _stream_sqlite(path: Path, collector: _Collector, max_message_bytes: int, max_total_bytes: int) -> None:
+    """Feed the records of a rosbag2 sqlite3 storage file to ``collector``
+    (:func:`xsarm_twist.analysis.bag_sqlite.sqlite_records`).
+
+    Raises:
+        RecordingError: Not rosbag2 sqlite3 storage, damaged, or larger than ``max_total_bytes``.
+    """
+    try:
+        for record in sqlite_records(path, collector.warnings, max_message_bytes=max_message_bytes,
+                                     max_total_bytes=max_total_bytes):
+            collector.handle(record)
+    except SqliteBagError as exc:
+        raise RecordingError(str(exc)) from None
+
+
 def _present(counts: dict[str, int]) -> str:
     return ", ".join(f"{t} ({n})" for t, n in sorted(counts.items())) or "none"
 
@@ -578,8 +594,9 @@ def read_recording(
     """Read a recording of a twist-monitor run.
 
     Args:
-        path: An ``.mcap`` file (ours, or from ``ros2 bag record -s mcap``), or a rosbag2 bag folder
-            (``metadata.yaml`` listing one MCAP storage file) or a folder holding one ``.mcap``.
+        path: An ``.mcap`` file (ours, or from ``ros2 bag record -s mcap``), a rosbag2 sqlite3
+            storage file (``.db3``, what Humble's ``ros2 bag record`` writes by default), or a rosbag2
+            bag folder (``metadata.yaml`` listing one storage file) or a folder holding one ``.mcap``.
         robot: Robot namespace of the topics (``/px100/joint_states``, ...).
         require: What must be present, from :data:`REQUIRABLE` (``monitor``: any of its topics).
         max_chunk_bytes: Largest uncompressed chunk read [bytes]; a chunk that declares more, or
@@ -618,12 +635,14 @@ def read_recording(
         head = f.read(len(MCAP_MAGIC))
         f.seek(max(size - len(MCAP_MAGIC), 0), io.SEEK_SET)
         tail = f.read(len(MCAP_MAGIC))
-    if head != MCAP_MAGIC:
-        what = "is empty" if size == 0 else f"starts with {head!r}"
-        raise RecordingError(f"{path}: not an MCAP file (it {what}; an MCAP file starts with {MCAP_MAGIC!r})")
-
     collector = _Collector(robot)
-    error = _stream(path, collector, size, max_chunk_bytes, max_total_bytes)
+    if is_sqlite(path):  # rosbag2's sqlite3 storage (.db3): the same records, from its tables
+        error = _stream_sqlite(path, collector, max_chunk_bytes, max_total_bytes)
+    else:
+        if head != MCAP_MAGIC:
+            what = "is empty" if size == 0 else f"starts with {head!r}"
+            raise RecordingError(f"{path}: not an MCAP file (it {what}; an MCAP file starts with {MCAP_MAGIC!r})")
+        error = _stream(path, collector, size, max_chunk_bytes, max_total_bytes)
     warnings = collector.warnings
     truncated = False
     if error is not None or not collector.footer:
