@@ -205,7 +205,21 @@ def test_joint_states_carry_position_velocity_effort_in_the_hardware_profile():
         msg = api.states[-1]
         assert len(msg.name) == len(msg.position) == len(msg.velocity) == len(msg.effort) == 7
         assert msg.velocity[0] == pytest.approx(dxl.velocity_from_raw(dxl.goal_velocity_raw(0.5)), abs=1e-12)
-        assert list(msg.effort) == [0.0] * 7  # no load model; xs_sdk's fingers carry 0 too
+        # effort as xs_sdk reports an XL430: Present_Load (0.1 % of the 1.4 N·m stall torque) × 2.69, the
+        # load being gravity at the reported pose; oracle: Pinocchio's generalized gravity on the URDF
+        import pinocchio as pin
+
+        model = pin.buildModelFromUrdf(str(data_path("urdf", "px100.urdf")))
+        q = pin.neutral(model)
+        for name, value in zip(msg.name[:4], msg.position[:4]):
+            q[model.joints[model.getJointId(name)].idx_q] = value
+        gravity = pin.computeGeneralizedGravity(model, model.createData(), q)
+        expected = [2.69 * round(1000 * gravity[model.joints[model.getJointId(n)].idx_v] / 1.4) for n in msg.name[:4]]
+        np.testing.assert_allclose(msg.effort[:4], expected, rtol=0, atol=2.69 + 1e-9)  # one count
+        assert abs(msg.effort[2]) > 100  # in the sleep pose the elbow holds the forearm (about 0.24 N·m)
+        assert list(msg.effort[4:]) == [0.0] * 3  # the gripper's axis carries no weight; the fingers are 0 in xs_sdk
+        loads = api.call("get_motor_registers", cmd_type="group", name="arm", reg="Present_Load").values
+        np.testing.assert_allclose(np.array(loads) * 2.69, expected, rtol=0, atol=2.69 * 2)
 
 
 def test_switching_to_position_mode_holds_and_back_to_velocity_starts_at_zero():

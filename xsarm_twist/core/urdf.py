@@ -5,7 +5,9 @@ joints — type, parent, child, origin xyz/rpy, axis, limits and mimic — and t
 The available parsers pull in heavy dependencies (trimesh, networkx, lxml, meshes loaded eagerly)
 or a ROS installation, while ``core`` must run with numpy alone. ``xml.etree`` from the standard
 library reads everything we need in ~300 lines, and we can make every malformed file fail with a
-message that names the element at fault. Visual, collision, inertial, transmission and gazebo
+message that names the element at fault. Of each link's ``<inertial>``, the mass and the centre of
+mass (``<origin xyz>`` in the link frame) are read, for the gravity load
+(:mod:`xsarm_twist.core.gravity`); the inertia tensor, visual, collision, transmission and gazebo
 elements are ignored.
 
 Conventions: ``T_parent_joint`` is the joint frame in the parent link's frame, built from
@@ -31,7 +33,7 @@ import numpy as np
 
 from .lie import exp_so3
 
-__all__ = ["JOINT_TYPES", "MOVING_TYPES", "UrdfError", "UrdfJoint", "Urdf", "rpy_to_rotation"]
+__all__ = ["JOINT_TYPES", "MOVING_TYPES", "UrdfError", "UrdfJoint", "LinkInertial", "Urdf", "rpy_to_rotation"]
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 """Joint types of the URDF specification."""
@@ -133,6 +135,19 @@ class UrdfJoint:
         raise UrdfError(f"joint {self.name!r}: type {self.type!r} has no single-coordinate motion")
 
 
+@dataclass(frozen=True)
+class LinkInertial:
+    """Mass and centre of mass of one link (its ``<inertial>``).
+
+    Attributes:
+        mass: [kg], >= 0.
+        p_link_com: Centre of mass in the link frame, shape (3,) [m].
+    """
+
+    mass: float
+    p_link_com: np.ndarray = field(repr=False)
+
+
 @dataclass(frozen=True, eq=False)
 class Urdf:
     """A parsed robot description: its links, joints and tree root.
@@ -142,6 +157,7 @@ class Urdf:
         links: Link names in file order.
         joints: Joints by name, in file order.
         root: The one link that is no joint's child.
+        inertials: Mass and centre of mass of every link that has an ``<inertial>``.
     """
 
     name: str
@@ -149,6 +165,7 @@ class Urdf:
     joints: dict[str, UrdfJoint]
     root: str
     _parent_joint: dict[str, str] = field(repr=False, default_factory=dict)
+    inertials: dict[str, LinkInertial] = field(repr=False, default_factory=dict)
 
     # ---------------------------------------------------------------- construction
     @classmethod
@@ -186,11 +203,15 @@ class Urdf:
         name = _attr(root_el, "name", "<robot>")
 
         links: list[str] = []
+        inertials: dict[str, LinkInertial] = {}
         for el in root_el.findall("link"):
             lname = _attr(el, "name", "<link>")
             if lname in links:
                 raise UrdfError(f"link {lname!r} is defined twice")
             links.append(lname)
+            inertial = el.find("inertial")
+            if inertial is not None:
+                inertials[lname] = _parse_inertial(inertial, f"link {lname!r} <inertial>")
         if not links:
             raise UrdfError(f"robot {name!r} has no <link>")
         link_set = set(links)
@@ -234,7 +255,7 @@ class Urdf:
         unreachable = [lname for lname in links if lname not in seen]
         if unreachable:
             raise UrdfError(f"links not reachable from root {roots[0]!r} (a loop): {unreachable}")
-        return cls(name, tuple(links), joints, roots[0], parent_joint)
+        return cls(name, tuple(links), joints, roots[0], parent_joint, inertials)
 
     # ---------------------------------------------------------------- queries
     def joint(self, name: str) -> UrdfJoint:
@@ -344,6 +365,16 @@ def _float(el: ET.Element, key: str, where: str, default: float | None) -> float
     if math.isnan(value):
         raise UrdfError(f"{where}: {key}={text!r} is not a number")
     return value
+
+
+def _parse_inertial(el: ET.Element, where: str) -> LinkInertial:
+    mass_el = el.find("mass")
+    mass = _float(mass_el, "value", f"{where} <mass>", None) if mass_el is not None else 0.0
+    if not (math.isfinite(mass) and mass >= 0.0):
+        raise UrdfError(f"{where}: mass {mass!r} must be finite and >= 0 [kg]")
+    origin = el.find("origin")
+    xyz = _floats(origin.get("xyz", "0 0 0"), 3, f"{where} <origin xyz>") if origin is not None else np.zeros(3)
+    return LinkInertial(mass=float(mass), p_link_com=xyz)
 
 
 def _parse_joint(el: ET.Element) -> UrdfJoint:

@@ -1,14 +1,16 @@
 """An ``xs_sdk``-compatible PX100 arm node backed by the servo model in :mod:`xsarm_twist.sim`.
 
-Node name ``xs_sdk_sim``; it serves what Interbotix's ``xs_sdk`` serves, under ``/<robot_name>``
+Node name ``xs_sdk``, the real driver's (``/px100/xs_sdk`` in Interbotix's launch file), or
+``xs_sdk_sim`` with the ``interbotix-sim`` profile, the name of Interbotix's own simulator
+``xs_sdk_sim.py``. It serves what Interbotix's ``xs_sdk`` serves, under ``/<robot_name>``
 (parameter ``robot_name``, default ``px100``) when started in the root namespace, as Interbotix's
 launch file places ``xs_sdk``, or under its own namespace when given one (``-r __ns:=/arm1``):
 
 ============================================  ===========================================
 ``joint_states`` (pub)                        ``sensor_msgs/JointState``: the 5 motors, then
                                               ``left_finger``, ``right_finger``; position,
-                                              velocity and effort (hardware profile); stamped
-                                              from the node clock
+                                              velocity and effort (hardware profile: the
+                                              gravity load, below); stamped from the node clock
 ``commands/joint_group`` (sub)                ``interbotix_xs_msgs/JointGroupCommand``
 ``commands/joint_single`` (sub)               ``interbotix_xs_msgs/JointSingleCommand``
 ``commands/joint_trajectory`` (sub)           ``interbotix_xs_msgs/JointTrajectoryCommand``
@@ -40,7 +42,21 @@ executor is never blocked. A mode switch of its joints cancels it.
 
 A mode switch (``set_operating_modes``) starts the joints from rest: into a position mode the goal
 becomes the present position, into velocity mode the goal velocity is 0 (the real servo's
-behaviour; the ``interbotix-sim`` profile keeps ``xs_sdk_sim.py``'s quirk).
+behaviour; the ``interbotix-sim`` profile keeps ``xs_sdk_sim.py``'s quirk). ``current`` or
+``current_based_position`` on a profile whose servo has no current control (``hardware``: the
+XL430-W250) goes as on the real arm: the driver torques the joints off, writes the profile bit of
+Drive_Mode, asks for the mode — which the servo refuses, so it stays in its previous mode —,
+records the mode it asked for (``get_robot_info`` reports ``current``), and torques the joints on;
+their commands are then not executed (the servo has no Goal_Current register; the real driver's
+write fails), and a warning says so, until a mode the servo has is set.
+
+Effort (hardware profile), as xs_sdk reports it for an XL430: the servo's Present_Load register
+(0.1 % of the stall torque, :mod:`xsarm_twist.sim.load`) times dynamixel-workbench's current unit
+2.69 (the driver converts Present_Load as if it were Present_Current). The load is the static
+gravity torque of the links each joint carries, from the URDF's inertials
+(:func:`xsarm_twist.core.gravity.gravity_torques`) at the reported positions: inertia, friction and
+the gear's losses are not modelled, so moving joints read what a still arm would. The fingers
+report 0, as xs_sdk does. ``get_motor_registers`` returns the same Present_Load.
 
 Unlike the real node, a bad command (unknown group or joint, wrong length, NaN or inf) is logged
 (throttled) and ignored, and a bad service request (unknown group, joint or register, bad value) is
@@ -51,9 +67,13 @@ mode whose last command (group, single or trajectory point) is older than that i
 and a warning says so. 0 (the default) is off, as on the real servo, which has no such timeout
 (the ``arm_supervisor`` node adds one beside a real driver).
 
-Parameters: ``motor_configs``, ``mode_configs`` (Interbotix YAML; default the shipped
-``config/px100.yaml`` and ``config/modes_velocity.yaml``), ``robot_description`` (URDF string;
-default the shipped ``urdf/px100.urdf``), ``profile`` (``hardware``, ``interbotix-sim``, ``ideal``),
+Parameters, as the real driver declares them: ``motor_configs``, ``mode_configs`` (Interbotix YAML;
+default the shipped ``config/px100.yaml`` and ``config/modes_velocity.yaml``; after start-up the
+parameters hold the paths actually loaded), ``load_configs`` (default true: write the motor
+config's ``motors:`` registers at start-up, as Interbotix's launch file asks), ``robot_description``
+(URDF string; default, and afterwards the parameter's value, the shipped ``urdf/px100.urdf``),
+``xs_driver_logging_level`` (``DEBUG``, ``INFO``, ``WARN``, ``ERROR`` or ``FATAL``: the node's log
+level; default ``INFO``); and the simulator's own: ``profile`` (``hardware``, ``interbotix-sim``, ``ideal``),
 ``rate_hz`` (0 = the profile's), ``read_latency_s`` and ``stamp_jitter_s`` (< 0 = the profile's),
 ``initial_positions`` (empty = the motor config's sleep positions), ``command_timeout_s`` (0 = off).
 """
@@ -65,16 +85,40 @@ import math
 import numpy as np
 from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand, JointTrajectoryCommand
 from interbotix_xs_msgs.srv import MotorGains, OperatingModes, Reboot, RegisterValues, RobotInfo, TorqueEnable
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from xsarm_twist.core import contract
+from xsarm_twist.core.gravity import gravity_torques
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, quiet_publisher, run_node
 from xsarm_twist.sim.configs import finger_position, load_mode_config, load_motor_config
-from xsarm_twist.sim.servo import POSITION_MODES, JointSpec, ServoBank, get_profile
+from xsarm_twist.sim.load import driver_effort, load_raw
+from xsarm_twist.sim.servo import CURRENT_MODES, POSITION_MODES, JointSpec, ServoBank, get_profile
+
+#: The driver node's name, as Interbotix's launch file starts xs_sdk.
+DRIVER_NODE_NAME = "xs_sdk"
+#: The name of Interbotix's simulator node (``xs_sdk_sim.py``), taken with the ``interbotix-sim`` profile.
+SIM_NODE_NAME = "xs_sdk_sim"
+#: ``xs_driver_logging_level`` values → the node's log level.
+LOGGING_LEVELS = {"DEBUG": LoggingSeverity.DEBUG, "INFO": LoggingSeverity.INFO, "WARN": LoggingSeverity.WARN,
+                  "ERROR": LoggingSeverity.ERROR, "FATAL": LoggingSeverity.FATAL}
+
+
+def node_name_for(profile: str) -> str:
+    """The arm node's name for a servo profile: ``xs_sdk_sim`` for ``interbotix-sim``, else ``xs_sdk``."""
+    return SIM_NODE_NAME if profile == "interbotix-sim" else DRIVER_NODE_NAME
+
+
+def _profile_override(parameter_overrides) -> str:
+    for p in parameter_overrides or ():
+        if getattr(p, "name", None) == "profile":
+            return str(p.value)
+    return "hardware"
 
 _GAIN_FIELDS = (
     ("kp_pos", "Position_P_Gain"), ("ki_pos", "Position_I_Gain"), ("kd_pos", "Position_D_Gain"),
@@ -87,14 +131,20 @@ _GAIN_FIELDS = (
 class ArmSimNode(Node):
     """The embedded PX100: servo model + the ``xs_sdk`` topic and service contract."""
 
-    def __init__(self, **kwargs):
-        super().__init__("xs_sdk_sim", **kwargs)
+    def __init__(self, node_name: str | None = None, **kwargs):
+        # the name follows the profile given in code (the commands); started alone, see main()
+        super().__init__(node_name or node_name_for(_profile_override(kwargs.get("parameter_overrides"))), **kwargs)
         #: The namespace of the xs_sdk names: /<robot_name> when started in the root namespace (where
         #: Interbotix's launch file puts xs_sdk), else the node's own (``-r __ns:=/arm1``).
         self.arm_ns = arm_namespace(self, declare(self, "robot_name", "px100"))
         motor_path = declare(self, "motor_configs", "") or str(data_path("config", "px100.yaml"))
         mode_path = declare(self, "mode_configs", "") or str(data_path("config", "modes_velocity.yaml"))
+        load_configs = bool(declare(self, "load_configs", True))
         description = declare(self, "robot_description", "")
+        level = str(declare(self, "xs_driver_logging_level", "INFO"))
+        if level.upper() not in LOGGING_LEVELS:
+            raise ValueError(f"xs_driver_logging_level must be one of {list(LOGGING_LEVELS)}, got {level!r}")
+        self.get_logger().set_level(LOGGING_LEVELS[level.upper()])
         profile_name = declare(self, "profile", "hardware")
         rate_hz = float(declare(self, "rate_hz", 0.0))
         latency = float(declare(self, "read_latency_s", -1.0))
@@ -108,7 +158,14 @@ class ArmSimNode(Node):
 
         self.motors = load_motor_config(motor_path)
         self.modes = load_mode_config(mode_path)
-        urdf = Urdf.from_string(description) if description else Urdf.from_file(data_path("urdf", "px100.urdf"))
+        if not description:
+            description = data_path("urdf", "px100.urdf").read_text(encoding="utf-8")
+        urdf = Urdf.from_string(description)
+        self.urdf = urdf
+        # what was loaded, in the parameters, as the real driver's hold its launch file's values
+        self.set_parameters([Parameter("motor_configs", value=str(motor_path)),
+                             Parameter("mode_configs", value=str(mode_path)),
+                             Parameter("robot_description", value=description)])
         overrides = {"seed": seed}
         if rate_hz > 0:
             overrides["rate_hz"] = rate_hz
@@ -145,8 +202,11 @@ class ArmSimNode(Node):
         self.gripper = next(iter(self.motors.grippers.items()), None)  # (name, GripperConfig) or None
         self._gripper_index = self.joint_order.index(self.gripper[0]) if self.gripper is not None else -1
         self._js_msg: JointState | None = None
-        self._load_eeprom()
+        if load_configs:
+            self._load_eeprom()
         self._apply_mode_config()
+        #: The mode the driver recorded per joint (differs from the servo's after a refused switch).
+        self.driver_modes: dict[str, str] = {j: self.bank.mode(j) for j in self.joint_order}
         self._last_cmd_ns: dict[str, int] = {}
         self._traj: dict | None = None  # the running trajectory (see _on_trajectory)
 
@@ -207,12 +267,26 @@ class ArmSimNode(Node):
                 return list(self.joint_order)
             if name in self.motors.groups:
                 return list(self.motors.groups[name])
-            raise ValueError(f"unknown group {name!r}; groups: {['all', *self.motors.groups]}")
+            raise ValueError(f"unknown group {name!r}; groups: {self._group_names()}")
         if cmd_type == "single":
             if name in self.joint_order:
                 return [name]
             raise ValueError(f"unknown joint {name!r}; joints: {self.joint_order}")
         raise ValueError(f"cmd_type must be 'group' or 'single', got {cmd_type!r}")
+
+    def _group_names(self) -> list[str]:
+        """'all' and the motor config's groups, each once."""
+        return list(dict.fromkeys(["all", *self.motors.groups]))
+
+    def _refused(self, joints, what: str) -> bool:
+        """True (and a throttled warning) if a joint's recorded mode is one its servo refused."""
+        stuck = [j for j in joints if j in self.driver_modes and self.driver_modes[j] != self.bank.mode(j)]
+        if stuck:
+            self._throttle.warn(
+                f"refused_{what}", f"{what} for {stuck} not executed: the driver has them in "
+                f"{self.driver_modes[stuck[0]]!r} mode, which the XL430-W250 does not have (no Goal_Current); "
+                f"the servos stay in {self.bank.mode(stuck[0])!r} mode")
+        return bool(stuck)
 
     # ------------------------------------------------------------------ time
     def _tick(self) -> None:
@@ -266,16 +340,26 @@ class ArmSimNode(Node):
         if reading.velocities is not None:
             msg.velocity = reading.velocities.tolist() + [0.0] * extra
         if reading.efforts is not None:
-            msg.effort = reading.efforts.tolist() + [0.0] * extra
+            msg.effort = self._efforts(reading.positions).tolist() + [0.0] * extra
         return msg
+
+    def _efforts(self, positions) -> np.ndarray:
+        """The driver's effort of each motor: Present_Load (gravity) × 2.69, as xs_sdk converts it."""
+        return driver_effort(self._load_registers(positions))
+
+    def _load_registers(self, positions) -> np.ndarray:
+        """Present_Load [0.1 % of the stall torque] of each motor at ``positions`` [rad]."""
+        return load_raw(gravity_torques(self.urdf, self.joint_order, positions))
 
     # ------------------------------------------------------------------ topics
     def _on_group(self, msg: JointGroupCommand) -> None:
         joints = self.motors.groups.get(msg.name) if msg.name != "all" else list(self.joint_order)
         if joints is None:
             self._throttle.warn(
-                "group_name", f"joint_group: unknown group {msg.name!r} ignored; groups: {list(self.motors.groups)}"
+                "group_name", f"joint_group: unknown group {msg.name!r} ignored; groups: {self._group_names()}"
             )
+            return
+        if self._refused(joints, "joint_group"):
             return
         cmd = list(msg.cmd)
         if len(cmd) != len(joints):
@@ -291,6 +375,8 @@ class ArmSimNode(Node):
         self._commanded(joints)
 
     def _on_single(self, msg: JointSingleCommand) -> None:
+        if self._refused([msg.name], "joint_single"):
+            return
         try:
             self.bank.command(msg.name, float(msg.cmd))
         except ValueError as exc:
@@ -329,6 +415,8 @@ class ArmSimNode(Node):
             joints = self._resolve(msg.cmd_type, msg.name)
         except ValueError as exc:
             self.get_logger().error(f"trajectory rejected: {exc}")
+            return
+        if self._refused(joints, "joint_trajectory"):
             return
         points = list(msg.traj.points)
         if len(points) < 2:
@@ -398,11 +486,18 @@ class ArmSimNode(Node):
     def _srv_modes(self, req, resp):
         try:
             joints = self._resolve(req.cmd_type, req.name)
+            mode = req.mode.lower() if isinstance(req.mode, str) else req.mode
+            if mode in CURRENT_MODES and not self.profile.supports_current_modes:
+                self._cancel_trajectory(joints)
+                self._refused_current(joints, mode, req.profile_type)
+                return resp
             self._cancel_trajectory(joints)
             self.bank.set_operating_mode(
                 joints, req.mode, req.profile_type or "velocity", int(req.profile_velocity),
                 int(req.profile_acceleration),
             )
+            for j in joints:
+                self.driver_modes[j] = self.bank.mode(j)
             self.get_logger().info(
                 f"{req.cmd_type} '{req.name}': mode {req.mode}, profile {req.profile_type or 'velocity'} "
                 f"({req.profile_velocity}, {req.profile_acceleration})"
@@ -410,6 +505,24 @@ class ArmSimNode(Node):
         except ValueError as exc:
             self.get_logger().error(f"set_operating_modes refused: {exc}")
         return resp
+
+    def _refused_current(self, joints, mode: str, profile_type: str) -> None:
+        """A current mode on servos without current control, as xs_sdk and the XL430 go through it."""
+        self.bank.set_torque(joints, False)
+        kind = (profile_type or "").lower()
+        if kind in ("time", "velocity"):  # the driver writes Drive_Mode's profile bit before the mode
+            for j in joints:
+                old = self.bank.read_register(j, "Drive_Mode")
+                new = (old | 4) if kind == "time" else (old & ~4)
+                if new != old:
+                    self.bank.write_register([j], "Drive_Mode", new)
+        for j in joints:
+            self.driver_modes[j] = mode  # recorded although the servo refused it
+        self.bank.set_torque(joints, True)
+        self.get_logger().warning(
+            f"set_operating_modes: the XL430-W250 has no {mode!r} mode; the servos of {joints} refused it and stay "
+            f"in {self.bank.mode(joints[0])!r} mode, the driver records {mode!r} (as xs_sdk does): their commands "
+            "are not executed until another mode is set")
 
     def _srv_torque(self, req, resp):
         try:
@@ -462,7 +575,12 @@ class ArmSimNode(Node):
     def _srv_get_registers(self, req, resp):
         try:
             joints = self._resolve(req.cmd_type, req.name)
-            resp.values = [self.bank.read_register(j, req.reg) for j in joints]
+            if req.reg == "Present_Load" and self.profile.report_effort:
+                loads = self._load_registers(self.bank.true_positions())
+                index = {j: k for k, j in enumerate(self.joint_order)}
+                resp.values = [int(loads[index[j]]) for j in joints]
+            else:
+                resp.values = [self.bank.read_register(j, req.reg) for j in joints]
         except ValueError as exc:
             self.get_logger().error(f"get_motor_registers refused: {exc}")
             resp.values = []
@@ -475,7 +593,7 @@ class ArmSimNode(Node):
             self.get_logger().error(f"get_robot_info refused: {exc}")
             return resp
         first = joints[0]
-        resp.mode = self.bank.mode(first)
+        resp.mode = self.driver_modes.get(first, self.bank.mode(first))
         resp.profile_type = self.bank.profile_type(first) if hasattr(self.bank, "profile_type") else "velocity"
         names, lower, upper, vel, sleep = [], [], [], [], []
         state_names = list(self.joint_order)
@@ -515,8 +633,16 @@ class ArmSimNode(Node):
 
 def main(args=None) -> int:
     """Entry point ``arm_sim_node``: serves ``/px100/...`` (``-p robot_name:=arm1``: ``/arm1/...``;
-    ``-r __ns:=/lab/arm1``: ``/lab/arm1/...``)."""
-    return run_node(ArmSimNode, args=args)
+    ``-r __ns:=/lab/arm1``: ``/lab/arm1/...``); node ``xs_sdk``, or ``xs_sdk_sim`` with
+    ``-p profile:=interbotix-sim``."""
+    import sys
+
+    argv = list(sys.argv if args is None else args)
+    profile = "hardware"
+    for flag, value in zip(argv, argv[1:]):
+        if flag in ("-p", "--param") and value.split(":=", 1)[0].rsplit(":", 1)[-1] == "profile":
+            profile = value.split(":=", 1)[1]
+    return run_node(lambda: ArmSimNode(node_name=node_name_for(profile)), args=args)
 
 
 if __name__ == "__main__":

@@ -99,6 +99,21 @@ def local_dds_for_demo() -> None:
 # ------------------------------------------------------------------------------ sim
 
 
+def remaps_for_one_node(ros_args: Sequence[str], node_name: str) -> list[str]:
+    """The ROS arguments with every node-name remap (``-r __node:=X``, ``__name:=X``) narrowed to the
+    node called ``node_name`` (``-r node_name:__node:=X``).
+
+    A process that holds several nodes gets the command line's ROS arguments in one context, and a
+    bare ``__node`` remap would rename all of them alike (two nodes of one name, colliding parameter
+    services). Namespace remaps (``__ns``), topic remaps and parameters still apply to every node.
+    """
+    out = list(ros_args)
+    for i in range(1, len(out)):
+        if out[i - 1] in ("-r", "--remap") and out[i].startswith(("__node:=", "__name:=")):
+            out[i] = f"{node_name}:{out[i]}"
+    return out
+
+
 @dataclass(frozen=True)
 class SimInfo:
     """What ``run_sim`` started, for the command's banner."""
@@ -129,11 +144,13 @@ def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float
     Returns:
         Why the run ended (:meth:`xsarm_twist.ros.runner.Runner.run`).
     """
-    from xsarm_twist.ros.arm_node import ArmSimNode
+    from xsarm_twist.ros.arm_node import ArmSimNode, node_name_for
     from xsarm_twist.ros.runner import Runner
     from xsarm_twist.ros.state_publisher import StatePublisherNode
 
-    rclpy.init(args=list(ros_args), signal_handler_options=SignalHandlerOptions.NO)
+    # the arm node is xs_sdk (xs_sdk_sim with the interbotix-sim profile); a -r __node:= renames it alone
+    arm_name = node_name_for(ros_parameter_names(ros_args).get("profile") or profile)
+    rclpy.init(args=remaps_for_one_node(ros_args, arm_name), signal_handler_options=SignalHandlerOptions.NO)
     runner = Runner(fast=fast)
     try:
         def kw(**params):
@@ -143,7 +160,7 @@ def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float
 
         # in namespace /ROBOT, as Interbotix's launch file starts xs_sdk and robot_state_publisher
         # (-r __ns:=... in the ROS arguments moves both)
-        arm = runner.add(ArmSimNode(namespace=robot, **kw(
+        arm = runner.add(ArmSimNode(arm_name, namespace=robot, **kw(
             robot_name=robot, profile=profile, rate_hz=float(rate_hz),
             mode_configs=mode_config, motor_configs=motor_config,
             command_timeout_s=float(command_timeout_s))))

@@ -11,7 +11,15 @@ namespace, else the node's own namespace (:func:`xsarm_twist.ros.node_utils.arm_
 ``<robot_name>/...`` (``arm1/base_link`` for ``robot_name:=arm1``), fixed ``world`` → ``<robot_name>/base_link``.
 Like robot_state_publisher, it publishes the URDF it uses on ``/<robot>/robot_description``
 (``std_msgs/String``, transient local: RViz's RobotModel and Foxglove's 3D panel get it whenever
-they connect).
+they connect), and holds it in its ``robot_description`` parameter (the shipped one too, once
+loaded).
+
+robot_state_publisher's other parameters, with its semantics: ``frame_prefix`` (default "") is put
+before every frame name it publishes, parent and child, on ``/tf`` and ``/tf_static`` (a change takes
+effect from the next message, and the fixed transforms are published again);
+``ignore_timestamp`` (default false) turns every joint state into TF, whatever its stamp: the
+``publish_frequency`` cap and the check for repeated or older stamps are skipped. Its
+``joint_states`` subscription is SensorDataQoS (best effort, depth 5), as robot_state_publisher's.
 
 Every stamp comes from the node clock: ``/tf`` carries the joint states' stamps (the driver's
 clock), ``/tf_static`` the node clock at the moment it is published. On a simulated clock (sim time,
@@ -28,7 +36,9 @@ import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
@@ -39,7 +49,6 @@ from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import px100_description
 from xsarm_twist.ros.conversions import stamp_to_ns, transform_stamped
 from xsarm_twist.ros.node_utils import (
-    STATE_QOS,
     TF_QOS,
     TF_STATIC_QOS,
     Throttle,
@@ -57,6 +66,8 @@ DESCRIPTION_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
     reliability=ReliabilityPolicy.RELIABLE,
 )
+#: joint_states as robot_state_publisher subscribes to them: rclcpp::SensorDataQoS().
+JOINT_STATES_QOS = qos_profile_sensor_data
 
 
 def _quat_mul(a, b):
@@ -147,8 +158,11 @@ class StatePublisherNode(Node):
         self.robot = check_robot_name(declare(self, "robot_name", "px100"))
         description = declare(self, "robot_description", "")
         self.publish_frequency = float(declare(self, "publish_frequency", 20.0))
+        self.frame_prefix = str(declare(self, "frame_prefix", ""))
+        self.ignore_timestamp = bool(declare(self, "ignore_timestamp", False))
         if not description:
             description = px100_description(self.robot)
+            self.set_parameters([Parameter("robot_description", value=description)])
         urdf = Urdf.from_string(description)
         self.tree = StateTree(urdf)
         self._min_period_ns = int(1e9 / self.publish_frequency) if self.publish_frequency > 0 else 0
@@ -163,7 +177,8 @@ class StatePublisherNode(Node):
             String, f"{ns}/{contract.ROBOT_DESCRIPTION}", DESCRIPTION_QOS
         )
         self.description_pub.publish(String(data=description))
-        self.create_subscription(JointState, f"{ns}/{contract.JOINT_STATES}", self._on_joint_state, STATE_QOS)
+        self.create_subscription(JointState, f"{ns}/{contract.JOINT_STATES}", self._on_joint_state, JOINT_STATES_QOS)
+        self.add_on_set_parameters_callback(self._on_parameters)
         self._static_sim_time: bool | None = None  # the clock kind of the last /tf_static
         # Published from the first executor turn rather than here: whoever runs the node (the
         # lock-stepped runner, use_sim_time) has set its clock by then, so the first /tf_static
@@ -173,6 +188,22 @@ class StatePublisherNode(Node):
             f"publishing {len(self.tree.moving)} moving joints on /tf (cap {self.publish_frequency:g} Hz) "
             f"and {len(self.tree.fixed)} fixed on /tf_static"
         )
+
+    def _on_parameters(self, params) -> SetParametersResult:
+        """frame_prefix and ignore_timestamp act from the next message, as robot_state_publisher reads them."""
+        for p in params:
+            if p.name == "frame_prefix":
+                if not isinstance(p.value, str):
+                    return SetParametersResult(successful=False, reason="frame_prefix must be a string")
+                self.frame_prefix = p.value
+                self._reuse.clear()
+                if self._static_sim_time is not None:
+                    self._publish_static()
+            elif p.name == "ignore_timestamp":
+                if not isinstance(p.value, bool):
+                    return SetParametersResult(successful=False, reason="ignore_timestamp must be a bool")
+                self.ignore_timestamp = p.value
+        return SetParametersResult(successful=True)
 
     def _first_static(self) -> None:
         self._static_timer.cancel()
@@ -186,8 +217,9 @@ class StatePublisherNode(Node):
         if stamp == 0:  # sim time before the first /clock: wait for a real stamp
             return
         self._static_sim_time = clock.ros_time_is_active
+        prefix = self.frame_prefix
         msg = TFMessage(
-            transforms=[transform_stamped(p, c, stamp, T) for p, c, T in self.tree.fixed_transforms()]
+            transforms=[transform_stamped(prefix + p, prefix + c, stamp, T) for p, c, T in self.tree.fixed_transforms()]
         )
         self.tf_static_pub.publish(msg)
 
@@ -202,7 +234,7 @@ class StatePublisherNode(Node):
         if len(values) != len(names):
             self._throttle.warn("non_finite", "joint_states: non-finite positions; those joints are skipped")
         stamp = stamp_to_ns(msg.header.stamp)
-        if self._last_ns is not None:
+        if self._last_ns is not None and not self.ignore_timestamp:
             if stamp < self._last_ns:
                 # time went backwards (a restarted sim clock): start over rather than stall forever
                 self._throttle.warn("backwards", "joint_states stamp went backwards; resetting the rate cap")
@@ -214,10 +246,11 @@ class StatePublisherNode(Node):
         self._last_ns = stamp
         # the messages are serialised by publish(): one reusable TransformStamped per joint
         transforms = []
+        prefix = self.frame_prefix
         for parent, child, p, q in poses:
             ts = self._reuse.get(child)
             if ts is None:
-                ts = self._reuse[child] = _transform_stamped(parent, child, msg.header.stamp, p, q)
+                ts = self._reuse[child] = _transform_stamped(prefix + parent, prefix + child, msg.header.stamp, p, q)
             else:
                 ts.header.stamp = msg.header.stamp
                 t, r = ts.transform.translation, ts.transform.rotation
