@@ -11,22 +11,35 @@
   <maintainer email="dev@example.com">xsarm_twist developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every dependency is imported by the package (tests/test_package_xml.py checks both ways). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
-  <exec_depend>interbotix_xs_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>interbotix_xs_msgs</exec_depend>
+  <!-- not imported: the recorder reads its .msg files for commands/joint_trajectory's schema -->
   <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-sympy</exec_depend>
   <exec_depend>python3-jinja2</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <!-- pip-only keys of rosdep (rosdep install uses pip for them) -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-scipy</test_depend>
+  <test_depend>python3-websocket</test_depend>
+  <test_depend>pinocchio</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
