@@ -104,9 +104,14 @@ def test_resolve_recordings(tmp_path):
     with pytest.raises(BagError, match="neither a rosbag2 bag folder"):
         resolve_recordings([empty])
     info = yaml.safe_load((bag / METADATA_FILE).read_text())
-    info["rosbag2_bagfile_information"]["storage_identifier"] = "sqlite3"
+    info["rosbag2_bagfile_information"]["storage_identifier"] = "rosbag_v1"
     (bag / METADATA_FILE).write_text(yaml.safe_dump(info))
-    with pytest.raises(BagError, match="only 'mcap' bags"):
+    with pytest.raises(BagError, match="storage 'rosbag_v1'; only 'mcap' and 'sqlite3' bags can be analysed"):
+        resolve_recordings([bag])
+    info["rosbag2_bagfile_information"].update(storage_identifier="mcap", compression_format="zstd",
+                                               compression_mode="FILE")
+    (bag / METADATA_FILE).write_text(yaml.safe_dump(info))
+    with pytest.raises(BagError, match=r"compressed with 'zstd' \(FILE mode\); decompress it first"):
         resolve_recordings([bag])
 
 

@@ -334,8 +334,11 @@ class RecorderNode(Node):
 
     @property
     def message_counts(self) -> dict[str, int]:
-        """Messages in the file per topic (what its summary and ``metadata.yaml`` say)."""
-        return self._per_topic(self._writer.written_counts)
+        """Messages recorded per topic: received and not lost. After :meth:`close` these are the
+        file's counts (what its summary and ``metadata.yaml`` say); before, the open chunk's
+        messages count too (they reach the file, or :attr:`lost_counts`, at the next write)."""
+        lost = self.lost_counts
+        return {t: n - lost[t] for t, n in self.received_counts.items()}
 
     @property
     def lost_counts(self) -> dict[str, int]:
