@@ -20,9 +20,9 @@ from tf2_msgs.msg import TFMessage
 
 from tests.ros.helpers import fast_runner, ros_context
 from xsarm_twist.analysis.recording import read_recording
-from xsarm_twist.ros.msgdefs import MessageDefinitionError
 from xsarm_twist.commands.record import bag_file
 from xsarm_twist.ros.dance_node import PHASE_QOS
+from xsarm_twist.ros.msgdefs import MessageDefinitionError
 from xsarm_twist.ros.node_utils import STATE_QOS, TF_QOS, TF_STATIC_QOS
 from xsarm_twist.ros.recorder import DEFAULT_TOPICS, RecorderNode
 from xsarm_twist.ros.runner import SIM_START_NS

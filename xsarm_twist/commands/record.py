@@ -25,7 +25,6 @@ import datetime
 import json
 import os
 import sys
-
 from pathlib import Path
 
 from xsarm_twist.commands.common import add_ros_options, new_bag_dir, robot_name, run_seconds
