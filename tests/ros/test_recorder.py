@@ -537,3 +537,24 @@ def test_duration_counts_from_the_first_message(ctx, tmp_path):
     assert proc.returncode == 0, output
     report = json.loads(output[output.index("{"):output.rindex("}") + 1])
     assert report["counts"]["/px100/joint_states"] > 0 and report["duration_s"] >= 1.0
+
+
+@pytest.mark.timeout(240)
+def test_the_demo_says_when_its_recording_lost_messages(tmp_path):
+    import subprocess
+
+    from tests.ros.helpers import cli, local_dds_env
+
+    # the demo's bag is about 250 kB: with 128 KiB allowed per file, the recording loses its tail
+    cmd = ["bash", "-c", 'ulimit -f 128 && exec "$@"', "bash",
+           *cli("demo", "--fast", "--no-report", "--out", str(tmp_path / "demo"))]
+    import os
+
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=200,
+                          env={**os.environ, **local_dds_env(), "XSARM_TWIST_CACHE": "off"})
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    line = next(x for x in proc.stderr.splitlines() if "the recording lost" in x)
+    assert "File too large" in line and "/px100/joint_states" in line
+    with open(tmp_path / "demo" / "run.mcap", "rb") as f:  # whole all the same: its summary counts what it holds
+        reader = make_reader(f)
+        assert reader.get_summary().statistics.message_count == sum(1 for _ in reader.iter_messages())

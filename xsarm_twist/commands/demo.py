@@ -252,6 +252,12 @@ def _run(args, progress, worker, checked=None) -> int:
     if facts["commander_state"] == "refused":
         print(f"xsarm-twist demo: the dance was refused: {facts['refusal']}", file=sys.stderr)
         return 1
+    if facts.get("lost"):  # a recording with holes would give a table that hides them
+        lost = facts["lost"]
+        cause = facts["recording_errors"][0] if facts.get("recording_errors") else "unknown"
+        print(f"xsarm-twist demo: error: the recording lost {sum(lost.values())} messages "
+              f"({', '.join(f'{t} {n}' for t, n in lost.items())}): {cause}", file=sys.stderr)
+        return 1
     # the other estimators' overview for the report, in a helper while this process makes the table
     overalls = (worker.start_overalls(facts["mcap"], args.estimator, args.qdot_source)
                 if worker is not None and args.qdot_source in ("positions", "measured") else None)

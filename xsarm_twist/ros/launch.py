@@ -391,6 +391,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         if reason == "done" and commander.state == "done":
             runner.run(duration_s=0.3, wall_timeout_s=10.0)  # let the last samples reach the recorder
         wall = time.monotonic() - t_wall
+        recorder.close()  # the file whole, its counts final: what was lost is known now
         return {
             "reason": reason,
             "commander_state": commander.state,
@@ -403,6 +404,9 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
             # the topics in the recording (a channel exists from its first message): the
             # commander's twist topics stay silent in a dance without twist segments
             "counts": {t: n for t, n in recorder.message_counts.items() if n},
+            # messages the recorder received but could not write (a full disk), per topic, and why
+            "lost": {t: n for t, n in recorder.lost_counts.items() if n},
+            "recording_errors": recorder.errors,
         }
     finally:
         runner.shutdown()
