@@ -558,3 +558,37 @@ def test_the_demo_says_when_its_recording_lost_messages(tmp_path):
     with open(tmp_path / "demo" / "run.mcap", "rb") as f:  # whole all the same: its summary counts what it holds
         reader = make_reader(f)
         assert reader.get_summary().statistics.message_count == sum(1 for _ in reader.iter_messages())
+
+
+@pytest.mark.timeout(120)
+def test_the_recorders_memory_does_not_grow_with_the_recording(ctx, tmp_path):
+    # one chunk per flush on every topic, as a long run writes every 0.2 s; the Python heap of the
+    # recorder after 300 and after 2300 chunks (the mcap Writer kept 1.3 kB per chunk: 2.6 MB here)
+    import tracemalloc
+
+    recorder = RecorderNode(tmp_path / "run.mcap", context=ctx)
+    data = {t: serialize_message(cls()) for t, cls in recorder.topics.items()}
+    try:
+        def chunks(n):
+            for _ in range(n):
+                for topic, raw in data.items():
+                    recorder._on_message(topic, raw)
+                recorder.flush()
+
+        tracemalloc.start()
+        try:
+            chunks(300)
+            before = tracemalloc.take_snapshot()
+            chunks(2000)
+            after = tracemalloc.take_snapshot()
+        finally:
+            tracemalloc.stop()
+        growth = sum(s.size_diff for s in after.compare_to(before, "filename"))
+        assert growth < 20_000, growth  # measured: about 2 kB, whatever the number of chunks
+    finally:
+        recorder.destroy_node()
+    with open(tmp_path / "run.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary.statistics.message_count == 2300 * len(data)
+    # at least one chunk per flush (a message callback also flushes once 0.2 s have passed), each indexed
+    assert len(summary.chunk_indexes) == summary.statistics.chunk_count >= 2300
