@@ -592,3 +592,29 @@ def test_the_recorders_memory_does_not_grow_with_the_recording(ctx, tmp_path):
     assert summary.statistics.message_count == 2300 * len(data)
     # at least one chunk per flush (a message callback also flushes once 0.2 s have passed), each indexed
     assert len(summary.chunk_indexes) == summary.statistics.chunk_count >= 2300
+
+
+@pytest.mark.timeout(60)
+def test_dds_losses_and_incompatible_publishers_are_heard(ctx, tmp_path):
+    from types import SimpleNamespace
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    recorder = RecorderNode(tmp_path / "run.mcap", context=ctx)
+    pub = Node("recorder_qos_publisher", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    try:
+        # DDS's message-lost event (what the RMW reports) is counted per topic
+        recorder._on_transport_lost("/px100/joint_states", SimpleNamespace(total_count_change=3))
+        assert recorder.transport_lost_counts["/px100/joint_states"] == 3 and recorder.transport_lost == 3
+        # a volatile publisher of the latched phase topic cannot match the recorder's transient-local
+        # subscription: said, not silently missed
+        pub.create_publisher(String, "/px100/dance/phase", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        executor.add_node(recorder)
+        executor.add_node(pub)
+        assert _spin_until(executor, lambda: "/px100/dance/phase" in recorder.incompatible, 10.0)
+        assert recorder.incompatible["/px100/dance/phase"] == "DURABILITY"
+    finally:
+        executor.shutdown()
+        pub.destroy_node()
+        recorder.destroy_node()

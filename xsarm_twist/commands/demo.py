@@ -252,9 +252,10 @@ def _run(args, progress, worker, checked=None) -> int:
     if facts["commander_state"] == "refused":
         print(f"xsarm-twist demo: the dance was refused: {facts['refusal']}", file=sys.stderr)
         return 1
-    if facts.get("lost"):  # a recording with holes would give a table that hides them
-        lost = facts["lost"]
-        cause = facts["recording_errors"][0] if facts.get("recording_errors") else "unknown"
+    if facts.get("lost") or facts.get("transport_lost"):  # a recording with holes gives a table that hides them
+        lost = {**facts.get("transport_lost", {}), **facts.get("lost", {})}
+        cause = (facts["recording_errors"][0] if facts.get("recording_errors")
+                 else "DDS reported them lost on the way to the recorder")
         print(f"xsarm-twist demo: error: the recording lost {sum(lost.values())} messages "
               f"({', '.join(f'{t} {n}' for t, n in lost.items())}): {cause}", file=sys.stderr)
         return 1

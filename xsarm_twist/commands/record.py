@@ -14,8 +14,8 @@ stops. The file is flushed at least every 0.2 s, so even ``kill -9`` loses no mo
 file then has no footer; ``xsarm-twist analyze`` reads it up to its last chunk), and SIGINT,
 SIGTERM, SIGHUP (terminal closed) and SIGQUIT all end the recording with the summary and footer
 written. Exit status 1, with a line that says why: no message at all, any message lost (a full
-disk: the count per topic, the file holds the rest and its summary says so), or the file deleted
-while recording.
+disk: the count per topic, the file holds the rest and its summary says so; or DDS's message-lost
+event on the way), or the file deleted while recording.
 """
 
 from __future__ import annotations
@@ -131,7 +131,8 @@ def run(args) -> int:
     total_lost = sum(lost.values())
     if args.json:
         print(json.dumps({"folder": str(folder), "file": str(out), "counts": counts, "lost": lost,
-                          "lost_total": total_lost, "errors": result.errors,
+                          "lost_total": total_lost, "lost_in_transport": result.transport_lost,
+                          "incompatible_qos": result.incompatible, "errors": result.errors,
                           "duration_s": result.duration_s}, indent=2))
     else:
         print(format_counts(counts, lost))
@@ -151,9 +152,17 @@ def run(args) -> int:
         print(f"xsarm-twist record: error: lost {total_lost} of {total_lost + sum(counts.values())} messages "
               f"({per_topic}): {cause}; {kept}", file=sys.stderr)
         return 1
+    if result.transport_lost:
+        per_topic = ", ".join(f"{t} {n}" for t, n in result.transport_lost.items())
+        print(f"xsarm-twist record: error: DDS lost {sum(result.transport_lost.values())} messages before they "
+              f"reached the recorder ({per_topic}); the bag has a hole there", file=sys.stderr)
+        return 1
     if result.errors:
         print(f"xsarm-twist record: error: {'; '.join(result.errors)}", file=sys.stderr)
         return 1
+    for topic, policy in result.incompatible.items():
+        print(f"xsarm-twist record: warning: {topic}: a publisher's QoS is incompatible ({policy}); "
+              "its messages are not in the bag", file=sys.stderr)
     if code == 0 and result.total_messages == 0:
         print(f"xsarm-twist record: error: no messages received on {', '.join(counts)} (is anything publishing "
               f"in ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?); {folder} holds no data", file=sys.stderr)

@@ -237,6 +237,8 @@ class RecordResult:
         finished: The file has its summary and footer, and ``metadata.yaml`` is written.
         vanished: The file was deleted while recording.
         duration_s: Wall time from the first message to the end [s] (None: no message).
+        transport_lost: Messages DDS reported lost before they reached the recorder, per topic.
+        incompatible: Topics with a publisher of incompatible QoS (never matched) → the policy.
     """
 
     code: int
@@ -249,6 +251,8 @@ class RecordResult:
     finished: bool = False
     vanished: bool = False
     duration_s: float | None = None
+    transport_lost: dict[str, int] = field(default_factory=dict)
+    incompatible: dict[str, str] = field(default_factory=dict)
 
     @property
     def total_messages(self) -> int:
@@ -324,7 +328,9 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
     return RecordResult(code=code, started=True, counts=recorder.message_counts, lost_counts=recorder.lost_counts,
                         errors=recorder.errors, warnings=recorder.warnings,
                         finished=recorder.metadata_path is not None, vanished=recorder.failed is not None,
-                        duration_s=None if first is None else recorder.closed_monotonic - first)
+                        duration_s=None if first is None else recorder.closed_monotonic - first,
+                        transport_lost={t: n for t, n in recorder.transport_lost_counts.items() if n},
+                        incompatible=dict(recorder.incompatible))
 
 
 # ------------------------------------------------------------------------------ demo
@@ -406,6 +412,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
             "counts": {t: n for t, n in recorder.message_counts.items() if n},
             # messages the recorder received but could not write (a full disk), per topic, and why
             "lost": {t: n for t, n in recorder.lost_counts.items() if n},
+            "transport_lost": {t: n for t, n in recorder.transport_lost_counts.items() if n},
             "recording_errors": recorder.errors,
         }
     finally:

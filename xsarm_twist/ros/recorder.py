@@ -52,6 +52,7 @@ from xsarm_twist.ros.msgdefs import message_definition, type_name_of
 from xsarm_twist.ros.node_utils import (
     OUTPUT_QOS,
     TF_STATIC_QOS,
+    SubscriptionEventCallbacks,
     Throttle,
     arm_prefix,
     quiet_subscription,
@@ -199,6 +200,10 @@ class RecorderNode(Node):
         self.topics: dict[str, type] = topics
         #: Messages received per topic (written + lost).
         self.received_counts: dict[str, int] = {t: 0 for t in self.topics}
+        #: Messages DDS reports lost on the way to the recorder (the message_lost event), per topic.
+        self.transport_lost_counts: dict[str, int] = {t: 0 for t in self.topics}
+        #: Publishers that could not be matched (incompatible QoS): topic -> the policy DDS names.
+        self.incompatible: dict[str, str] = {}
         #: Monotonic time of the first message received [s] (None before it).
         self.first_message_monotonic: float | None = None
         #: Why the recording stopped early (the file vanished), or None.
@@ -236,9 +241,34 @@ class RecorderNode(Node):
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         for topic, cls in self.topics.items():
-            quiet_subscription(self, cls, topic, partial(self._on_message, topic), self._subscription_qos(topic),
-                               raw=True)
+            self._subscribe(topic, cls)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.path}")
+
+    def _subscribe(self, topic: str, cls) -> None:
+        """A raw subscription that also hears DDS's message-lost and incompatible-QoS events."""
+        qos = self._subscription_qos(topic)
+        try:
+            events = SubscriptionEventCallbacks(message_lost=partial(self._on_transport_lost, topic),
+                                                incompatible_qos=partial(self._on_incompatible, topic),
+                                                use_default_callbacks=False)
+            self.create_subscription(cls, topic, partial(self._on_message, topic), qos, event_callbacks=events,
+                                     raw=True)
+        except (TypeError, NotImplementedError):  # an rclpy or RMW without these events
+            quiet_subscription(self, cls, topic, partial(self._on_message, topic), qos, raw=True)
+
+    def _on_transport_lost(self, topic: str, info) -> None:
+        n = int(getattr(info, "total_count_change", 0))
+        if n > 0:
+            with self._lock:
+                self.transport_lost_counts[topic] += n
+            self._throttle.warn(f"lost_{topic}", f"recorder: DDS lost {n} {topic} messages before they arrived")
+
+    def _on_incompatible(self, topic: str, info) -> None:
+        kind = getattr(info, "last_policy_kind", "")
+        policy = str(getattr(kind, "name", kind)).removeprefix("RMW_QOS_POLICY_")
+        self.incompatible[topic] = policy
+        self._throttle.warn(f"qos_{topic}", f"recorder: a publisher of {topic} has an incompatible QoS ({policy}); "
+                                            "its messages are not recorded")
 
     def _subscription_qos(self, topic: str) -> QoSProfile:
         """Transient local for a latched topic, or for one whose publishers all latch it right now."""
@@ -344,6 +374,11 @@ class RecorderNode(Node):
     def lost_counts(self) -> dict[str, int]:
         """Messages received but not in the file, per topic (full disk, the file deleted)."""
         return self._per_topic(self._writer.lost_counts)
+
+    @property
+    def transport_lost(self) -> int:
+        """Messages DDS reported lost before they reached the recorder (all topics)."""
+        return sum(self.transport_lost_counts.values())
 
     @property
     def write_errors(self) -> int:
