@@ -244,7 +244,7 @@ def _run(args, progress, worker, checked=None) -> int:
 
     try:
         facts = run_pipeline(args, progress, checked.dance if checked is not None else None, checked)
-    except (DanceError, FileNotFoundError, ValueError) as exc:
+    except (DanceError, FileNotFoundError, FileExistsError, ValueError) as exc:
         print(f"\nxsarm-twist demo: error: {exc}", file=sys.stderr)
         return 2
     if sys.stderr.isatty() and not args.json:
