@@ -40,6 +40,9 @@
   <test_depend>python3-scipy</test_depend>
   <test_depend>python3-websocket</test_depend>
   <test_depend>pinocchio</test_depend>
+  <!-- the student-node and tf2 tests use the real tf2_ros (the venv has a stand-in, compat/tf2_ros) -->
+  <test_depend>tf2_ros</test_depend>
+  <test_depend>tf2_py</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
