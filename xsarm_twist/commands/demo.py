@@ -244,13 +244,20 @@ def _run(args, progress, worker, checked=None) -> int:
 
     try:
         facts = run_pipeline(args, progress, checked.dance if checked is not None else None, checked)
-    except (DanceError, FileNotFoundError, ValueError) as exc:
+    except (DanceError, FileNotFoundError, FileExistsError, ValueError) as exc:
         print(f"\nxsarm-twist demo: error: {exc}", file=sys.stderr)
         return 2
     if sys.stderr.isatty() and not args.json:
         print(file=sys.stderr)
     if facts["commander_state"] == "refused":
         print(f"xsarm-twist demo: the dance was refused: {facts['refusal']}", file=sys.stderr)
+        return 1
+    if facts.get("lost") or facts.get("transport_lost"):  # a recording with holes gives a table that hides them
+        lost = {**facts.get("transport_lost", {}), **facts.get("lost", {})}
+        cause = (facts["recording_errors"][0] if facts.get("recording_errors")
+                 else "DDS reported them lost on the way to the recorder")
+        print(f"xsarm-twist demo: error: the recording lost {sum(lost.values())} messages "
+              f"({', '.join(f'{t} {n}' for t, n in lost.items())}): {cause}", file=sys.stderr)
         return 1
     # the other estimators' overview for the report, in a helper while this process makes the table
     overalls = (worker.start_overalls(facts["mcap"], args.estimator, args.qdot_source)

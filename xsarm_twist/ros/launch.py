@@ -99,6 +99,21 @@ def local_dds_for_demo() -> None:
 # ------------------------------------------------------------------------------ sim
 
 
+def remaps_for_one_node(ros_args: Sequence[str], node_name: str) -> list[str]:
+    """The ROS arguments with every node-name remap (``-r __node:=X``, ``__name:=X``) narrowed to the
+    node called ``node_name`` (``-r node_name:__node:=X``).
+
+    A process that holds several nodes gets the command line's ROS arguments in one context, and a
+    bare ``__node`` remap would rename all of them alike (two nodes of one name, colliding parameter
+    services). Namespace remaps (``__ns``), topic remaps and parameters still apply to every node.
+    """
+    out = list(ros_args)
+    for i in range(1, len(out)):
+        if out[i - 1] in ("-r", "--remap") and out[i].startswith(("__node:=", "__name:=")):
+            out[i] = f"{node_name}:{out[i]}"
+    return out
+
+
 @dataclass(frozen=True)
 class SimInfo:
     """What ``run_sim`` started, for the command's banner."""
@@ -129,11 +144,13 @@ def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float
     Returns:
         Why the run ended (:meth:`xsarm_twist.ros.runner.Runner.run`).
     """
-    from xsarm_twist.ros.arm_node import ArmSimNode
+    from xsarm_twist.ros.arm_node import ArmSimNode, node_name_for
     from xsarm_twist.ros.runner import Runner
     from xsarm_twist.ros.state_publisher import StatePublisherNode
 
-    rclpy.init(args=list(ros_args), signal_handler_options=SignalHandlerOptions.NO)
+    # the arm node is xs_sdk (xs_sdk_sim with the interbotix-sim profile); a -r __node:= renames it alone
+    arm_name = node_name_for(ros_parameter_names(ros_args).get("profile") or profile)
+    rclpy.init(args=remaps_for_one_node(ros_args, arm_name), signal_handler_options=SignalHandlerOptions.NO)
     runner = Runner(fast=fast)
     try:
         def kw(**params):
@@ -143,7 +160,7 @@ def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float
 
         # in namespace /ROBOT, as Interbotix's launch file starts xs_sdk and robot_state_publisher
         # (-r __ns:=... in the ROS arguments moves both)
-        arm = runner.add(ArmSimNode(namespace=robot, **kw(
+        arm = runner.add(ArmSimNode(arm_name, namespace=robot, **kw(
             robot_name=robot, profile=profile, rate_hz=float(rate_hz),
             mode_configs=mode_config, motor_configs=motor_config,
             command_timeout_s=float(command_timeout_s))))
@@ -214,35 +231,55 @@ class RecordResult:
         code: The exit code of the node's run (0 = ended normally).
         started: Whether the recorder node was created.
         error: Why the topics could not be resolved (None when they were).
-        counts: Messages recorded per topic.
-        write_errors: Messages that could not be written.
+        counts: Messages in the file per topic (what its summary says).
+        lost_counts: Messages received but not in the file, per topic.
+        errors: One line per kind of failure (write, summary, deleted file, metadata).
+        warnings: Conditions that cost no message.
+        finished: The file has its summary and footer, and ``metadata.yaml`` is written.
+        vanished: The file was deleted while recording.
+        duration_s: Wall time from the first message to the end [s] (None: no message).
+        transport_lost: Messages DDS reported lost before they reached the recorder, per topic.
+        incompatible: Topics with a publisher of incompatible QoS (never matched) → the policy.
     """
 
     code: int
     started: bool = False
     error: str | None = None
     counts: dict[str, int] = field(default_factory=dict)
-    write_errors: int = 0
+    lost_counts: dict[str, int] = field(default_factory=dict)
+    errors: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    finished: bool = False
+    vanished: bool = False
+    duration_s: float | None = None
+    transport_lost: dict[str, int] = field(default_factory=dict)
+    incompatible: dict[str, str] = field(default_factory=dict)
 
     @property
     def total_messages(self) -> int:
         return sum(self.counts.values())
 
+    @property
+    def write_errors(self) -> int:
+        """Messages lost (the sum of :attr:`lost_counts`)."""
+        return sum(self.lost_counts.values())
+
 
 def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[str] | None = None,
                metadata: dict[str, str] | None = None, use_sim_time: bool = False, duration_s: float | None = None,
-               progress: Callable[[float, int], None] | None = None) -> RecordResult:
+               wait_s: float | None = None, progress: Callable[[float, int], None] | None = None) -> RecordResult:
     """Record a live system's topics to the MCAP file ``out`` until a stop signal or ``duration_s``.
 
     Args:
         ros_args: ``--ros-args ...`` of the command line.
-        out: The MCAP file to write.
+        out: The MCAP file to write (in a bag folder of its own).
         robot: Robot name; the default topics are those of a monitor in the namespace the ROS
             arguments give (``-r __ns:=/arm1``).
         topics: Topics to record (None: the run's topics, :func:`xsarm_twist.ros.recorder.default_topics`).
         metadata: Key/value pairs for the file's metadata record.
         use_sim_time: Stamp with ``/clock``.
-        duration_s: Wall time to record [s] (None: until a stop signal).
+        duration_s: Wall time to record from the first message received [s] (None: until a stop signal).
+        wait_s: Wall time to wait for the first message before giving up [s] (None: no limit).
         progress: Called every 5 s of wall time with (elapsed [s], messages so far).
     """
     from xsarm_twist.ros.recorder import RecorderNode, default_topics
@@ -266,9 +303,20 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
         t0 = time.monotonic()
         if progress is not None:
             node.create_timer(5.0, lambda: progress(time.monotonic() - t0, node.total_messages()), clock=wall)
-        if duration_s is not None:
-            # Wall clock: a duration means seconds of recording, also when stamps follow /clock.
-            node.create_timer(duration_s, lambda: setattr(node, "finished", True), clock=wall)
+
+        def check_time() -> None:
+            # Wall clock: a duration means seconds of recording, also when stamps follow /clock; and
+            # from the first message, so that discovery does not eat into it.
+            first = node.first_message_monotonic
+            now = time.monotonic()
+            if first is None:
+                if wait_s is not None and now - t0 >= wait_s:
+                    node.finished = True
+            elif duration_s is not None and now - first >= duration_s:
+                node.finished = True
+
+        if duration_s is not None or wait_s is not None:
+            node.create_timer(0.01, check_time, clock=wall)
         return node
 
     # every stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) ends the spin; close() writes the footer
@@ -277,8 +325,14 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
     recorder = state["recorder"]
     if recorder is None:
         return RecordResult(code=code, error=state["error"])
-    return RecordResult(code=code, started=True, counts=dict(recorder.message_counts),
-                        write_errors=recorder.write_errors)
+    recorder.close()
+    first = recorder.first_message_monotonic
+    return RecordResult(code=code, started=True, counts=recorder.message_counts, lost_counts=recorder.lost_counts,
+                        errors=recorder.errors, warnings=recorder.warnings,
+                        finished=recorder.metadata_path is not None, vanished=recorder.failed is not None,
+                        duration_s=None if first is None else recorder.closed_monotonic - first,
+                        transport_lost={t: n for t, n in recorder.transport_lost_counts.items() if n},
+                        incompatible=dict(recorder.incompatible))
 
 
 # ------------------------------------------------------------------------------ demo
@@ -345,6 +399,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         if reason == "done" and commander.state == "done":
             runner.run(duration_s=0.3, wall_timeout_s=10.0)  # let the last samples reach the recorder
         wall = time.monotonic() - t_wall
+        recorder.close()  # the file whole, its counts final: what was lost is known now
         return {
             "reason": reason,
             "commander_state": commander.state,
@@ -357,6 +412,10 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
             # the topics in the recording (a channel exists from its first message): the
             # commander's twist topics stay silent in a dance without twist segments
             "counts": {t: n for t, n in recorder.message_counts.items() if n},
+            # messages the recorder received but could not write (a full disk), per topic, and why
+            "lost": {t: n for t, n in recorder.lost_counts.items() if n},
+            "transport_lost": {t: n for t, n in recorder.transport_lost_counts.items() if n},
+            "recording_errors": recorder.errors,
         }
     finally:
         runner.shutdown()
