@@ -180,6 +180,10 @@ class Recording:
             ``error`` (``/<robot>/twist/*``, stamped) and ``end_eff_vel``, ``vel_err`` (unstamped).
         twist_commands: The commander's twist-segment outputs (:class:`TwistCommands`), or None when
             the recording has none (a joint-space dance such as the handout's).
+        joint_commands: ``/<robot>/commands/joint_group`` as (reception time [ns], group name,
+            command values), in reception order.
+        joint_truth: ``/<robot>/sim/joint_truth``, the embedded simulator's unquantised joint
+            states that ``xsarm-twist grade`` records, or None when absent.
         metadata: The recorder's ``xsarm_twist`` metadata (profile, estimator, ...), else empty.
         metadata_records: Every metadata record by name.
         topics: Messages read per topic (every topic in the file, decoded or not).
@@ -200,6 +204,8 @@ class Recording:
     phases: list[tuple[int, str]] = field(default_factory=list)
     monitor: dict[str, RecordedTwists] = field(default_factory=dict)
     twist_commands: TwistCommands | None = None
+    joint_commands: list[tuple[int, str, list[float]]] = field(default_factory=list)
+    joint_truth: JointStates | None = None
     metadata: dict[str, str] = field(default_factory=dict)
     metadata_records: dict[str, dict[str, str]] = field(default_factory=dict)
     topics: dict[str, int] = field(default_factory=dict)
@@ -227,16 +233,21 @@ class Recording:
 _READ_ROLES = ("joint_states", "tf", "tf_static", "phases", "measured", "jacobian", "error", "end_eff_vel", "vel_err")
 #: The commander's twist-segment roles decoded too (:data:`xsarm_twist.core.contract.TWIST_DANCE_TOPICS`).
 _TWIST_DANCE_ROLES = tuple(contract.TWIST_DANCE_TOPICS)
+#: Decoded for ``xsarm-twist grade``: the arm-group commands a node sent, and the simulator's joint truth.
+_GRADE_ROLES = {"joint_group": contract.JOINT_GROUP_COMMAND, "joint_truth": contract.SIM_JOINT_TRUTH}
 
 
 def _topic_names(robot: str) -> dict[str, str]:
     run = {**contract.run_topics(f"/{robot}"), **contract.twist_dance_topics(f"/{robot}")}
-    return {role: run[role][0] for role in _READ_ROLES + _TWIST_DANCE_ROLES}
+    names = {role: run[role][0] for role in _READ_ROLES + _TWIST_DANCE_ROLES}
+    names.update({role: contract.resolve_topic(name, f"/{robot}") for role, name in _GRADE_ROLES.items()})
+    return names
 
 
 #: The message type each decoded role must have (short forms ``pkg/Type`` are accepted too).
 _EXPECTED_TYPES = {**{role: contract.TOPIC_TYPES[contract.RUN_TOPICS[role]] for role in _READ_ROLES},
-                   **{role: contract.TOPIC_TYPES[contract.TWIST_DANCE_TOPICS[role]] for role in _TWIST_DANCE_ROLES}}
+                   **{role: contract.TOPIC_TYPES[contract.TWIST_DANCE_TOPICS[role]] for role in _TWIST_DANCE_ROLES},
+                   **{role: contract.TOPIC_TYPES[name] for role, name in _GRADE_ROLES.items()}}
 _MONITOR_ROLES = ("measured", "jacobian", "error", "end_eff_vel", "vel_err")
 
 
@@ -279,6 +290,8 @@ class _Collector:
         self.commanded: list[tuple[int, int, list[float]]] = []
         self.path_errors: list[tuple[int, list[float]]] = []
         self.pitch_errors: list[float] = []
+        self.joint_commands: list[tuple[int, str, list[float]]] = []
+        self.truth: list[tuple[int, int, list[str], list[float], list[float], list[float]]] = []
 
     def handle(self, record) -> None:
         if isinstance(record, Message):
@@ -346,7 +359,10 @@ class _Collector:
                 self.warnings.append(f"{topic}: a message at log time {record.log_time} ns cannot be decoded: {exc}")
 
     def _store(self, role: str, log_time: int, msg) -> None:
-        if role == "joint_states":
+        if role == "joint_group":
+            self.joint_commands.append((log_time, str(msg.name), [float(x) for x in msg.cmd]))
+            return
+        if role in ("joint_states", "joint_truth"):
             names = [str(n) for n in msg.name]
             pos, vel, eff = list(msg.position), list(msg.velocity), list(msg.effort)
             if len(pos) != len(names) or (vel and len(vel) != len(names)) or (eff and len(eff) != len(names)):
@@ -355,7 +371,8 @@ class _Collector:
                 )
             if len(set(names)) != len(names):
                 raise ValueError(f"joint names repeat: {names}")
-            self.js.append((stamp_to_ns(msg.header.stamp), log_time, names, pos, vel, eff))
+            row = (stamp_to_ns(msg.header.stamp), log_time, names, pos, vel, eff)
+            (self.js if role == "joint_states" else self.truth).append(row)
         elif role == "tf":
             self.tf.append((log_time, tf_message_items(msg)))
         elif role == "tf_static":
@@ -690,6 +707,8 @@ def read_recording(
         phases=collector.phases,
         monitor=monitor,
         twist_commands=twist_commands,
+        joint_commands=collector.joint_commands,
+        joint_truth=_joint_states(collector.truth) if collector.truth else None,
         metadata=dict(collector.metadata.get(METADATA_NAME, {})),
         metadata_records=collector.metadata,
         topics=collector.counts,

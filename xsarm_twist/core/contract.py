@@ -77,6 +77,11 @@ TWIST_PATH_ERROR = "twist/path_error"
 #: the pitch error θ_ref - θ_measured [rad] (std_msgs/Float64; its stamp is the path error's).
 TWIST_PITCH_ERROR = "twist/pitch_error"
 
+#: The embedded simulator's own joint truth (unquantised positions and velocities at the model's
+#: time), published only by ``xsarm-twist grade`` beside the arm, relative to the arm's namespace: the
+#: reference a student's node is graded against. Nothing else publishes or needs it.
+SIM_JOINT_TRUTH = "sim/joint_truth"
+
 #: The message type of every topic above, by its name in this module (``pkg/msg/Type``).
 TOPIC_TYPES = {
     JOINT_STATES: "sensor_msgs/msg/JointState",
@@ -94,6 +99,7 @@ TOPIC_TYPES = {
     TWIST_COMMANDED: "geometry_msgs/msg/TwistStamped",
     TWIST_PATH_ERROR: "geometry_msgs/msg/Vector3Stamped",
     TWIST_PITCH_ERROR: "std_msgs/msg/Float64",
+    SIM_JOINT_TRUTH: "sensor_msgs/msg/JointState",
 }
 #: The topics of a run as the recorder records them, in its order: role -> name in this module.
 RUN_TOPICS = {
