@@ -22,7 +22,8 @@ import importlib
 import re
 import sys
 
-SUBCOMMANDS = ["demo", "sim", "monitor", "dance", "record", "kinematics", "analyze", "sweep", "derive", "columns", "singularities"]
+SUBCOMMANDS = ["demo", "sim", "monitor", "dance", "record", "kinematics", "analyze", "sweep", "derive", "columns", "singularities",
+               "grade"]
 """Subcommand module names under ``xsarm_twist.commands``, in ``--help`` order."""
 
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
@@ -68,8 +69,15 @@ def main(argv: list[str] | None = None) -> int:
     from xsarm_twist.commands.common import ROS_COMMANDS, split_ros_args
 
     parser = build_parser()
-    own, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    node_command = None
+    if argv[:1] == ["grade"] and "--" in argv:  # `grade -- COMMAND ...`: the node's command line, verbatim
+        cut = argv.index("--")
+        argv, node_command = argv[:cut], argv[cut + 1:]
+    own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)  # a usage error exits here with status 2 and one line
+    if node_command is not None:
+        args.node_command = node_command
     if getattr(args, "run", None) is None:
         parser.print_help(sys.stderr)
         return 2

@@ -55,7 +55,8 @@ Parameters: ``motor_configs``, ``mode_configs`` (Interbotix YAML; default the sh
 ``config/px100.yaml`` and ``config/modes_velocity.yaml``), ``robot_description`` (URDF string;
 default the shipped ``urdf/px100.urdf``), ``profile`` (``hardware``, ``interbotix-sim``, ``ideal``),
 ``rate_hz`` (0 = the profile's), ``read_latency_s`` and ``stamp_jitter_s`` (< 0 = the profile's),
-``initial_positions`` (empty = the motor config's sleep positions), ``command_timeout_s`` (0 = off).
+``initial_positions`` (empty = the motor config's sleep positions), ``command_timeout_s`` (0 = off),
+``quantize`` (−1 = the profile's, 0 = unquantised joint states, 1 = quantised).
 """
 
 from __future__ import annotations
@@ -102,6 +103,7 @@ class ArmSimNode(Node):
         initial = [float(v) for v in declare(self, "initial_positions", [0.0]) if v is not None]
         seed = int(declare(self, "seed", 0))
         timeout = float(declare(self, "command_timeout_s", 0.0))
+        quantize = int(declare(self, "quantize", -1))  # -1: the profile's; 0 off; 1 on
         if not (math.isfinite(timeout) and timeout >= 0.0):
             raise ValueError(f"command_timeout_s must be finite and >= 0 (0 = off), got {timeout!r}")
         self.command_timeout_ns = int(round(timeout * 1e9))
@@ -116,6 +118,8 @@ class ArmSimNode(Node):
             overrides["read_latency_s"] = latency
         if jitter >= 0:
             overrides["stamp_jitter_s"] = jitter
+        if quantize in (0, 1):
+            overrides["quantize"] = bool(quantize)
         self.profile = get_profile(profile_name, **overrides)
 
         self.joint_order = list(self.motors.joint_order)
@@ -177,6 +181,16 @@ class ArmSimNode(Node):
             f"PX100 simulator, profile '{self.profile.name}' at {self.profile.rate_hz:g} Hz; "
             f"motor config {motor_path}; modes {mode_path}"
         )
+
+    def true_state(self) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """(instant [ns], unquantised positions [rad], velocities [rad/s]) of every joint after the last
+        step, or None before the first one. The instant is on the joint states' stamp clock: the
+        model time plus the read latency, as a joint state read at that model time is stamped (less
+        its jitter)."""
+        if self._last_step_ns is None:
+            return None
+        stamp = self._last_step_ns + int(round(self.profile.read_latency_s * 1e9))
+        return stamp, self.bank.true_positions(), self.bank.true_velocities()
 
     # ------------------------------------------------------------------ configuration
     def _apply_mode_config(self) -> None:

@@ -360,3 +360,19 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         runner.shutdown()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+# ------------------------------------------------------------------------------ grade
+
+
+def run_grade_session(command: Sequence[str], out, *, duration_s: float, progress: Callable[[str], None] | None = None):
+    """Run a student's node (``command``, a process of its own) against the embedded arm in real time
+    and record the session into the bag folder ``out``; see :mod:`xsarm_twist.ros.grade_session`.
+
+    Returns:
+        The :class:`~xsarm_twist.ros.grade_session.GradeSession` (its ``verdict`` says why the node
+        cannot be graded, None when it can).
+    """
+    from xsarm_twist.ros.grade_session import run_session
+
+    return run_session(list(command), out, duration_s=duration_s, progress=progress)

@@ -83,6 +83,10 @@ class SeriesFit:
         pred: per set, the model's values at each message, shape (K, 6).
         valid: Messages evaluated (finite values, a candidate available), shape (K,).
         scale: (RMS |ω_exact|, RMS |v_exact|) over the evaluated messages.
+        exact_candidates: The arm's exact twist at each candidate's instant, shape (K, C, 6).
+        aligned_candidates: Each candidate's instant [ns] (stamp clock), shape (K, C): the middle
+            of the two poses' stamps, or the joint state's stamp.
+        candidates: The ground truth's candidate pose pairs.
     """
 
     output: str
@@ -92,6 +96,9 @@ class SeriesFit:
     pred: dict = field(default_factory=dict)
     valid: np.ndarray | None = None
     scale: tuple[float, float] = (1.0, 1.0)
+    exact_candidates: np.ndarray | None = None
+    aligned_candidates: np.ndarray | None = None
+    candidates: object = None
 
 
 def _weighted(diff: np.ndarray, scale) -> np.ndarray:
@@ -313,7 +320,7 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
     fit.scale = (max(sw, 1e-9), max(sv, 1e-9))
     fit.exact_candidates = exact
     fit.aligned_candidates = js.stamp_ns[jsafe]
-    fit.j_candidates = Jc
+    fit.candidates = Jc
     Ad_wb = adjoint(inp.T_world_base)
 
     # q̇ sources per column mapping

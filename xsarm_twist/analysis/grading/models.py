@@ -30,7 +30,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from xsarm_twist.core.lie import ANG, LIN, exp_se3, inverse_se3, log_se3, quaternion_xyzw_from_rotation
+from xsarm_twist.core.lie import (
+    ANG,
+    LIN,
+    exp_se3,
+    inverse_se3,
+    log_se3,
+    log_so3,
+    quaternion_xyzw_from_rotation,
+)
 from xsarm_twist.core.model import RobotModel
 
 __all__ = [
@@ -44,8 +52,9 @@ FIXED_DT_S = 0.1
 COURSE_SHOULDER_M = 0.08945
 #: How a node may turn two poses into a twist (all correct to first order; the grader picks the one
 #: that fits): the handout's difference times the newest pose's inverse, times the previous one's,
-#: the same with ω from the skew-symmetric part instead of three entries, or the matrix log.
-GT_FORMS = ("diff_new", "diff_old", "diff_new_skew", "log")
+#: the same with ω from the skew-symmetric part instead of three entries, the matrix log, or the
+#: midpoint form (ω the rotation step's angle-axis over Δt, v = ṗ − ω × p at the middle position).
+GT_FORMS = ("diff_new", "diff_old", "diff_new_skew", "log", "midpoint")
 
 
 # ------------------------------------------------------------------------------------ poses
@@ -108,6 +117,17 @@ def gt_twists(T_old: np.ndarray, T_new: np.ndarray, dt: np.ndarray, form: str, b
     if form == "log":
         rel = (inverse_se3(T_old) @ T_new) if body else (T_new @ inverse_se3(T_old))
         V = log_se3(rel) / safe[..., None]
+    elif form == "midpoint":
+        R_rel = T_new[..., :3, :3] @ np.swapaxes(T_old[..., :3, :3], -1, -2)
+        w = log_so3(R_rel) / safe[..., None]
+        p_dot = (T_new[..., :3, 3] - T_old[..., :3, 3]) / safe[..., None]
+        V = np.concatenate([w, p_dot - np.cross(w, 0.5 * (T_new[..., :3, 3] + T_old[..., :3, 3]))], axis=-1)
+        if body:  # the same twist in the newest pose's coordinates
+            R = T_new[..., :3, :3]
+            Rt = np.swapaxes(R, -1, -2)
+            V = np.concatenate([np.einsum("...ij,...j->...i", Rt, w),
+                                np.einsum("...ij,...j->...i", Rt, V[..., LIN] + np.cross(w, T_new[..., :3, 3]))],
+                               axis=-1)
     else:
         D = (T_new - T_old) / safe[..., None, None]
         ref = T_old if form == "diff_old" else T_new
