@@ -16,8 +16,8 @@ quaternion_order, fixed_dt, first_sample, body_twist, point_velocity, rows_swapp
 units_mm, shoulder_height, previous_joint_only, joint_state_mapping (position[0, 2, 3, 4]),
 joint_state_topic (subscribes to a misspelled topic: q stays zero; graded as joint_state_mapping),
 commanded_qdot, no_stop_on_exit (keeps turning the waist and sends no zero on exit), joint_limit
-(drives the shoulder into its lower stop), singular_pose (stretches the elbow to 0.13 rad from
-straight). ``dance_duration`` [s] scales nothing: the dance is 9 s, then the node keeps sending
+(drives the shoulder into its lower stop), singular_pose (stretches the elbow to about 0.06 rad
+from straight). ``dance_duration`` [s] scales nothing: the dance is 9 s, then the node keeps sending
 zeros (or turning, with no_stop_on_exit).
 
 Run it as a script (``python3 px100_jac_ex.py --ros-args -p pitfalls:=fixed_dt``) or construct
@@ -93,8 +93,8 @@ def dance(t, planted):
         return cmd
     if t <= 3.0:  # freeze
         return [0.0, 0.0, 0.0, 0.0]
-    if "singular_pose" in planted and t <= 6.2:  # reach out: the elbow to 0.13 rad from straight, and back
-        return [0.0, 0.0, -1.0, 0.0] if t <= 4.6 else [0.0, 0.0, 1.0, 0.0]
+    if "singular_pose" in planted and t <= 6.4:  # reach out: the elbow to about 0.06 rad from straight, and back
+        return [0.0, 0.0, -1.0, 0.0] if t <= 4.7 else [0.0, 0.0, 1.0, 0.0]
     if t <= 8.0:  # dance
         s = t - 3.0
         return [0.25 * sin(2 * pi * 0.2 * s), 0.2 * sin(2 * pi * 0.25 * s), 0.3 * sin(2 * pi * 0.3 * s),
