@@ -8,7 +8,7 @@ command (unless it plants ``no_stop_on_exit``), then it is gone, and the arm is 
 
 Run as a module, one bag folder per spec::
 
-    python -m tests.student_nodes.lockstep OUT_DIR NAME=PITFALL,PITFALL ... [--seconds S]
+    python -m tests.student_nodes.lockstep OUT_DIR NAME=PITFALL,PITFALL[@TWIST_TOPIC] ... [--seconds S]
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 NODE_SECONDS = 10.5
 
 
-def record(out: Path, pitfalls: list[str], seconds: float = NODE_SECONDS) -> Path:
+def record(out: Path, pitfalls: list[str], seconds: float = NODE_SECONDS, twist_topic: str | None = None) -> Path:
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -49,7 +49,7 @@ def record(out: Path, pitfalls: list[str], seconds: float = NODE_SECONDS) -> Pat
         recorder = runner.add(RecorderNode(str(out / "run.mcap"), topics, metadata={"pitfalls": ",".join(pitfalls)},
                                            **kw()))
         runner.run(duration_s=0.5, handle_signals=False)
-        node = runner.add(FrameListener(pitfalls=pitfalls, **kw()))
+        node = runner.add(FrameListener(pitfalls=pitfalls, twist_topic=twist_topic, **kw()))
         runner.run(duration_s=seconds, handle_signals=False)
         node.stop()
         runner.run(duration_s=0.02, handle_signals=False)
@@ -68,12 +68,13 @@ def record(out: Path, pitfalls: list[str], seconds: float = NODE_SECONDS) -> Pat
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument("out")
-    p.add_argument("specs", nargs="+", help="NAME=PITFALL,PITFALL (NAME= for none)")
+    p.add_argument("specs", nargs="+", help="NAME=PITFALL,PITFALL[@TWIST_TOPIC] (NAME= for none)")
     p.add_argument("--seconds", type=float, default=NODE_SECONDS)
     a = p.parse_args(argv)
     for spec in a.specs:
-        name, _, planted = spec.partition("=")
-        record(Path(a.out) / name, [x for x in planted.split(",") if x], a.seconds)
+        name, _, rest = spec.partition("=")
+        planted, _, topic = rest.partition("@")
+        record(Path(a.out) / name, [x for x in planted.split(",") if x], a.seconds, topic or None)
         print(f"recorded {name}", flush=True)
     return 0
 

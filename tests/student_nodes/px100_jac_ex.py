@@ -17,8 +17,8 @@ units_mm, shoulder_height, previous_joint_only, joint_state_mapping (position[0,
 joint_state_topic (subscribes to a misspelled topic: q stays zero; graded as joint_state_mapping),
 commanded_qdot, no_stop_on_exit (keeps turning the waist and sends no zero on exit), joint_limit
 (drives the shoulder into its lower stop), singular_pose (stretches the elbow to about 0.06 rad
-from straight). ``dance_duration`` [s] scales nothing: the dance is 9 s, then the node keeps sending
-zeros (or turning, with no_stop_on_exit).
+from straight). The dance is 9 s; then the node keeps sending zeros (or turning, with
+no_stop_on_exit). The parameter ``twist_topic`` moves ``/end_eff_vel`` elsewhere (a misspelled topic).
 
 Run it as a script (``python3 px100_jac_ex.py --ros-args -p pitfalls:=fixed_dt``) or construct
 ``FrameListener(pitfalls=...)`` in a process that already initialised rclpy.
@@ -107,7 +107,7 @@ def dance(t, planted):
 class FrameListener(Node):
     """Listens to the gripper's transform, publishes its twist, the Jacobian error, and dances."""
 
-    def __init__(self, pitfalls=None, **kwargs):
+    def __init__(self, pitfalls=None, twist_topic=None, **kwargs):
         super().__init__('px100_twist_listener', **kwargs)
         self.declare_parameter('target_frame', 'px100/ee_gripper_link')
         self.target_frame = self.get_parameter('target_frame').get_parameter_value().string_value
@@ -115,12 +115,14 @@ class FrameListener(Node):
         given = self.get_parameter('pitfalls').get_parameter_value().string_value
         names = pitfalls if pitfalls is not None else [p.strip() for p in given.split(',') if p.strip()]
         self.planted = set(names)
+        self.declare_parameter('twist_topic', '/end_eff_vel')
+        twist_topic = twist_topic or self.get_parameter('twist_topic').get_parameter_value().string_value
 
         self.tf_buffer = Buffer()
         self.tf_listener = TransformListener(self.tf_buffer, self)
 
         self.a_pub = self.create_publisher(JointGroupCommand, '/px100/commands/joint_group', 1)
-        self.publisher_vel = self.create_publisher(Twist, '/end_eff_vel', 1)
+        self.publisher_vel = self.create_publisher(Twist, twist_topic, 1)
         self.publisher_vel_err = self.create_publisher(Twist, '/vel_err', 1)
 
         timer_period = 0.1

@@ -29,13 +29,19 @@ NODES = {
 }
 
 
+#: Sessions that cannot be graded: name → lockstep spec (the clean node publishing its ground truth on
+#: a misspelled topic).
+UNGRADABLE = {"misspelled_twist": "@/end_eff_vl"}
+
+
 @pytest.fixture(scope="session")
 def node_bags(tmp_path_factory) -> dict[str, Path]:
-    """name → bag folder of every node in :data:`NODES`."""
+    """name → bag folder of every node in :data:`NODES` and :data:`UNGRADABLE`."""
     out = tmp_path_factory.mktemp("grade_bags")
     specs = [f"{name}={','.join(planted)}" for name, (planted, _) in NODES.items()]
+    specs += [f"{name}={spec}" for name, spec in UNGRADABLE.items()]
     root = Path(__file__).resolve().parents[3]
     proc = subprocess.run([sys.executable, "-m", "tests.student_nodes.lockstep", str(out), *specs], cwd=root,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return {name: out / name for name in NODES}
+    return {name: out / name for name in [*NODES, *UNGRADABLE]}

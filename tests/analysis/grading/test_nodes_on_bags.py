@@ -22,7 +22,7 @@ def test_every_pitfall_id_has_a_node():
 
 @pytest.fixture(scope="module")
 def grades(node_bags):
-    return {name: grade_recording(read_recording(path)) for name, path in node_bags.items()}
+    return {name: grade_recording(read_recording(node_bags[name])) for name in NODES}
 
 
 @pytest.mark.parametrize("name", list(NODES))

@@ -56,6 +56,8 @@ FLOOR = 0.05
 #: Samples received this shortly before a message are candidates too [s]: the recorder and the node
 #: receive the same message at slightly different moments.
 AMBIGUITY_S = 0.012
+#: The same for joint states [s].
+JOINT_AMBIGUITY_S = 0.04
 #: How many index tuples (joint states read by position) are evaluated in every combination.
 INDEX_CANDIDATES = 3
 
@@ -297,7 +299,8 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
     js = inp.joints
     window = int(AMBIGUITY_S * 1e9)
     at = out.err_log_ns
-    Jc = _candidates(js.log_ns, at, window, 3)  # (K, Cj)
+    # joint states come ten times as often as poses and a node may process them late: a wider window
+    Jc = _candidates(js.log_ns, at, int(JOINT_AMBIGUITY_S * 1e9), 5)  # (K, Cj)
     Cj = Jc.shape[1]
     if len(inp.commands):
         Dc = _candidates(inp.commands.log_ns, at, window, 2)
