@@ -86,10 +86,11 @@ def adjoint(T):
 
 def dance(t, planted):
     """The node's own dance: joint velocities [rad/s] at t [s] after its first transform."""
-    if t <= 2.0:  # wake up
-        cmd = [0.0, 0.5, -0.5, 0.0]
+    if t <= 2.0:  # wake up: a smooth bump of the shoulder and the elbow (1 rad each)
+        b = sin(pi * t / 2.0) ** 2
+        cmd = [0.0, 1.0 * b, -1.0 * b, 0.0]
         if "joint_limit" in planted:
-            cmd = [0.0, -0.3, -0.5, 0.0]  # the shoulder the wrong way: into its lower stop
+            cmd = [0.0, -0.6 * b, -1.0 * b, 0.0]  # the shoulder the wrong way: into its lower stop
         return cmd
     if t <= 3.0:  # freeze
         return [0.0, 0.0, 0.0, 0.0]

@@ -136,6 +136,9 @@ def command_phases(inp: GradeInputs, names) -> list[dict]:
                 merged[-1]["kind"] = "varying" if "varying" in (r["kind"], merged[-1]["kind"]) else merged[-1]["kind"]
         else:
             merged.append(dict(r))
+    if len(merged) > 1 and (int(logs[merged[0]["end"]]) - int(logs[merged[0]["start"]])) * 1e-9 < MIN_PHASE_S:
+        merged[1]["start"] = merged[0]["start"]  # a short first run belongs to the phase it starts
+        merged.pop(0)
     phases = []
     for i, r in enumerate(merged):
         block = cmd[r["start"]:r["end"] + 1]
