@@ -3,7 +3,8 @@
 #   make test    run the test suite (what CI runs)
 #   make bench   measure speed against Pinocchio and modern_robotics, and make demo itself; writes
 #                runs/bench/results.json (UPDATE_README=1 also rewrites README's speed section)
-#                (ONLY=dances: only the twist dances on the hardware profile, merged into it)
+#                (ONLY=dances: only the twist dances on the hardware profile, merged into it; ONLY=grade:
+#                only `xsarm-twist grade`, live and on ten bags)
 #   make lint    ruff with a Python 3.10 target, and a python3.10 syntax check where one exists
 #   make clean   remove .venv and build leftovers
 

@@ -29,6 +29,7 @@ sys.path.insert(0, str(HERE))
 import dance_check  # noqa: E402
 import dances_bench  # noqa: E402
 import demo_bench  # noqa: E402
+import grade_bench  # noqa: E402
 import kinematics as kin_bench  # noqa: E402
 import ros_bench  # noqa: E402
 
@@ -49,7 +50,9 @@ def machine() -> dict:
 
 
 def table(results: dict) -> str:
-    if "kinematics" not in results:  # --only dances
+    if "kinematics" not in results:  # --only dances / grade
+        if "grade" in results and "dances" not in results:
+            return "\n".join(grade_bench.table_lines(results["grade"]))
         return "\n".join(dances_bench.table_lines(results["dances"])) if "dances" in results else ""
     k = results["kinematics"]
     r = results["ros"]
@@ -92,6 +95,8 @@ def table(results: dict) -> str:
         lines.append(f"| monitor, no DDS: TF → /vel_err back to back / after a 10 ms idle gap, p50 | "
                      f"{wake['back_to_back']['p50_us']:.0f} / {wake['after_10ms_idle']['p50_us']:.0f} µs "
                      f"({wake['idle_penalty_p50']:.1f}×) |")
+    if results.get("grade"):
+        lines += grade_bench.table_lines(results["grade"])
     if results.get("dances"):
         lines += ["", "The twist dances on the `hardware` profile: the gripper point's recorded path "
                   "(`bench/dances_bench.py`; lists are per edge, shown as their range):", ""]
@@ -143,18 +148,35 @@ def _only_dances(results: dict, t0: float) -> int:
     return 0
 
 
+def _only_grade(results: dict, t0: float) -> int:
+    """``--only grade``: time ``xsarm-twist grade`` live and on ten bags; merge into the last results file."""
+    print("bench: xsarm-twist grade, live and on ten bags ...", file=sys.stderr, flush=True)
+    grade = grade_bench.run()
+    out = OUT_DIR / "results.json"
+    previous = json.loads(out.read_text()) if out.exists() else {}
+    previous.setdefault("machine", results["machine"])
+    previous["grade"] = grade
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(previous, indent=2) + "\n")
+    print("\n".join(grade_bench.table_lines(grade)))
+    print(f"\n(--only grade: {time.perf_counter() - t0:.0f} s; merged into {out}; README left alone)")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="every benchmark in one run")
     p.add_argument("--update-readme", action="store_true",
                    help="also rewrite README.md's speed section and the published bench/results.json")
     p.add_argument("--demo-repeats", type=int, default=5, help="demo runs with and without the report (default 5)")
-    p.add_argument("--only", choices=["dances"], default=None,
+    p.add_argument("--only", choices=["dances", "grade"], default=None,
                    help="run only this entry and merge it into runs/bench/results.json (no README update)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
     if args.only == "dances":
         return _only_dances(results, t0)
+    if args.only == "grade":
+        return _only_grade(results, t0)
     print("bench: kinematics (ours vs Pinocchio vs modern_robotics) ...", file=sys.stderr, flush=True)
     results["kinematics"] = kin_bench.run()
     print("bench: the dance pre-flight check ...", file=sys.stderr, flush=True)
@@ -166,6 +188,8 @@ def main(argv=None) -> int:
     results["demo"] = demo_bench.run(args.demo_repeats)
     print("bench: twist dances on the hardware profile (circle, square, nod) ...", file=sys.stderr, flush=True)
     results["dances"] = dances_bench.run()
+    print("bench: xsarm-twist grade, live and on ten bags ...", file=sys.stderr, flush=True)
+    results["grade"] = grade_bench.run()
     ratios = dict(results["kinematics"].get("ratios", {}))
     ratios["simulator_real_time_factor"] = results["ros"]["simulator"]["real_time_factor"]
     results["ratios"] = ratios

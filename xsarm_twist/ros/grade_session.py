@@ -186,7 +186,11 @@ def _verdict(session: GradeSession, watch: GradeWatchNode, published: int) -> st
 
 
 def run_session(command: list[str], out: str | Path, *, duration_s: float, progress=None) -> GradeSession:
-    """Run one live session (see the module docstring); the bag goes to ``out`` (run.mcap + metadata.yaml)."""
+    """Run one live session (see the module docstring); the bag goes to ``out`` (run.mcap + metadata.yaml).
+
+    The process environment must already hold the session's DDS settings (a domain of its own,
+    discovery on this machine): the node inherits it.
+    """
     from xsarm_twist.resources import data_path
     from xsarm_twist.ros.arm_node import ArmSimNode
     from xsarm_twist.ros.recorder import RecorderNode, default_topics
@@ -197,13 +201,7 @@ def run_session(command: list[str], out: str | Path, *, duration_s: float, progr
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("run.mcap", "metadata.yaml"):
         (out / stale).unlink(missing_ok=True)
-    domain = choose_domain()
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    from xsarm_twist.ros.launch import knows_discovery_range
-
-    if not knows_discovery_range():
-        os.environ["ROS_LOCALHOST_ONLY"] = "1"
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))  # set by the caller (launch.run_grade_session)
     env = dict(os.environ)
     session = GradeSession(command=list(command), bag=str(out), domain_id=domain)
     ctx = rclpy.Context()

@@ -373,6 +373,11 @@ def run_grade_session(command: Sequence[str], out, *, duration_s: float, progres
         The :class:`~xsarm_twist.ros.grade_session.GradeSession` (its ``verdict`` says why the node
         cannot be graded, None when it can).
     """
-    from xsarm_twist.ros.grade_session import run_session
+    from xsarm_twist.ros.grade_session import choose_domain, run_session
 
+    # a domain of its own, on this machine: the node inherits the environment
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(choose_domain())
+    if not knows_discovery_range():
+        os.environ["ROS_LOCALHOST_ONLY"] = "1"
     return run_session(list(command), out, duration_s=duration_s, progress=progress)

@@ -54,9 +54,9 @@ FACTOR = 5.0
 #: A set of pitfalls explains a series when its residual is at most this (relative to the RMS twist).
 FLOOR = 0.05
 #: Samples received this shortly before a message are candidates too [s]: the recorder and the node
-#: receive the same message at slightly different moments.
-AMBIGUITY_S = 0.012
-#: The same for joint states [s].
+#: receive the same message at slightly different moments, and a busy node handles its callbacks late.
+AMBIGUITY_S = 0.04
+#: The same for joint states [s] (at 100 Hz: up to five candidates).
 JOINT_AMBIGUITY_S = 0.04
 #: How many index tuples (joint states read by position) are evaluated in every combination.
 INDEX_CANDIDATES = 3
@@ -165,7 +165,7 @@ def _gt_candidates(inp: GradeInputs, window_ns: int) -> _GtCandidates:
     logs = inp.poses.log_ns
     r = inp.outputs.gt_log_ns
     K = r.shape[0]
-    N = _candidates(logs, r, window_ns, 2)  # (K, 2)
+    N = _candidates(logs, r, window_ns, 3)  # (K, 3)
     pairs_new, pairs_old = [], []
     for k in range(K):
         news = [int(i) for i in N[k] if i >= 0]
@@ -299,7 +299,6 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
     js = inp.joints
     window = int(AMBIGUITY_S * 1e9)
     at = out.err_log_ns
-    # joint states come ten times as often as poses and a node may process them late: a wider window
     Jc = _candidates(js.log_ns, at, int(JOINT_AMBIGUITY_S * 1e9), 5)  # (K, Cj)
     Cj = Jc.shape[1]
     if len(inp.commands):
