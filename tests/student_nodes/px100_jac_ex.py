@@ -17,8 +17,8 @@ units_mm, shoulder_height, previous_joint_only, joint_state_mapping (position[0,
 joint_state_topic (subscribes to a misspelled topic: q stays zero; graded as joint_state_mapping),
 commanded_qdot, no_stop_on_exit (keeps turning the waist and sends no zero on exit), joint_limit
 (drives the shoulder into its lower stop), singular_pose (stretches the elbow to about 0.06 rad
-from straight). The dance is 9 s; then the node keeps sending zeros (or turning, with
-no_stop_on_exit). The parameter ``twist_topic`` moves ``/end_eff_vel`` elsewhere (a misspelled topic).
+from straight), no_dance (sends only zeros: never moves the arm). The dance is 9 s; then the node
+keeps sending zeros (or turning, with no_stop_on_exit). The parameter ``twist_topic`` moves ``/end_eff_vel`` elsewhere (a misspelled topic).
 
 Run it as a script (``python3 px100_jac_ex.py --ros-args -p pitfalls:=fixed_dt``) or construct
 ``FrameListener(pitfalls=...)`` in a process that already initialised rclpy.
@@ -86,6 +86,8 @@ def adjoint(T):
 
 def dance(t, planted):
     """The node's own dance: joint velocities [rad/s] at t [s] after its first transform."""
+    if "no_dance" in planted:  # never moves the arm
+        return [0.0, 0.0, 0.0, 0.0]
     if t <= 2.0:  # wake up: a smooth bump of the shoulder and the elbow (1 rad each)
         b = sin(pi * t / 2.0) ** 2
         cmd = [0.0, 1.0 * b, -1.0 * b, 0.0]

@@ -30,8 +30,8 @@ NODES = {
 
 
 #: Sessions that cannot be graded: name → lockstep spec (the clean node publishing its ground truth on
-#: a misspelled topic).
-UNGRADABLE = {"misspelled_twist": "@/end_eff_vl"}
+#: a misspelled topic; a node that never moves the arm).
+UNGRADABLE = {"misspelled_twist": "@/end_eff_vl", "no_dance": "no_dance"}
 
 
 @pytest.fixture(scope="session")

@@ -76,3 +76,10 @@ def test_usage_errors_exit_2(node_bags, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "xsarm_twist.cli", "grade", "--"], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 2 and "no COMMAND" in proc.stderr
+
+
+def test_a_node_that_never_moved_the_arm_is_not_graded(node_bags, tmp_path):
+    proc = _grade(node_bags["no_dance"], "--out", tmp_path / "n", "--gradescope", tmp_path / "r.json")
+    assert proc.returncode == 1 and "the arm never moved" in proc.stderr
+    res = json.loads((tmp_path / "r.json").read_text())
+    assert res["score"] == 0.0 and "never moved" in res["output"]

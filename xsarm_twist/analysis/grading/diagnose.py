@@ -289,8 +289,26 @@ def _index_tuples(m: int, n: int, by_name: tuple[int, ...]) -> list[tuple[int, .
     return [c for c in itertools.combinations(range(m), n) if c != tuple(by_name)]
 
 
-def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None = None) -> SeriesFit:
-    """Evaluate every Jacobian-twist pitfall set (see the module docstring)."""
+def _interp_columns(t_ns: np.ndarray, values: np.ndarray, at_ns: np.ndarray) -> np.ndarray:
+    """Every column of ``values`` (N, m) linearly interpolated at ``at_ns`` (K,), shape (K, m)."""
+    t = (t_ns - t_ns[0]) * 1e-9
+    a = (at_ns - t_ns[0]) * 1e-9
+    return np.stack([np.interp(a, t, values[:, j]) for j in range(values.shape[1])], axis=-1)
+
+
+def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None = None,
+                 pose_interval_ns: tuple[np.ndarray, np.ndarray] | None = None) -> SeriesFit:
+    """Evaluate every Jacobian-twist pitfall set (see the module docstring).
+
+    Args:
+        inp: The session's inputs.
+        truth: The arm's joint truth.
+        model: The arm's model.
+        pose_interval_ns: Per message, the stamps (t_o, t_n) of the two poses its ground truth
+            differenced (from :func:`fit_ground_truth`): a node may take q and q̇ at that interval
+            (q interpolated at its middle, q̇ over it) instead of from its newest joint state, which
+            is one more candidate.
+    """
     model = model or px100_model()
     out = inp.outputs
     student = out.jacobian
@@ -300,7 +318,6 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
     window = int(AMBIGUITY_S * 1e9)
     at = out.err_log_ns
     Jc = _candidates(js.log_ns, at, int(JOINT_AMBIGUITY_S * 1e9), 5)  # (K, Cj)
-    Cj = Jc.shape[1]
     if len(inp.commands):
         Dc = _candidates(inp.commands.log_ns, at, window, 2)
     else:
@@ -312,24 +329,48 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
     m = len(js.names)
     finite = np.all(np.isfinite(student), axis=1)
 
-    # the exact twist at each joint-state candidate's stamp (scale and error figures)
-    exact = truth.twist(js.stamp_ns[jsafe])
+    # per candidate: the positions (all columns), the reported velocities, the position secant, the instant
+    pos, vel = js.position, js.velocity
+    prev = np.maximum(jsafe - 1, 0)
+    dts = (js.stamp_ns[jsafe] - js.stamp_ns[prev]) * 1e-9
+    P = pos[jsafe]  # (K, Cj, m)
+    VR = vel[jsafe] if vel is not None else None
+    SEC = (pos[jsafe] - pos[prev]) / np.where(dts > 0, dts, np.nan)[..., None]
+    INST = js.stamp_ns[jsafe]
+    OK = j_ok
+    if pose_interval_ns is not None and len(js) >= 2:
+        t_o, t_n = (np.asarray(x, dtype=np.int64) for x in pose_interval_ns)
+        span_ok = (t_n > t_o) & (t_o >= js.stamp_ns[0]) & (t_n <= js.stamp_ns[-1])
+        mid = (t_o + t_n) // 2
+        good = np.all(np.isfinite(pos), axis=1)
+        st, ps = js.stamp_ns[good], pos[good]
+        q_mid = _interp_columns(st, ps, mid)
+        sec_mid = (_interp_columns(st, ps, t_n) - _interp_columns(st, ps, t_o)) / \
+            np.where(span_ok, (t_n - t_o) * 1e-9, np.nan)[:, None]
+        P = np.concatenate([P, q_mid[:, None, :]], axis=1)
+        SEC = np.concatenate([SEC, sec_mid[:, None, :]], axis=1)
+        if VR is not None:
+            vg = np.all(np.isfinite(vel), axis=1)
+            v_mid = _interp_columns(js.stamp_ns[vg], vel[vg], mid) if vg.sum() >= 2 else np.full((K, m), np.nan)
+            VR = np.concatenate([VR, v_mid[:, None, :]], axis=1)
+        INST = np.concatenate([INST, mid[:, None]], axis=1)
+        OK = np.concatenate([OK, span_ok[:, None]], axis=1)
+    Cj = P.shape[1]
+    dts_ok = np.isfinite(SEC).all(axis=-1)
+
+    # the exact twist at each candidate's instant (scale and error figures)
+    exact = truth.twist(INST)
     fit = SeriesFit("jacobian")
-    ok0 = finite & j_ok[:, 0]
+    ok0 = finite & OK[:, 0]
     V0 = exact[:, 0, :]
     sw = float(np.sqrt(np.mean(np.sum(V0[ok0][:, ANG] ** 2, axis=1)))) if ok0.any() else 0.0
     sv = float(np.sqrt(np.mean(np.sum(V0[ok0][:, LIN] ** 2, axis=1)))) if ok0.any() else 0.0
     fit.scale = (max(sw, 1e-9), max(sv, 1e-9))
     fit.exact_candidates = exact
-    fit.aligned_candidates = js.stamp_ns[jsafe]
+    fit.aligned_candidates = INST
     fit.candidates = Jc
     Ad_wb = adjoint(inp.T_world_base)
-
-    # q̇ sources per column mapping
-    pos = js.position
-    vel = js.velocity
-    prev = np.maximum(jsafe - 1, 0)
-    dts = (js.stamp_ns[jsafe] - js.stamp_ns[prev]) * 1e-9
+    j_ok = OK
     cmd_ok = Dc >= 0
     cmds = np.where(cmd_ok[..., None], inp.commands.cmd[np.where(cmd_ok, Dc, 0)] if len(inp.commands)
                     else np.zeros((K, Cd, n)), 0.0)  # (K, Cd, n): no command yet = 0
@@ -340,15 +381,13 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
         if stuck:
             res["measured"] = (np.zeros((K, Cj, Cd, n)), np.broadcast_to(j_ok[:, :, None], (K, Cj, Cd)))
         else:
-            if vel is not None:
-                v = vel[jsafe][:, :, list(cols)]
+            if VR is not None:
+                v = VR[:, :, list(cols)]
                 res["measured"] = (np.broadcast_to(v[:, :, None, :], (K, Cj, Cd, n)),
                                    np.broadcast_to((j_ok & np.all(np.isfinite(v), axis=-1))[:, :, None], (K, Cj, Cd)))
-            p1 = pos[jsafe][:, :, list(cols)]
-            p0 = pos[prev][:, :, list(cols)]
-            sec = (p1 - p0) / np.where(dts > 0, dts, np.nan)[..., None]
-            res["secant"] = (np.broadcast_to(sec[:, :, None, :], (K, Cj, Cd, n)),
-                             np.broadcast_to((j_ok & (dts > 0))[:, :, None], (K, Cj, Cd)))
+            sec = SEC[:, :, list(cols)]
+            res["secant"] = (np.broadcast_to(np.where(np.isfinite(sec), sec, 0.0)[:, :, None, :], (K, Cj, Cd, n)),
+                             np.broadcast_to((j_ok & dts_ok)[:, :, None], (K, Cj, Cd)))
         commanded = (np.broadcast_to(cmds[:, None, :, :], (K, Cj, Cd, n)),
                      np.broadcast_to(j_ok[:, :, None], (K, Cj, Cd)))
         return res, commanded
@@ -365,7 +404,7 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
         if kind == "stuck":
             q = np.zeros((K, Cj, n))
         else:
-            q = pos[jsafe][:, :, list(cols)]
+            q = P[:, :, list(cols)]
         q_ok = np.all(np.isfinite(q), axis=-1)
         qn = np.where(q_ok[..., None], q, 0.0)
         sources, commanded = qdots(cols, kind == "stuck")
@@ -376,7 +415,7 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
             for qd_name, (qd, qd_ok) in [*sources.items(), ("commanded", commanded)]:
                 if qd_names is not None and qd_name not in qd_names:
                     continue
-                V = np.einsum("kcij,kcdj->kcdi", J, qd) @ Ad_wb.T
+                V = np.swapaxes(J @ np.swapaxes(qd, -1, -2), -1, -2) @ Ad_wb.T  # (K, Cj, Cd, 6)
                 ok = (qd_ok & q_ok[:, :, None]).reshape(K, Cj * Cd)
                 for body, point, swapped in outs:
                     Vo = models.output_transform(V, T_we[:, :, None, :, :], body, point, swapped).reshape(K, Cj * Cd, 6)
@@ -416,15 +455,18 @@ def fit_jacobian(inp: GradeInputs, truth: JointTruth, model: RobotModel | None =
                             detail["columns"] = [js.names[c] for c in cols]
                         best[S] = (r, detail, choice // Cd, pred, valid)
 
-    # which columns a node reading joint states by index may have used: the few fitting best, scale-free
-    rank: dict = {}
-    for cols in _index_tuples(m, n, by_name):
-        evaluate("index", cols, [(False, False, False), (False, False, True)],
-                 [(False, False, False), (False, False, True)], rank=rank)
-    top = sorted(rank, key=rank.get)[:INDEX_CANDIDATES]
-    variants = [("name", by_name), ("stuck", None)] + [("index", c) for c in top]
-    for kind, cols in variants:
+    for kind, cols in (("name", by_name), ("stuck", None)):
         evaluate(kind, cols, list(geometry), outputs_all)
+    # Joint states read by index: only when what was tried leaves more than FLOOR / FACTOR (then
+    # no other reading of q could be the FACTOR× better fit the rule asks for). The columns tried are
+    # the few that fit best, scale-free, of every 4-subset of the message's joints.
+    if min(r for r, *_ in best.values()) > FLOOR / FACTOR:
+        rank: dict = {}
+        for cols in _index_tuples(m, n, by_name):
+            evaluate("index", cols, [(False, False, False), (False, False, True)],
+                     [(False, False, False), (False, False, True)], rank=rank)
+        for cols in sorted(rank, key=rank.get)[:INDEX_CANDIDATES]:
+            evaluate("index", cols, list(geometry), outputs_all)
     valid_any = np.zeros(K, dtype=bool)
     for S, (r, detail, choice, pred, valid) in best.items():
         fit.residual[S] = r
@@ -494,6 +536,22 @@ def decide(fit: SeriesFit, order=None) -> Diagnosis:
     key = frozenset(found) if explained else empty
     return Diagnosis(fit.output, found, r0, res[key], tuple(h for h in order if h in S_best), res[S_best], without,
                      explained and r_S <= FLOOR, dict(fit.detail.get(key, {})))
+
+
+def pose_intervals(fit: SeriesFit, d: Diagnosis, inp: GradeInputs) -> tuple[np.ndarray, np.ndarray]:
+    """Per message, the stamps (t_o, t_n) [ns] of the two poses the ground truth's decided model
+    differenced (equal stamps where it had none: the first message, or an unexplained series)."""
+    key = frozenset(d.found) if d.explained else frozenset()
+    choice = fit.choice[key]
+    c = fit.candidates
+    K, C = c.new.shape
+    cc = np.minimum(choice, C - 1)
+    new, old = c.new[np.arange(K), cc], c.old[np.arange(K), cc]
+    usable = (choice < C) & (new >= 0) & (old >= 0)
+    st = inp.poses.stamp_ns
+    t_n = st[np.where(usable, new, 0)]
+    t_o = np.where(usable, st[np.where(usable, old, 0)], t_n)
+    return t_o, t_n
 
 
 def diagnose_output(fit: SeriesFit) -> Diagnosis:

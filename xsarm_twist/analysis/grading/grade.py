@@ -284,8 +284,9 @@ def grade_inputs(inp: GradeInputs, model: RobotModel | None = None, *, interrupt
     if len(out) < 5:
         raise GradeError(f"only {len(out)} /end_eff_vel messages: too few to grade")
     fg = diagnose.fit_ground_truth(inp, truth, model)
-    fj = diagnose.fit_jacobian(inp, truth, model)
-    dg, dj = diagnose.decide(fg), diagnose.decide(fj)
+    dg = diagnose.decide(fg)
+    fj = diagnose.fit_jacobian(inp, truth, model, pose_interval_ns=diagnose.pose_intervals(fg, dg, inp))
+    dj = diagnose.decide(fj)
     origin = int(out.gt_log_ns[0])
     phases = command_phases(inp, model.joint_names)
     gt_block, gt_series = _output_block("ground_truth", fg, dg, out.gt, out.gt_log_ns, phases, origin, inp)
