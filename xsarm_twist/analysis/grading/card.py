@@ -13,10 +13,14 @@ import math
 from xsarm_twist.analysis.grading.grade import DESCRIPTIONS, PITFALL_IDS
 from xsarm_twist.analysis.metrics import format_percent
 
-__all__ = ["format_card", "class_rows", "class_csv", "gradescope_results", "PASS_REL", "OUTPUT_LABELS"]
+__all__ = ["format_card", "class_rows", "class_csv", "gradescope_results", "PASS_REL", "OUTPUT_LABELS",
+           "REFERENCE_LABELS"]
 
 #: An output passes its Gradescope test when both its relative errors are at most this.
 PASS_REL = 0.05
+#: What the errors are measured against, by ``truth_source``.
+REFERENCE_LABELS = {"simulator": "the simulator's own joint truth",
+                    "joint_states": "the recorded TF poses' log_midpoint twist (no simulator truth in the recording)"}
 OUTPUT_LABELS = {"ground_truth": "ground truth (/end_eff_vel)", "jacobian": "Jacobian (/end_eff_vel − /vel_err)",
                  "arm": "the arm"}
 
@@ -81,7 +85,7 @@ def format_card(grade: dict, label: str = "") -> str:
     model that explains them), the phases, the pitfalls found with their evidence, and what remains."""
     lines = []
     if label:
-        lines.append(f"{label} (reference: the arm's {'simulated joint truth' if grade.get('truth_source') == 'simulator' else 'joint states'})")
+        lines.append(f"{label} (reference: {REFERENCE_LABELS.get(grade.get('truth_source'), 'unknown')})")
     head = f"{'output':<36} {'rel err ω':>10} {'rel err v':>10} {'lag':>7} {'rate':>8}  explained by"
     lines += [head, "-" * max(len(head), 96)]
     for name in ("ground_truth", "jacobian"):

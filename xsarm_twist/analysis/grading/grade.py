@@ -17,7 +17,7 @@ import numpy as np
 
 from xsarm_twist.analysis.grading import diagnose
 from xsarm_twist.analysis.grading.inputs import GradeError, GradeInputs, inputs_from_recording
-from xsarm_twist.analysis.grading.reference import JointTruth
+from xsarm_twist.analysis.grading.reference import JointTruth, TfTwistReference
 from xsarm_twist.core import contract
 from xsarm_twist.core.kinematics import straight_arm_distance
 from xsarm_twist.core.lie import ANG, LIN
@@ -276,6 +276,8 @@ def grade_inputs(inp: GradeInputs, model: RobotModel | None = None, *, interrupt
     """
     model = model or px100_model()
     truth = JointTruth(inp.truth_ns, inp.truth_q, inp.truth_qdot, model, inp.T_world_base)
+    if inp.truth_source != "simulator" and len(inp.poses) >= 2:  # no truth: the TF poses' log_midpoint
+        truth = TfTwistReference(inp.poses.stamp_ns, inp.poses.T_world_ee)
     motion, arm_findings = _motion(inp, truth, model, interrupted_ns)
     if not motion["moved"]:
         raise GradeError(f"the arm never moved (fastest joint {motion['max_speed_rad_s']:.3g} rad/s; the node sent "

@@ -16,7 +16,7 @@ import numpy as np
 from jinja2 import DictLoader, Environment, StrictUndefined
 
 from xsarm_twist.analysis import plots, report
-from xsarm_twist.analysis.grading.card import OUTPUT_LABELS, _evidence_text, _model_text
+from xsarm_twist.analysis.grading.card import OUTPUT_LABELS, REFERENCE_LABELS, _evidence_text, _model_text
 from xsarm_twist.analysis.grading.grade import DESCRIPTIONS
 
 __all__ = ["plot_grade_series", "write_grade_html"]
@@ -51,7 +51,7 @@ _TEMPLATE = r"""<!DOCTYPE html>
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{{ title }}</title><style>{{ css }}</style></head><body><main>
 <h1>{{ title }}</h1>
-<p class="meta">Reference: the arm's {{ reference }}. Generated {{ generated }} by xsarm_twist.</p>
+<p class="meta">Reference: {{ reference }}. Generated {{ generated }} by xsarm_twist.</p>
 <h2>Report card</h2>
 <table class="num"><tr><th>output</th><th>rel error ω</th><th>rel error v</th><th>lag</th><th>rate</th><th>explained by</th></tr>
 {% for r in rows %}<tr><td class="name">{{ r.label }}</td><td>{{ r.ra|pct }}</td><td>{{ r.rv|pct }}</td><td>{{ r.lag }}</td>
@@ -115,7 +115,7 @@ def write_grade_html(grade: dict, out_dir: str | Path, title: str = "Grade") -> 
     rule = grade.get("decision_rule", {})
     html = _ENV.get_template("grade.html").render(
         title=title, css=report._CSS.replace("MATHFONTS", "serif"),
-        reference="simulated joint truth" if grade.get("truth_source") == "simulator" else "joint states (estimated)",
+        reference=REFERENCE_LABELS.get(grade.get("truth_source"), "unknown"),
         generated=datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), rows=rows, phases=phases, pitfalls=pits,
         remaining=grade.get("remaining", []), figures=figures, factor=f"{rule.get('factor', 5):g}",
         floor=rule.get("floor"), motion=grade["motion"])

@@ -220,7 +220,7 @@ def _ee_poses(rec, model: RobotModel) -> PoseSamples:
 
 def _truth_from_joint_states(js: JointSamples, cols: list[int]):
     """Our best estimate of the arm's joint motion from its joint states: positions at their stamps,
-    velocities by central differences of the positions (one-sided at the ends)."""
+    velocities by central differences of the positions over about 40 ms (shorter at the ends)."""
     t = js.stamp_ns.astype(np.int64)
     q = js.position[:, cols]
     keep = np.concatenate([[True], np.diff(t) > 0]) & np.all(np.isfinite(q), axis=1)
@@ -228,7 +228,14 @@ def _truth_from_joint_states(js: JointSamples, cols: list[int]):
     if t.shape[0] < 2:
         raise GradeError(f"only {t.shape[0]} usable joint states: the arm's motion cannot be estimated")
     ts = (t - t[0]) * 1e-9
-    qdot = np.gradient(q, ts, axis=0, edge_order=1)
+    # central differences over about 40 ms (two samples each side at 100 Hz): the positions of a real
+    # arm come in 4096 ticks a turn, and one-sample differences of them are mostly quantisation
+    med = float(np.median(np.diff(ts)))
+    h = max(1, int(round(0.02 / med))) if med > 0 else 1
+    qdot = np.empty_like(q)
+    for i in range(q.shape[0]):
+        a, b = max(0, i - h), min(q.shape[0] - 1, i + h)
+        qdot[i] = (q[b] - q[a]) / (ts[b] - ts[a])
     return t, q, qdot
 
 

@@ -1,9 +1,14 @@
-"""The exact twist of the arm at any instant, from its joint truth (no ROS).
+"""The twist of the arm at any instant: exact from its joint truth, or our best estimate (no ROS).
 
-The joint truth is a sampled trajectory ``(t_i, q_i, q̇_i)``. Between two samples ``q(t)`` is the
-cubic Hermite interpolant of the end values and slopes: exact for the simulator's motion, which is a
-chain of constant-acceleration pieces (a quadratic is reproduced exactly), except inside the one
-interval where a piece begins. ``V_world(t) = Ad(T_world_base) J_s(q(t)) q̇(t)``.
+:class:`JointTruth`: the simulator's joint truth is a sampled trajectory ``(t_i, q_i, q̇_i)``.
+Between two samples ``q(t)`` is the cubic Hermite interpolant of the end values and slopes: exact for
+the simulator's motion, which is a chain of constant-acceleration pieces (a quadratic is reproduced
+exactly), except inside the one interval where a piece begins. ``V_world(t) = Ad(T_world_base)
+J_s(q(t)) q̇(t)``.
+
+:class:`TfTwistReference`: a recording made elsewhere has no truth; the reference is then the
+``log_midpoint`` estimate of the recorded TF poses, ``log(T_(i+1) T_i⁻¹)/Δt`` stamped at each
+interval's middle (second order there), linearly interpolated between those instants.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from xsarm_twist.core.kinematics import fk_and_jacobian_space
 from xsarm_twist.core.lie import adjoint
 from xsarm_twist.core.model import RobotModel
 
-__all__ = ["JointTruth"]
+__all__ = ["JointTruth", "TfTwistReference"]
 
 
 class JointTruth:
@@ -80,3 +85,33 @@ class JointTruth:
     def speed(self) -> np.ndarray:
         """max_i |q̇_i| at every sample [rad/s], shape (M,)."""
         return np.max(np.abs(self.qdot), axis=1)
+
+
+class TfTwistReference:
+    """The ``log_midpoint`` twist of recorded TF poses, interpolated (see the module docstring).
+
+    Args:
+        stamp_ns: Pose stamps [ns], strictly increasing, shape (N,), N ≥ 2.
+        T_world_ee: Poses, shape (N, 4, 4).
+    """
+
+    def __init__(self, stamp_ns, T_world_ee):
+        from xsarm_twist.core.estimators import log_pairs
+
+        stamp_ns = np.asarray(stamp_ns, dtype=np.int64)
+        T = np.asarray(T_world_ee, dtype=float)
+        if stamp_ns.ndim != 1 or stamp_ns.shape[0] < 2 or T.shape != (stamp_ns.shape[0], 4, 4):
+            raise ValueError(f"need N >= 2 stamps (N,) and poses (N, 4, 4), got {stamp_ns.shape} and {T.shape}")
+        dt = np.diff(stamp_ns) * 1e-9
+        if np.any(dt <= 0):
+            raise ValueError("stamp_ns must be strictly increasing")
+        self.t0 = int(stamp_ns[0])
+        self.t_mid = ((stamp_ns[:-1] + stamp_ns[1:]) // 2 - self.t0) * 1e-9
+        self.V = log_pairs(T[:-1], T[1:]) / dt[:, None]
+
+    def twist(self, t_ns) -> np.ndarray:
+        """The reference twist (ω [rad/s], v [m/s]) in world at instants ``t_ns``, shape (..., 6)."""
+        t = (np.asarray(t_ns, dtype=np.int64) - self.t0) * 1e-9
+        flat = t.reshape(-1)
+        out = np.stack([np.interp(flat, self.t_mid, self.V[:, j]) for j in range(6)], axis=-1)
+        return out.reshape(t.shape + (6,))
