@@ -65,3 +65,13 @@ def test_arm_findings_name_their_numbers(grades):
     assert sing["evidence"]["min_straight_arm_rad"] < 0.15
     stop = next(p for p in grades["no_stop"]["pitfalls"] if p["id"] == "no_stop_on_exit")
     assert stop["evidence"]["speed_at_end_rad_s"] > 0.1
+
+
+def test_our_own_monitor_in_a_demo_bag_is_graded_clean(demo_run):
+    """A bag recorded elsewhere (no simulator truth, quantised joint states): the demo's, whose
+    /end_eff_vel and /vel_err come from our monitor; the reference is then the TF poses' log_midpoint."""
+    g = grade_recording(read_recording(demo_run))
+    assert g["truth_source"] == "joint_states"
+    assert g["pitfalls"] == [] and g["remaining"] == [], (g["pitfalls"], g["remaining"])
+    for out in ("ground_truth", "jacobian"):
+        assert g[out]["explained"] and g[out]["rel_error_angular"] < 0.01 and g[out]["rel_error_linear"] < 0.01
