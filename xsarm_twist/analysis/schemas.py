@@ -36,6 +36,8 @@ EXPECTED_FIELDS: dict[str, tuple[tuple[str, str], ...]] = {
     "sensor_msgs/msg/JointState": (("Header", "header"), ("string[]", "name"), ("float64[]", "position"),
                                    ("float64[]", "velocity"), ("float64[]", "effort")),
     "tf2_msgs/msg/TFMessage": (("TransformStamped[]", "transforms"),),
+    # the arm-group commands a node sent (read for xsarm-twist grade)
+    "interbotix_xs_msgs/msg/JointGroupCommand": (("string", "name"), ("float32[]", "cmd")),
 }
 _BY_SHORT_NAME = {name.split("/")[-1]: name for name in EXPECTED_FIELDS}
 
