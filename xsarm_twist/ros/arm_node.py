@@ -83,7 +83,8 @@ config's ``motors:`` registers at start-up, as Interbotix's launch file asks), `
 ``xs_driver_logging_level`` (``DEBUG``, ``INFO``, ``WARN``, ``ERROR`` or ``FATAL``: the node's log
 level; default ``INFO``); and the simulator's own: ``profile`` (``hardware``, ``interbotix-sim``, ``ideal``),
 ``rate_hz`` (0 = the profile's), ``read_latency_s`` and ``stamp_jitter_s`` (< 0 = the profile's),
-``initial_positions`` (empty = the motor config's sleep positions), ``command_timeout_s`` (0 = off).
+``initial_positions`` (empty = the motor config's sleep positions), ``command_timeout_s`` (0 = off),
+``quantize`` (−1 = the profile's, 0 = unquantised joint states, 1 = quantised).
 """
 
 from __future__ import annotations
@@ -200,6 +201,7 @@ class ArmSimNode(Node):
         seed = declare(self, "seed", 0)
         timeout = check_number("command_timeout_s", declare(self, "command_timeout_s", 0.0), low=0.0,
                                high=MAX_COMMAND_TIMEOUT_S)
+        quantize = check_choice("quantize", declare(self, "quantize", -1), (-1, 0, 1))  # the profile's; off; on
         self.command_timeout_ns = int(round(timeout * 1e9))
 
         try:
@@ -233,6 +235,8 @@ class ArmSimNode(Node):
             overrides["read_latency_s"] = latency
         if jitter >= 0:
             overrides["stamp_jitter_s"] = jitter
+        if quantize in (0, 1):
+            overrides["quantize"] = bool(quantize)
         self.profile = get_profile(profile_name, **overrides)
 
         self.joint_order = list(self.motors.joint_order)
@@ -302,6 +306,16 @@ class ArmSimNode(Node):
             f"PX100 simulator, profile '{self.profile.name}' at {self.profile.rate_hz:g} Hz; "
             f"motor config {motor_path}; modes {mode_path}"
         )
+
+    def true_state(self) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """(instant [ns], unquantised positions [rad], velocities [rad/s]) of every joint after the last
+        step, or None before the first one. The instant is on the joint states' stamp clock: the
+        model time plus the read latency, as a joint state read at that model time is stamped (less
+        its jitter)."""
+        if self._last_step_ns is None:
+            return None
+        stamp = self._last_step_ns + int(round(self.profile.read_latency_s * 1e9))
+        return stamp, self.bank.true_positions(), self.bank.true_velocities()
 
     # ------------------------------------------------------------------ configuration
     def _gripper_stops(self, name: str, joints) -> tuple[float, float] | None:
