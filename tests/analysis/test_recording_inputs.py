@@ -26,7 +26,7 @@ from xsarm_twist.analysis.recording import (
     MAX_PHASES,
     read_recording,
 )
-from xsarm_twist.analysis.schemas import MAX_SCHEMA_BYTES, schema_problem
+from xsarm_twist.analysis.schemas import EXPECTED_FIELDS, MAX_SCHEMA_BYTES, definition_text, schema_problem
 from xsarm_twist.ros.msgdefs import message_definition
 
 pytestmark = pytest.mark.timeout(120)
@@ -201,6 +201,30 @@ def test_every_shipped_definition_passes_the_schema_check():
                  "geometry_msgs/msg/Vector3Stamped"):
         assert schema_problem(name, message_definition(name).encode()) is None, name
     assert "fields" in schema_problem("std_msgs/msg/String", b"int32 data\n")
+
+
+def test_written_definitions_decode_what_rclpy_serialises():
+    """A Humble sqlite3 bag keeps no definitions, and no type store knows interbotix_xs_msgs: the
+    reader writes the definition from its field table, and it must decode rclpy's own bytes."""
+    from interbotix_xs_msgs.msg import JointGroupCommand
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    for name in EXPECTED_FIELDS:
+        text = definition_text(name)
+        assert text and schema_problem(name, text.encode()) is None, name
+    assert definition_text("std_msgs/msg/Int8") == ""
+    cases = [(JointGroupCommand(name="arm", cmd=[0.5, -1.0, 0.25, 0.0]), "interbotix_xs_msgs/msg/JointGroupCommand"),
+             (JointState(name=["waist"], position=[0.125]), "sensor_msgs/msg/JointState")]
+    for i, (msg, name) in enumerate(cases, start=1):
+        schema = Schema(id=i, name=name, encoding="ros2msg", data=definition_text(name).encode())
+        decoded = DecoderFactory().decoder_for("cdr", schema)(serialize_message(msg))
+        if name.endswith("JointGroupCommand"):
+            assert decoded.name == "arm" and list(decoded.cmd) == [0.5, -1.0, 0.25, 0.0]
+        else:
+            assert list(decoded.name) == ["waist"] and list(decoded.position) == [0.125]
 
 
 # ------------------------------------------------------------------------------ bag metadata

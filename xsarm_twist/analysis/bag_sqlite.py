@@ -25,6 +25,8 @@ from pathlib import Path
 
 from mcap.records import Channel, Footer, Header, Message, Schema
 
+from xsarm_twist.analysis.schemas import definition_text
+
 __all__ = ["SQLITE_MAGIC", "SqliteBagError", "is_sqlite", "sqlite_records"]
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -108,7 +110,7 @@ def sqlite_records(path: str | Path, warnings: list[str], *, max_message_bytes: 
         for topic_id, name, type_name, fmt in topics:
             type_name = str(type_name)
             if type_name not in schema_ids:
-                text = stored.get(type_name) or _humble_definition(type_name)
+                text = stored.get(type_name) or _humble_definition(type_name) or definition_text(type_name)
                 schema_ids[type_name] = len(schema_ids) + 1 if text else 0
                 if text:
                     yield Schema(id=schema_ids[type_name], name=type_name, encoding="ros2msg",

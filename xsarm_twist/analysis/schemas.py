@@ -109,3 +109,39 @@ def schema_problem(type_name: str, data: bytes) -> str | None:
             return (f"its schema's {full} has fields ({shown or 'none'}), not the "
                     f"{', '.join(f'{t} {n}' for t, n in want)} of {full}")
     return None
+
+
+def definition_text(type_name: str) -> str:
+    """The ``ros2msg`` definition of a type of :data:`EXPECTED_FIELDS`, with the types it uses.
+
+    For storage that keeps no definitions (a Humble sqlite3 bag) of a type no type store knows
+    (``interbotix_xs_msgs``): the text ``ros2 bag`` would have written, less comments.
+
+    Args:
+        type_name: ``pkg/msg/Type`` or ``pkg/Type``.
+
+    Returns:
+        The definition, or ``""`` when the type is not one this package decodes.
+    """
+    full = _full_name(type_name)
+    if full not in EXPECTED_FIELDS:
+        return ""
+    sections: list[str] = []
+    done: set[str] = set()
+    todo = [full]
+    while todo:
+        name = todo.pop(0)
+        if name in done:
+            continue
+        done.add(name)
+        lines = []
+        for ftype, fname in EXPECTED_FIELDS[name]:
+            base = ftype.removesuffix("[]")
+            used = _BY_SHORT_NAME.get(base)
+            if used is not None:
+                todo.append(used)
+                ftype = used.replace("/msg/", "/") + ftype[len(base):]
+            lines.append(f"{ftype} {fname}")
+        body = "\n".join(lines)
+        sections.append(body if name == full else f"MSG: {name.replace('/msg/', '/')}\n{body}")
+    return ("\n" + "=" * 80 + "\n").join(sections) + "\n"
