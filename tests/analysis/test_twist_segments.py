@@ -217,3 +217,52 @@ def test_measured_velocity_needs_two_poses():
     one = EePath(np.array([0], dtype=np.int64), np.zeros((1, 3)), np.zeros(1))
     with pytest.raises(ValueError, match="at least 2 poses"):
         measured_task_velocity(one, [0])
+
+
+def _circle(n: int = 200, r: float = 0.04, height_pp: float = 0.0, turns: float = 1.0) -> np.ndarray:
+    """x_ref per tick of a circle about (0.2, 0.04) m whose height varies by ``height_pp`` [m] (two waves)."""
+    a = np.linspace(0.0, 2.0 * math.pi * turns, n)
+    return np.c_[0.2 + r * np.cos(a), 0.04 + r * np.sin(a), 0.1 + 0.5 * height_pp * np.sin(2.0 * a), np.zeros(n)]
+
+
+def test_a_circle_whose_height_varies_is_a_circle_with_its_height_as_a_figure():
+    from xsarm_twist.analysis.twist_segments import path_kind
+
+    # the real-time circle: 1.05 mm of height peak-to-peak, more than 1 % of its 40 mm radius
+    kind, fit = path_kind(_circle(height_pp=1.05e-3))
+    assert kind == "circle"
+    assert fit.height_pp_m == pytest.approx(1.05e-3, rel=1e-3) and fit.radius_m == pytest.approx(0.04, rel=1e-9)
+    assert path_kind(_circle(turns=0.4))[0] == "path"  # less than half a turn is an arc, not a circle
+
+
+def test_a_square_is_a_path_and_a_nod_a_still_point():
+    from xsarm_twist.analysis.twist_segments import describe_path, path_kind
+
+    s = np.linspace(0.0, 1.0, 50, endpoint=False)
+    edges = [np.c_[0.2 + 0.06 * s, 0 * s], np.c_[0.26 + 0 * s, 0.06 * s], np.c_[0.26 - 0.06 * s, 0.06 + 0 * s],
+             np.c_[0.2 + 0 * s, 0.06 - 0.06 * s]]
+    xy = np.vstack(edges + [[[0.2, 0.0]]])
+    square = np.c_[xy, np.full(len(xy), 0.1), np.zeros(len(xy))]
+    assert path_kind(square) == ("path", None)
+    d = describe_path(square[:, :3], square[:, 3])
+    assert d["length_mm"] == pytest.approx(240.0, rel=1e-9)  # four 60 mm sides
+    assert d["extent_mm"] == pytest.approx([60.0, 60.0, 0.0], abs=1e-9) and d["start_to_end_mm"] < 1e-9
+    nod = np.c_[np.tile([0.2, 0.0, 0.1], (40, 1)) + 1e-5 * np.arange(40)[:, None], 0.4 * np.sin(np.linspace(0, 3, 40))]
+    assert path_kind(nod) == ("still point", None)
+    nan = np.full((3, 4), np.nan)
+    assert path_kind(np.vstack([nan, nod]))[0] == "still point"  # ticks before the first joint state left out
+
+
+def test_every_segment_entry_has_every_key(synthetic):
+    rec, _ = synthetic
+    (seg,) = twist_segments(rec)
+    d = seg.as_dict(rec.origin_ns)
+    assert d["path"]["kind"] == seg.kind == "circle"
+    assert d["still_point"] is None
+    assert d["path"]["recorded"]["points"] == len(seg.path.stamps_ns)
+    # a constant waist rate turns the gripper point about z: between the first and the last pose the arc is r φ
+    # (the chords of 100 Hz samples are shorter by φ_step²/24 of it, 1e-5)
+    r = math.hypot(*seg.path.p_world[0, :2])
+    turned = WAIST_RATE * (seg.path.stamps_ns[-1] - seg.path.stamps_ns[0]) * 1e-9
+    assert TURN[0] * 1e9 <= seg.path.stamps_ns[0] - T0_NS and seg.path.stamps_ns[-1] - T0_NS <= TURN[1] * 1e9
+    assert d["path"]["recorded"]["length_mm"] == pytest.approx(1e3 * r * turned, rel=1e-4)

@@ -150,14 +150,14 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
     (trail,) = ax.plot([], [], [], "-", color="#999999", lw=0.8)
     title = fig.text(0.02, 0.955, "", fontsize=13, va="bottom", family="DejaVu Sans Mono",
                      parse_math=False)  # phase names are data
-    fig.text(0.02, 0.915, f"arrow scale: ω_s {w_scale:.3g} m per rad/s, ṗ and v_s {p_scale:.3g} m per m/s",
+    fig.text(0.02, 0.915, f"arrow scale: ωₛ {w_scale:.3g} m per rad/s, ṗ and vₛ {p_scale:.3g} m per m/s",
              fontsize=11, va="bottom", color="#444444")
     from matplotlib.lines import Line2D
 
     ax.legend(handles=[Line2D([], [], color="#333333", lw=3, marker="o", ms=4),
                        Line2D([], [], color="#d62728", lw=3), Line2D([], [], color="#1f77b4", lw=3),
                        Line2D([], [], color="#1f77b4", lw=1.5, ls="--")],
-              labels=["PX100 (URDF chain)", "ω_s at the ee", "ṗ of the ee point", "v_s (at the base origin)"],
+              labels=["PX100 (URDF chain)", "ωₛ at the ee", "ṗ of the ee point", "vₛ (at the base origin)"],
               loc="upper left", bbox_to_anchor=(0.0, 0.97), fontsize=11, frameon=False)
     arrows: list = []
     frames = []
@@ -169,7 +169,7 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
         arm.set_data_3d(P[:, 0], P[:, 1], P[:, 2])
         trail.set_data_3d(p_ee[: k + 1, 0], p_ee[: k + 1, 1], p_ee[: k + 1, 2])
         e = p_ee[k]
-        for vec, scale, color, label in ((omega[k], w_scale, "#d62728", "ω_s"),
+        for vec, scale, color, label in ((omega[k], w_scale, "#d62728", "ωₛ"),
                                          (p_dot[k], p_scale, "#1f77b4", "ṗ")):
             d = vec * scale
             if float(np.linalg.norm(d)) > 1e-4:
@@ -178,9 +178,9 @@ def animate_series(series: TwistSeries, path: str | Path, model: RobotModel | No
         d = v_s[k] * p_scale
         if float(np.linalg.norm(d)) > 1e-4:
             arrows.append(ax.quiver(0.0, 0.0, 0.0, d[0], d[1], d[2], color="#1f77b4", lw=1.5, linestyle="--",
-                                    arrow_length_ratio=0.2, label="v_s (at base origin)"))
+                                    arrow_length_ratio=0.2, label="vₛ (at base origin)"))
         phase = _phase_at(phases, int(series.stamps_ns[idx[k]]))
-        title.set_text(f"t = {t[k]:5.2f} s  {phase:<10}  |ω_s| {np.linalg.norm(omega[k]):.2f} rad/s  "
+        title.set_text(f"t = {t[k]:5.2f} s  {phase:<10}  |ωₛ| {np.linalg.norm(omega[k]):.2f} rad/s  "
                        f"|ṗ| {np.linalg.norm(p_dot[k]):.3f} m/s")
         canvas.draw()
         rgba = np.asarray(canvas.buffer_rgba())

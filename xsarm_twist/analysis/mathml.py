@@ -25,7 +25,8 @@ import numpy as np
 from xsarm_twist.core.model import RobotModel
 
 __all__ = ["MATH_FONTS", "mi", "mn", "mo", "row", "sub", "sup", "frac", "matrix", "math_block", "math_inline",
-           "method_equations", "estimator_formula", "tidy_sympy_mathml", "resolved_rate_equations"]
+           "method_equations", "estimator_formula", "tidy_sympy_mathml", "resolved_rate_equations", "tex", "prose",
+           "plain", "literal"]
 
 MATH_FONTS = ('"STIX Two Math", "Cambria Math", "Latin Modern Math", "Libertinus Math", "DejaVu Math TeX Gyre", '
               '"TeX Gyre Termes Math", math')
@@ -81,8 +82,9 @@ def space(em: float = 0.5) -> str:
 
 def fenced(x: str, left: str = "(", right: str = ")") -> str:
     # prefix and postfix forms explicit, so the pair stretches around its content
-    return row(f'<mo form="prefix" stretchy="true">{escape(left)}</mo>', x,
-               f'<mo form="postfix" stretchy="true">{escape(right)}</mo>')
+    # lspace/rspace 0: Chromium otherwise spaces a fence it is told the form of from its content
+    return row(f'<mo form="prefix" stretchy="true" lspace="0em" rspace="0em">{escape(left)}</mo>', x,
+               f'<mo form="postfix" stretchy="true" lspace="0em" rspace="0em">{escape(right)}</mo>')
 
 
 def matrix(rows: Sequence[Sequence[str]], left: str = "[", right: str = "]") -> str:
@@ -224,17 +226,23 @@ def estimator_formula(name: str) -> str:
     return math_inline(_estimators()[name][0])
 
 
+def _labelled(label: str, formula: str) -> str:
+    """A display equation with the name of what it is above it (HTML)."""
+    return f'<p class="eqlabel">{escape(label)}:</p>' + math_block(formula)
+
+
 def _discrete_forms() -> list[tuple[str, str, str]]:
     f = _estimators()
     return [
         ("classroom_timer and classroom: forward difference stamped at the end",
          "The handout's node (classroom_timer) runs this on a 10 Hz timer with the latest transform and a fixed "
-         "Δt = 0.1 s; the classroom estimator is the same formula on every TF sample with Δt from the message "
-         "stamps. Both are first order: the difference belongs to the interval's midpoint but is stamped at its end, "
-         "an error of about (Δt/2)|d𝒱/dt|.",
-         math_block(f["classroom_timer"][0]) + math_block(f["classroom"][0])),
+         "Δt = 0.1 s (the first equation); the classroom estimator (the second) is the same formula on every TF "
+         "sample with Δt from the message stamps. Both are first order: the difference belongs to the interval's "
+         "midpoint but is stamped at its end, an error of about $(Δt/2)\\,|d𝒱/dt|$.",
+         _labelled("classroom_timer (the handout's node)", f["classroom_timer"][0])
+         + _labelled("classroom (every TF sample)", f["classroom"][0])),
         ("log_midpoint (ours): matrix logarithm stamped at the midpoint",
-         "Exact for a constant twist over the interval; second order otherwise, error ≈ Δt²|𝒱̈|/24, with Δt "
+         "Exact for a constant twist over the interval; second order otherwise, error ≈ $Δt^2\\,|𝒱̈|/24$, with Δt "
          "from the message stamps [s].", math_block(f["log_midpoint"][0])),
         ("midpoint_inverse: difference times the inverse of the mean pose",
          "The same difference with the inverse of the average pose, stamped at the midpoint — second order.",
@@ -269,13 +277,17 @@ def screw_table_html(model: RobotModel) -> str:
 
 
 def _jacobian_columns() -> str:
-    Ad = sub(mi("Ad", normal=True), row(_exp(_S("1"), _q("1")), mo("⋯"),
-                                        _exp(sub(mi("S"), row(mi("i"), mo("−"), mn(1))),
-                                             sub(mi("q"), row(mi("i"), mo("−"), mn(1))))))
-    return math_block(sub(mi("J"), row(mi("s"), mn(1))), mo("="), _S("1"), mo(","), space(1),
-                      sub(mi("J"), row(mi("s"), mi("i"))), mo("="), Ad, fenced(_S("i")), mo(","), space(1),
-                      sub(mi("Ad", normal=True), mi("T")), mo("="),
-                      matrix([[mi("R"), mn(0)], [row(_bracket(mi("p")), mi("R")), mi("R")]]))
+    # Ad of the running product, named T_{i−1} and written out in its own equation: the product inside
+    # Ad's subscript would put the exponents' indices at a third script level, too small to read
+    Ti = sub(mi("T"), row(mi("i"), mo("−"), mn(1)))
+    product = row(_exp(_S("1"), _q("1")), mo("⋯"), _exp(sub(mi("S"), row(mi("i"), mo("−"), mn(1))),
+                                                     sub(mi("q"), row(mi("i"), mo("−"), mn(1)))))
+    return (math_block(sub(mi("J"), row(mi("s"), mn(1))), mo("="), _S("1"), mo(","), space(1),
+                       sub(mi("J"), row(mi("s"), mi("i"))), mo("="), sub(mi("Ad", normal=True), Ti), fenced(_S("i")),
+                       mo(","), space(1), Ti, mo("="), product)
+            + math_block(sub(mi("Ad", normal=True), mi("T")), mo("="),
+                         matrix([[mi("R"), mn(0)], [row(_bracket(mi("p")), mi("R")), mi("R")]]), mo(","), space(1),
+                         mi("T"), mo("="), matrix([[mi("R"), mi("p")], [mn(0), mn(1)]])))
 
 
 def _twist_equations() -> str:
@@ -298,7 +310,8 @@ def _comparison() -> str:
 
 
 def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> list[tuple[str, str, str]]:
-    """The method section as (heading, explanation, MathML/HTML) triples.
+    """The method section as (heading, explanation, MathML) triples, heading and explanation as HTML
+    (:func:`prose`: text with inline MathML).
 
     Args:
         model: The robot: its screw axes and home pose are printed from it.
@@ -309,9 +322,9 @@ def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> l
         ("Quaternion (x, y, z, w) to rotation matrix",
          "ROS sends unit quaternions scalar last, (x, y, z, w) (pitfall 1: the textbook's scalar-first "
          "formula with ROS's order gives a wrong rotation). With the translation t this gives the "
-         "homogeneous transform T = T_world_ee of each TF sample.", _quaternion()),
+         "homogeneous transform $T = T_{world\\,ee}$ of each TF sample.", _quaternion()),
         ("Twist from the transform and its derivative",
-         "The spatial twist 𝒱_s = (ω_s, v_s) in world coordinates (MR eq. 3.70); v_s is the velocity of the "
+         "The spatial twist $𝒱_s = (ω_s, v_s)$ in world coordinates (MR eq. 3.70); $v_s$ is the velocity of the "
          "body point at the world origin, not of the gripper.", _twist_definition()),
     ]
     out.extend(_discrete_forms())
@@ -326,7 +339,7 @@ def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> l
                 "(MR eq. 5.11): the running product of all earlier exponentials, not only the previous one "
                 "(pitfall 2).", _jacobian_columns()))
     if jacobian_mathml:
-        out.append(("J_s(q) of the " + model.name.upper() + " in closed form",
+        out.append(("$J_s(q)$ of the " + model.name.upper() + " in closed form",
                     "Derived symbolically with sympy from the screw axes above (trigsimp); q = (waist, shoulder, "
                     "elbow, wrist_angle) [rad], lengths in m: the ω rows are in rad/s and the v rows in m/s per "
                     "rad/s of joint rate. The wrist does not appear: the last column of J_s never depends on its "
@@ -338,10 +351,10 @@ def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> l
                 "The Jacobian twist, the velocity of the end-effector point (pitfall 12) and the body twist.",
                 _twist_equations()))
     out.append(("What is compared",
-                "Both twists at the same instant t* (the estimate's stamp), q interpolated there and q̇ the secant of "
+                "Both twists at the same instant $t^*$ (the estimate's stamp), q interpolated there and $q̇$ the secant of "
                 "the joint positions over the same pose interval (not the command sent now, pitfall 8).",
                 _comparison()))
-    return out
+    return [(prose(h), prose(e), m) for h, e, m in out]
 
 
 def _poe() -> str:
@@ -409,30 +422,299 @@ def _feedback(k_p: float, k_theta: float) -> str:
 
 
 def resolved_rate_equations() -> list[tuple[str, str, str]]:
-    """The method of the twist segments as (heading, explanation, MathML) triples, in the notation of
+    """The method of the twist segments as (heading, explanation, MathML) triples (heading and explanation
+    HTML, as in :func:`method_equations`), in the notation of
     :func:`method_equations`, with the solver's and the tracker's parameters from
     :mod:`xsarm_twist.core.resolved_rate`."""
     from xsarm_twist.core import resolved_rate as rr
 
-    return [
+    out = [
         ("Task rows: the gripper point's velocity and the pitch rate",
-         "A twist segment asks for the velocity ṗ of the ee_gripper_link origin in world and the pitch rate θ̇ "
-         "(the four components a 4-joint arm can follow independently). ṗ is not v_s, the velocity of the body "
-         "point at the world origin (pitfall 12): the point rows are [−[p] I] J_s. The pitch rate is ω_s along the "
-         "gripper's y axis, about which shoulder, elbow and wrist turn; for the PX100 that row is (0, 1, 1, 1).",
+         "A twist segment asks for the velocity $ṗ$ of the ee_gripper_link origin in world and the pitch rate $θ̇$ "
+         "(the four components a 4-joint arm can follow independently). $ṗ$ is not $v_s$, the velocity of the body "
+         "point at the world origin (pitfall 12): the point rows are $[−[p]\\,I]\\,J_s$. The pitch rate is $ω_s$ "
+         "along the gripper's y axis, about which shoulder, elbow and wrist turn; for the PX100 that row is (0, 1, 1, 1).",
          _p_dot_rows()),
         ("Damped least squares (singularity robust)",
-         "The joint velocities minimise ‖W (J_task q̇ − ẋ_cmd)‖² + λ² ‖q̇‖²; W weighs a pitch of 1 rad like "
-         "L metres, so the singular values σ_i of A are in m/rad. Away from singularities (σ_min ≥ ε) λ = 0 and this is "
-         "the exact inverse (J_task is 4×4); the damping switches on as the smallest singular value falls below ε "
-         "and grows to λ_max at the singularity (Chiaverini, Siciliano & Egeland 1994; MoveIt Servo likewise scales "
-         "its command down as the condition number grows), which bounds ‖q̇‖ there and gives up the motion along the "
+         "The joint velocities minimise $‖W(J_{task}\\,q̇ − ẋ_{cmd})‖^2 + λ^2‖q̇‖^2$; W weighs a pitch of 1 rad like "
+         "L metres, so the singular values $σ_i$ of A are in m/rad. Away from singularities ($σ_{min} ≥ ε$) λ = 0 "
+         "and this is the exact inverse ($J_{task}$ is 4×4); the damping switches on as the smallest singular value "
+         "falls below ε and grows to $λ_{max}$ at the singularity (Chiaverini, Siciliano & Egeland 1994; MoveIt "
+         "Servo likewise scales its command down as the condition number grows), which bounds $‖q̇‖$ there and gives up the motion along the "
          "lost direction.", _dls(rr.DEFAULT_EPSILON, rr.DEFAULT_LAMBDA_MAX, rr.DEFAULT_PITCH_LENGTH_M)),
         ("Feed-forward plus feedback on the integrated reference path",
-         "The reference x_ref = (p_ref, θ_ref) starts at the pose measured at the segment's first tick and "
+         "The reference $x_{ref} = (p_{ref}, θ_{ref})$ starts at the pose measured at the segment's first tick and "
          "integrates the dance's velocity; the command adds K times the path error to the feed-forward, so that "
-         "drift from discrete commands, the servo ramp and quantised velocities decays as e^(−K t) instead of "
+         "drift from discrete commands, the servo ramp and quantised velocities decays as $e^{−Kt}$ instead of "
          "accumulating. The joint velocities then pass the same safety filter as a joint segment's. The recorded "
-         "path error e = x_ref − x_meas is what the tables and the path figure show.",
+         "path error $e = x_{ref} − x_{meas}$ is what the tables and the path figure show.",
          _feedback(rr.DEFAULT_GAIN_POSITION, rr.DEFAULT_GAIN_PITCH)),
     ]
+    return [(prose(h), prose(e), m) for h, e, m in out]
+
+
+# ------------------------------------------------------------------ prose: text with inline maths
+#: Multi-letter names set upright as one identifier (any other ASCII run is one upright name too:
+#: ``ref``, ``cmd``, ``world``); a single letter is italic.
+_FUNCTIONS = ("det", "log", "exp", "sin", "cos", "min", "max", "diag", "Ad")
+_ACCENTS = {"\u0307": "\u02d9", "\u0308": "\u00a8", "\u0302": "\u02c6"}
+_FENCES = set("()[]|‖{}⟨⟩")
+_SUBSCRIPTS = dict(zip("0123456789+−=()aehijklmnoprstuvxβγρφχ", "₀₁₂₃₄₅₆₇₈₉₊₋₌₍₎ₐₑₕᵢⱼₖₗₘₙₒₚᵣₛₜᵤᵥₓᵦᵧᵨᵩᵪ"))
+_SUPERSCRIPTS = dict(zip("0123456789+−=()inT", "⁰¹²³⁴⁵⁶⁷⁸⁹⁺⁻⁼⁽⁾ⁱⁿᵀ"))
+
+
+class _Tex:
+    """A parser of the report's inline notation, a small subset of TeX (see :func:`tex`)."""
+
+    def __init__(self, src: str):
+        import unicodedata
+
+        self.s = unicodedata.normalize("NFD", src)  # ṗ → p + U+0307: every accent is a mover
+        self.i = 0
+
+    def peek(self) -> str:
+        return self.s[self.i] if self.i < len(self.s) else ""
+
+    def expr(self, stop: str = "") -> list:
+        items = []
+        while self.i < len(self.s) and self.peek() != stop:
+            if self.peek().isspace():
+                self.i += 1
+                continue
+            items.append(self.scripts(self.atom()))
+        if stop:
+            if self.peek() != stop:
+                raise ValueError(f"unbalanced {{ in {self.s!r}")
+            self.i += 1
+        return items
+
+    def group(self) -> tuple:
+        """The next atom, or a braced group, as an item."""
+        while self.peek().isspace():
+            self.i += 1
+        if self.peek() == "{":
+            self.i += 1
+            return ("row", self.expr("}"))
+        return self.atom()
+
+    def atom(self) -> tuple:
+        c = self.peek()
+        if not c:
+            raise ValueError(f"a script without a base in {self.s!r}")
+        if c == "\\":
+            j = self.i + 1
+            while j < len(self.s) and self.s[j].isascii() and self.s[j].isalpha():
+                j += 1
+            name = self.s[self.i + 1:j] or self.s[j:j + 1]
+            self.i = j if self.s[self.i + 1:j] else j + 1
+            if name in ("dot", "ddot", "hat"):
+                return self.accented(self.group(), {"dot": "\u02d9", "ddot": "\u00a8", "hat": "\u02c6"}[name])
+            if name == "text":
+                if self.peek() != "{":
+                    raise ValueError(f"\\text needs {{…}} in {self.s!r}")
+                end = self.s.index("}", self.i)
+                t = self.s[self.i + 1:end]
+                self.i = end + 1
+                return ("text", t)
+            if name in ("sqrt", "frac"):
+                args = [self.group()] + ([self.group()] if name == "frac" else [])
+                return (name, *args)
+            if name == ",":
+                return ("space", "0.17em")
+            if name in ("{", "}"):
+                return ("op", name)
+            if name in _FUNCTIONS:
+                return ("id_normal", name)
+            raise ValueError(f"unknown \\{name} in {self.s!r}")
+        if c == "{":
+            self.i += 1
+            return self.marks(("row", self.expr("}")))
+        self.i += 1
+        if c.isdigit():
+            j = self.i
+            while j < len(self.s) and (self.s[j].isdigit() or (self.s[j] == "." and j + 1 < len(self.s)
+                                                                and self.s[j + 1].isdigit())):
+                j += 1
+            t = c + self.s[self.i:j]
+            self.i = j
+            return self.marks(("num", t))
+        if c.isascii() and c.isalpha():
+            j = self.i
+            while j < len(self.s) and self.s[j].isascii() and self.s[j].isalpha():
+                j += 1
+            t = c + self.s[self.i:j]
+            self.i = j
+            return self.marks(("id", t))
+        if c.isalpha():
+            return self.marks(("id", c))
+        if c == "ᵀ":
+            return ("op", c)  # never a base: scripts() attaches it
+        return self.marks(("op", c))
+
+    def marks(self, item: tuple) -> tuple:
+        """Combining accents after an atom (q̇, 𝒱̈, x̂) as accents over it."""
+        while self.peek() in _ACCENTS:
+            item = self.accented(item, _ACCENTS[self.peek()])
+            self.i += 1
+        return item
+
+    @staticmethod
+    def accented(item: tuple, accent: str) -> tuple:
+        return ("accent", item, accent)
+
+    def scripts(self, base: tuple) -> tuple:
+        sub_, sup_ = None, None
+        while True:
+            c = self.peek()
+            if c == "_" and sub_ is None:
+                self.i += 1
+                sub_ = self.group()
+            elif c == "^" and sup_ is None:
+                self.i += 1
+                sup_ = self.group()
+            elif c == "ᵀ" and sup_ is None:
+                self.i += 1
+                sup_ = ("id_normal", "T")
+            else:
+                break
+        if sub_ is None and sup_ is None:
+            return base
+        return ("scripts", base, sub_, sup_)
+
+
+def _render(item: tuple) -> str:
+    kind = item[0]
+    if kind == "row":
+        return row(*(_render(x) for x in item[1]))
+    if kind == "id":
+        return mi(item[1])
+    if kind == "id_normal":
+        return mi(item[1], normal=True)
+    if kind == "num":
+        return mn(item[1])
+    if kind == "text":
+        return text(item[1])
+    if kind == "space":
+        return f'<mspace width="{item[1]}"></mspace>'
+    if kind == "op":
+        c = item[1]
+        if c in _FENCES:  # tight in every browser: no operator spacing inside a pair of fences
+            return f'<mo stretchy="false" lspace="0em" rspace="0em">{escape(c)}</mo>'
+        if c == "/":
+            return f'<mo lspace="0em" rspace="0em">{escape(c)}</mo>'
+        return mo("−" if c == "-" else c)
+    if kind == "accent":
+        accent = item[2]
+        return f'<mover accent="true">{_render(item[1])}<mo stretchy="false">{accent}</mo></mover>'
+    if kind == "sqrt":
+        return f"<msqrt>{_render(item[1])}</msqrt>"
+    if kind == "frac":
+        return frac(_render(item[1]), _render(item[2]))
+    if kind == "scripts":
+        base, s, p = _render(item[1]), item[2], item[3]
+        if s is not None and p is not None:
+            return f"<msubsup>{base}{_render(s)}{_render(p)}</msubsup>"
+        return sub(base, _render(s)) if s is not None else sup(base, _render(p))
+    raise ValueError(f"unknown item {kind}")  # pragma: no cover - the parser makes only the kinds above
+
+
+def tex(src: str) -> str:
+    """Inline MathML of the report's notation, a small subset of TeX.
+
+    A single letter is an italic identifier, a run of ASCII letters one upright name (``log``,
+    ``ref``); ``_`` and ``^`` take the next atom or a ``{…}`` group; ``ᵀ`` is an upright
+    superscript T; combining accents after an atom (q̇, 𝒱̈, x̂) and ``\\dot{…}``, ``\\ddot{…}``,
+    ``\\hat{…}`` are ``<mover accent="true">``; ``\\text{…}``, ``\\sqrt{…}``, ``\\frac{…}{…}``,
+    ``\\,`` (a thin space); any other character is an operator, fences without spacing.
+
+    Example:
+        >>> tex("J_s(q) q̇").count("<msub>"), tex("J_s(q) q̇").count('<mover accent="true">')
+        (1, 1)
+
+    Raises:
+        ValueError: unbalanced braces, a script without a base or an unknown command.
+    """
+    return "<math>" + row(*(_render(x) for x in _Tex(src).expr())) + "</math>"
+
+
+def literal(text: str) -> str:
+    """``text`` (a name from a recording) for a :func:`prose` source: its ``$`` and ``\\`` stay what they are."""
+    return str(text).replace("\\", "\\\\").replace("$", "\\$")
+
+
+def _split_prose(src: str) -> list[str]:
+    """Text and maths of a :func:`prose` source, alternating (text first); ``\\$`` and ``\\\\`` in the text
+    are a literal ``$`` and ``\\``."""
+    parts, buf, k = [], [], 0
+    while k < len(src):
+        c = src[k]
+        if c == "\\" and k + 1 < len(src) and src[k + 1] in "$\\" and len(parts) % 2 == 0:
+            buf.append(src[k + 1])
+            k += 2
+            continue
+        if c == "$":
+            parts.append("".join(buf))
+            buf = []
+        else:
+            buf.append(c)
+        k += 1
+    parts.append("".join(buf))
+    if len(parts) % 2 == 0:
+        raise ValueError(f"unbalanced $ in {src!r}")
+    return parts
+
+
+def prose(src: str) -> str:
+    """HTML of a sentence with inline maths between ``$…$`` (:func:`tex`); the text is escaped, and a name
+    put in with :func:`literal` stays text whatever it holds.
+
+    Example:
+        >>> prose("the twist $𝒱_s$ & more").startswith("the twist <math>")
+        True
+        >>> prose("cost " + literal("$5"))
+        'cost $5'
+    """
+    return "".join(escape(p, quote=False) if k % 2 == 0 else tex(p) for k, p in enumerate(_split_prose(src)))
+
+
+def _plain_item(item: tuple) -> str:
+    import unicodedata
+
+    kind = item[0]
+    if kind == "row":
+        return "".join(_plain_item(x) for x in item[1])
+    if kind in ("id", "id_normal", "num", "text"):
+        return item[1]
+    if kind == "space":
+        return "\u2009"
+    if kind == "op":
+        c = {"-": "−"}.get(item[1], item[1])
+        return f" {c} " if c in "=−+×≈≤≥" else c
+    if kind == "accent":
+        mark = {"\u02d9": "\u0307", "\u00a8": "\u0308", "\u02c6": "\u0302"}[item[2]]
+        return unicodedata.normalize("NFC", _plain_item(item[1]) + mark)
+    if kind == "sqrt":
+        return "√(" + _plain_item(item[1]) + ")"
+    if kind == "frac":
+        return _plain_item(item[1]) + "/" + _plain_item(item[2])
+    base = _plain_item(item[1])
+    out = base
+    for script, table in ((item[2], _SUBSCRIPTS), (item[3], _SUPERSCRIPTS)):
+        if script is None:
+            continue
+        t = _plain_item(script)
+        out += "".join(table[c] for c in t) if all(c in table for c in t) else ("_" if table is _SUBSCRIPTS
+                                                                             else "^") + t
+    return out
+
+
+def plain(src: str) -> str:
+    """A sentence of :func:`prose` as plain Unicode text (alt texts): scripts as Unicode sub- and
+    superscripts where every character has one (J_s → Jₛ), else written out with ``_``/``^``.
+
+    Example:
+        >>> plain("the error $J_s(q) q̇$")
+        'the error Jₛ(q)q̇'
+    """
+    return "".join(p if k % 2 == 0 else "".join(_plain_item(x) for x in _Tex(p).expr())
+                   for k, p in enumerate(_split_prose(src)))

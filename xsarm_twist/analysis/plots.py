@@ -8,7 +8,8 @@ world coordinates; phases (``[(time_ns, name)]``, as in the recording) are shade
 
 Names that come from data (phases, dances, joints, estimators, series labels) are drawn as plain
 text: matplotlib would otherwise read ``$...$`` in them as mathtext, and a name such as
-``$\\frac{$`` would make the figure fail to render (:func:`plain_text`).
+``$\\frac{$`` would make the figure fail to render (:func:`plain_text`). The figures' own labels
+are mathtext, so that subscripts and accents are typeset (``$J_s(q)\\,\\dot{q}$``, never ``J_s``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.transforms import offset_copy
 
 from xsarm_twist.analysis.metrics import TwistSeries, phase_spans
 from xsarm_twist.core.kinematics import fk_space, manipulability
@@ -49,7 +51,10 @@ WIDTH_PX = int(FIGSIZE[0] * DPI)
 HEIGHT_PX = int(FIGSIZE[1] * DPI)
 _PHASE_COLORS = ("#e8eef7", "#f7f0e4")
 _JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
-_COMPONENTS = ("ω_x [rad/s]", "ω_y [rad/s]", "ω_z [rad/s]", "v_x [m/s]", "v_y [m/s]", "v_z [m/s]")
+_COMPONENTS = (r"$\omega_x$ [rad/s]", r"$\omega_y$ [rad/s]", r"$\omega_z$ [rad/s]", r"$v_x$ [m/s]", r"$v_y$ [m/s]",
+               r"$v_z$ [m/s]")
+_JACOBIAN_TWIST = r"$J_s(q)\,\dot{q}$"  # our own labels are mathtext: true subscripts and accents
+_YOSHIKAWA = r"$\sqrt{\det(J_b^{\mathsf{T}} J_b)}$"
 
 
 def plain_text(name: object) -> str:
@@ -95,7 +100,8 @@ def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_fir
     if not label_axes:
         return
     # each label goes on the lowest of three lines where its drawn extent clears the labels already
-    # there (measured with the renderer, so the font's real widths count, plus a 4 px gap)
+    # there (measured with the renderer, so the font's real widths count, plus a gap of
+    # PHASE_LABEL_GAP_PX: closer than a word space, two names read as one)
     renderer = label_axes[0].figure.canvas.get_renderer()
     for ax in label_axes:
         ax.get_xlim()  # settle the autoscaled limits first: the measured positions depend on them
@@ -106,10 +112,19 @@ def _shade_phases(axes, phases: Sequence[tuple[int, str]], origin_ns: int, t_fir
                           fontsize=8, color="#444444", clip_on=False,
                           parse_math=False)  # names are data, never mathtext
             box = txt.get_window_extent(renderer)
-            lo, hi = box.x0 - 2.0, box.x1 + 2.0
+            lo, hi = box.x0 - 0.5 * PHASE_LABEL_GAP_PX, box.x1 + 0.5 * PHASE_LABEL_GAP_PX
             level = next((i for i, line in enumerate(placed) if all(hi <= x0 or lo >= x1 for x0, x1 in line)), 2)
             placed[level].append((lo, hi))
-            txt.set_y(1.0 + 0.06 * level)
+            if level:  # a line of its own, a text height above the one below, whatever the axes' height
+                txt.set_transform(offset_copy(ax.get_xaxis_transform(), fig=ax.figure, y=PHASE_LINE_PX * level,
+                                              units="dots"))
+
+
+PHASE_LABEL_GAP_PX = 12.0
+"""The least horizontal gap between two phase names on the same line [px]."""
+
+PHASE_LINE_PX = 13.0
+"""The height of a line of phase names (8 pt text at 100 dpi is 11 px) [px]."""
 
 
 def _span_ns(series: TwistSeries, origin_ns: int) -> tuple[int, int]:
@@ -128,7 +143,7 @@ def plot_twist_components(series: TwistSeries, path: str | Path, phases: Sequenc
     for c in range(6):
         ax = axes[c % 3, c // 3]
         ax.plot(t, series.V_measured[:, c], color="#1f77b4", lw=1.4, label=label)
-        ax.plot(t, series.V_jacobian[:, c], ".", color="#d62728", ms=3, label="J_s(q) q̇")
+        ax.plot(t, series.V_jacobian[:, c], ".", color="#d62728", ms=3, label=_JACOBIAN_TWIST)
         ax.set_ylabel(_COMPONENTS[c])
         ax.grid(True, lw=0.3)
     a, b = _span_ns(series, origin_ns)
@@ -136,7 +151,8 @@ def plot_twist_components(series: TwistSeries, path: str | Path, phases: Sequenc
     axes[2, 0].set_xlabel("t [s]")
     axes[2, 1].set_xlabel("t [s]")
     axes[0, 1].legend(loc="upper right", fontsize=8)
-    fig.suptitle("End-effector twist V_world: measured from TF vs Jacobian (ω left, v right)")
+    fig.suptitle(r"End-effector twist $\mathcal{V}_{\mathrm{world}}$: measured from TF vs Jacobian ($\omega$ left, "
+                 r"$v$ right)")
     return _save(fig, path)
 
 
@@ -151,7 +167,7 @@ def _floored_norm(x: np.ndarray, floor: float) -> np.ndarray:
 def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Sequence[tuple[int, str]] = (),
                 origin_ns: int = 0) -> Path:
     """|error| of ω and of v over time (log scale), one line per labelled series."""
-    fig = _figure(hspace=0.12)
+    fig = _figure(hspace=0.12, right=0.85)
     axes = fig.subplots(2, 1, sharex=True)
     styles = (("#1f77b4", "-", 1.3), ("#d62728", "-", 1.0), ("#2ca02c", "--", 1.0), ("#9467bd", ":", 1.0))
     first, last = None, None
@@ -166,21 +182,23 @@ def plot_errors(series: Mapping[str, TwistSeries], path: str | Path, phases: Seq
         a, b = _span_ns(s, origin_ns)
         first = a if first is None else min(first, a)
         last = b if last is None else max(last, b)
-    for ax, unit, part in zip(axes, ("|e_ω| [rad/s]", "|e_v| [m/s]"), ("angular", "linear")):
+    for ax, unit, part in zip(axes, (r"$|e_\omega|$ [rad/s]", r"$|e_v|$ [m/s]"), ("angular", "linear")):
         floor = ERROR_FLOOR[part]
         ax.set_yscale("log")
         ax.set_ylim(bottom=0.05 * floor)  # a band below the floor for its label, clear of the lines on it
         ax.set_ylabel(unit)
         ax.grid(True, which="major", lw=0.3)
         ax.axhline(floor, color="#999999", lw=0.6, ls=":")
-        ax.text(0.005, 0.22 * floor, f"below {floor:g} {unit.split('[')[1].rstrip(']')}: rounding, drawn on the "
+        exponent = round(math.log10(floor))
+        below = rf"$10^{{{exponent}}}$" if math.isclose(floor, 10.0 ** exponent) else f"{floor:g}"
+        ax.text(0.005, 0.22 * floor, f"below {below} {unit.split('[')[1].rstrip(']')}: rounding, drawn on the "
                 "dotted line", transform=ax.get_yaxis_transform(), fontsize=8, color="#555555", va="center")
     if first is not None:
         _shade_phases(axes, phases, origin_ns, first, last, label_axes=(axes[0],))
-    if first is not None:
-        axes[0].legend(loc="lower right", fontsize=9, framealpha=0.9)
+    if first is not None:  # beside the plots, never over the data
+        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=9, frameon=False)
     axes[1].set_xlabel("t [s]")
-    fig.suptitle("Twist error |measured − J_s(q) q̇| over time")
+    fig.suptitle(r"Twist error $|\hat{\mathcal{V}} - J_s(q)\,\dot{q}|$ (measured − Jacobian) over time")
     return _save(fig, path)
 
 
@@ -207,7 +225,7 @@ def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
     pdot_parts = C[:, :, LIN] + np.cross(w_parts, p[:, None, :])
     totals = (series.V_jacobian[:, ANG], series.p_dot)
     for row, (parts, total, name, unit) in enumerate(
-            ((w_parts, totals[0], "ω_s", "rad/s"), (pdot_parts, totals[1], "ṗ", "m/s"))):
+            ((w_parts, totals[0], r"$\omega_s$", "rad/s"), (pdot_parts, totals[1], r"$\dot{p}$", "m/s"))):
         norm = np.linalg.norm(total, axis=1)
         # the direction of a near-zero total is noise: no components below 5 % of its peak
         floor = max(1e-9, 0.05 * float(norm.max())) if norm.size else 1e-9
@@ -217,20 +235,20 @@ def plot_contributions(series: TwistSeries, model: RobotModel, path: str | Path,
             joint = plain_text(joint)
             axes[row, 0].plot(t, np.linalg.norm(parts[:, i], axis=1), color=color, lw=1.2, label=joint)
             axes[row, 1].plot(t, np.einsum("nk,nk->n", parts[:, i], total) / safe, color=color, lw=1.2, label=joint)
-        axes[row, 1].plot(t, norm, color="black", lw=1.0, ls="--", label=f"|{name}|")
-        axes[row, 0].set_ylabel(f"|J_i q̇_i| part of {name} [{unit}]")
+        axes[row, 1].plot(t, norm, color="black", lw=1.0, ls="--", label="|total|")
+        axes[row, 0].set_ylabel(rf"$|J_i\,\dot{{q}}_i|$ part of {name} [{unit}]")
         axes[row, 1].set_ylabel(f"component along {name} [{unit}]")
         for ax in axes[row]:
             ax.grid(True, lw=0.3)
     a, b = _span_ns(series, origin_ns)
     _shade_phases(axes.ravel(), phases, origin_ns, a, b, label_axes=(axes[0, 0], axes[0, 1]))
     handles, labels = axes[0, 1].get_legend_handles_labels()
-    labels[-1] = "|total|"
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9, frameon=False,
                bbox_to_anchor=(0.5, 0.955))
     axes[1, 0].set_xlabel("t [s]")
     axes[1, 1].set_xlabel("t [s]")
-    fig.suptitle("Each joint's share of the twist: J_i q̇_i (ω_s top, tool point velocity ṗ bottom)", y=0.995)
+    fig.suptitle(r"Each joint's share of the twist: $J_i\,\dot{q}_i$ ($\omega_s$ top, tool point velocity $\dot{p}$ "
+                 "bottom)", y=0.995)
     return _save(fig, path)
 
 
@@ -252,17 +270,26 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
     else:
         yosh = cond = dist = np.zeros(0)
     axes[0].plot(t, yosh, color="#1f77b4")
-    axes[0].set_ylabel("Yoshikawa √det(J_bᵀJ_b)\n[mixed: ω rows 1, v rows m]")
+    axes[0].set_ylabel("Yoshikawa " + _YOSHIKAWA + "\n" + r"[mixed: $\omega$ rows 1, $v$ rows m]")
     axes[1].plot(t, cond, color="#ff7f0e")
     finite = cond[np.isfinite(cond)]
     if finite.size and finite.max() > 10.0 * finite.min():  # log only where it spans a decade
         axes[1].set_yscale("log")
-    axes[1].set_ylabel("condition number of J_b\n[1; v rows in m]")
-    axes[2].plot(t, dist, color="#2ca02c", label="|q3 − q3_singular|")
+    axes[1].set_ylabel("condition number of $J_b$\n" + r"[1; $v$ rows in m]")
+    axes[2].plot(t, dist, color="#2ca02c", label=r"$|q_3 - q_{3,\mathrm{singular}}|$")
+    marks = [float(v) for v in (thresholds or {}).values() if float(v) > 0.0]
     for k, (label, value) in enumerate((thresholds or {}).items()):
         axes[2].axhline(value, color=("#d62728", "#9467bd", "#8c564b")[k % 3], ls="--", lw=1.0,
                         label=plain_text(f"{label} ({value:g} rad)"))
-    axes[2].set_ylim(bottom=0.0)
+    # log scale: thresholds of a few hundredths of a radian stay readable beside distances of radians
+    positive = dist[np.isfinite(dist) & (dist > 0.0)] if dist.size else dist
+    lows = [*marks, *([float(positive.min())] if positive.size else [])]
+    if lows:
+        axes[2].set_yscale("log")
+        top = max([*marks, *([float(positive.max())] if positive.size else [])])
+        axes[2].set_ylim(0.5 * min(lows), 2.0 * top)
+    else:
+        axes[2].set_ylim(bottom=0.0)
     axes[2].set_ylabel("straight-arm distance [rad]")
     axes[2].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     axes[2].set_xlabel("t [s]")
@@ -270,7 +297,7 @@ def plot_manipulability(series: TwistSeries, model: RobotModel, path: str | Path
         ax.grid(True, which="both", lw=0.3)
     a, b = _span_ns(series, origin_ns)
     _shade_phases(axes, phases, origin_ns, a, b, label_axes=(axes[0],))
-    fig.suptitle("How well the arm can move along the path (J_b with ω in rad/s and v in m/s per rad/s)")
+    fig.suptitle(r"How well the arm can move along the path ($J_b$ with $\omega$ in rad/s and $v$ in m/s per rad/s)")
     return _save(fig, path)
 
 
@@ -295,13 +322,15 @@ def plot_sweep(sweep: Mapping, path: str | Path) -> Path:
             ax.loglog(dt_ms, err, marker=markers[k % len(markers)], color=_JOINT_COLORS[k % len(_JOINT_COLORS)],
                       label=plain_text(f"{name}: {slope:.2f}"))
         ax.set_xlabel("sampling period dt [ms]")
-        ax.set_ylabel(f"RMS error of {'ω' if part == 'angular' else 'v'} [{unit}]")
+        symbol = r"$\omega$" if part == "angular" else "$v$"
+        ax.set_ylabel(f"RMS error of {symbol} [{unit}]")
         ax.grid(True, which="both", lw=0.3)
-        ax.legend(loc="lower right", fontsize=9, title=f"fitted order (slope {'ω' if part == 'angular' else 'v'})")
+        ax.legend(loc="lower right", fontsize=9,
+                  title=f"fitted order (slope of {symbol})")
         top = ax.secondary_xaxis("top", functions=(lambda x: 1e3 / np.maximum(x, 1e-12),
                                                    lambda x: 1e3 / np.maximum(x, 1e-12)))
         top.set_xlabel("rate [Hz]")
-    fig.suptitle("Estimator error vs sampling rate (servo model, smooth motion, exact reference J_s(q) q̇)")
+    fig.suptitle("Estimator error vs sampling rate (servo model, smooth motion, exact reference " + _JACOBIAN_TWIST + ")")
     return _save(fig, path)
 
 
@@ -324,7 +353,7 @@ def plot_singularity_map(shoulder: np.ndarray, elbow: np.ndarray, yoshikawa: np.
     ax = fig.subplots(1, 1)
     extent = (shoulder[0], shoulder[-1], elbow[0], elbow[-1])
     im = ax.imshow(yoshikawa, origin="lower", extent=extent, aspect="auto", cmap="viridis", interpolation="nearest")
-    fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02, label="Yoshikawa manipulability √det(J_bᵀJ_b)")
+    fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02, label="Yoshikawa manipulability " + _YOSHIKAWA)
     for k, q3 in enumerate(singular_elbow):
         ax.axhline(q3, color="white", ls="--", lw=1.5,
                    label=f"straight arm, elbow = {q3:.4f} rad ({math.degrees(q3):.1f}°)" if k == 0 else None)
@@ -336,10 +365,10 @@ def plot_singularity_map(shoulder: np.ndarray, elbow: np.ndarray, yoshikawa: np.
     if limits:
         ax.set_xlim(*limits["shoulder"])
         ax.set_ylim(*limits["elbow"])
-    ax.set_xlabel("shoulder q2 [rad]")
-    ax.set_ylabel("elbow q3 [rad]")
+    ax.set_xlabel("shoulder $q_2$ [rad]")
+    ax.set_ylabel("elbow $q_3$ [rad]")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
-    fig.suptitle(f"PX100 manipulability over the joint limits, wrist q4 = {wrist:.3g} rad "
+    fig.suptitle(f"PX100 manipulability over the joint limits, wrist $q_4$ = {wrist:.3g} rad "
                  "(dance paths at their own wrist angles; ○ closest approach)")
     return _save(fig, path)
 
@@ -355,12 +384,28 @@ def _segment_parts(segment):
             np.asarray(segment.pitch_error))
 
 
+def _moving_rms(t: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarray:
+    """RMS of ``x`` over the ``window_s`` seconds centred on each sample (uneven times allowed)."""
+    if not x.size:
+        return x
+    c = np.concatenate([[0.0], np.cumsum(x * x)])
+    lo = np.searchsorted(t, t - 0.5 * window_s, side="left")
+    hi = np.searchsorted(t, t + 0.5 * window_s, side="right")
+    return np.sqrt((c[hi] - c[lo]) / np.maximum(hi - lo, 1))
+
+
+PITCH_RMS_WINDOW_S = 0.5
+"""The window of the pitch error's moving RMS in the path figure [s]."""
+
+
 def plot_twist_paths(segments: Sequence, path: str | Path, origin_ns: int = 0) -> Path:
     """Desired against recorded gripper path of each twist segment, and the path error over time.
 
-    Top left: the top view (x, y in world); top right: the side view, height z against the horizontal
-    coordinate the segments spread most along; both equal aspect, in mm. Bottom: the commander's
-    path error |p_ref − p| [mm] and pitch error [rad] at each tick.
+    Top left: the top view (x, y in world), equal aspect, in mm. Top right: the height, as its
+    deviation from the desired path's first height [mm] over time, on its own scale (a
+    sub-millimetre height error is visible; on an equal-aspect height axis it would be a hair's width). Bottom: the commander's
+    path error |p_ref − p| [mm] (black, left axis) and pitch error θ_ref − θ [rad] at each tick
+    (orange dots, right axis) with its RMS over :data:`PITCH_RMS_WINDOW_S` (orange line).
 
     Args:
         segments: :class:`~xsarm_twist.analysis.twist_segments.TwistSegment` objects (anything with
@@ -373,40 +418,49 @@ def plot_twist_paths(segments: Sequence, path: str | Path, origin_ns: int = 0) -
     """
     if not segments:
         raise ValueError("plot_twist_paths: no twist segments to draw")
-    fig = _figure(left=0.07, right=0.925, bottom=0.07, top=0.86, wspace=0.2, hspace=0.3)
+    fig = _figure(left=0.07, right=0.925, bottom=0.07, top=0.86, wspace=0.22, hspace=0.3)
     grid = fig.add_gridspec(2, 2, height_ratios=(2.2, 1.0))
     top, side = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
     err = fig.add_subplot(grid[1, :])
     err2 = err.twinx()
     parts = [_segment_parts(s) for s in segments]
-    spread = np.ptp(np.vstack([p[1][:, :2] for p in parts if p[1].size] or [np.zeros((1, 2))]), axis=0)
-    h = 0 if spread[0] >= spread[1] else 1
+    finite = [p[1][np.all(np.isfinite(p[1]), axis=1)] for p in parts]
+    z0 = next((float(w[0, 2]) for w in finite if w.shape[0]), 0.0)  # the desired path's first height [mm]
     for k, (name, want, got, ticks, e_mm, e_th) in enumerate(parts):
         color = _SEGMENT_COLORS[k % len(_SEGMENT_COLORS)]
         top.plot(got[:, 0], got[:, 1], "-", color=color, lw=1.6, label=f"{name}: recorded (TF)")
         top.plot(want[:, 0], want[:, 1], "--", color="#d62728", lw=1.0, label=f"{name}: desired")
-        side.plot(got[:, h], got[:, 2], "-", color=color, lw=1.6)
-        side.plot(want[:, h], want[:, 2], "--", color="#d62728", lw=1.0)
         t = (ticks - origin_ns) * 1e-9
-        err.plot(t, e_mm, "-", color=color, lw=1.2, label=f"{name}: |p_ref − p| [mm]")
-        err2.plot(t, e_th, ":", color="#ff7f0e", lw=1.2, label=f"{name}: θ_ref − θ [rad]")
+        t_rec = (np.asarray(segments[k].path.stamps_ns) - origin_ns) * 1e-9
+        side.plot(t_rec, got[:, 2] - z0, "-", color=color, lw=1.6)
+        side.plot(t, want[:, 2] - z0, "--", color="#d62728", lw=1.0)
+        err.plot(t, e_mm, "-", color="black", lw=1.1, label=rf"{name}: $|p_{{\mathrm{{ref}}}} - p|$ [mm]")
+        err2.plot(t, e_th, ".", color="#ff7f0e", ms=2.5, alpha=0.6,
+                  label=rf"{name}: $\theta_{{\mathrm{{ref}}}} - \theta$ [rad] at each tick")
+        err2.plot(t, _moving_rms(t, np.asarray(e_th, dtype=float), PITCH_RMS_WINDOW_S), "-", color="#ff7f0e", lw=1.4,
+                  label=f"{name}: its RMS over {PITCH_RMS_WINDOW_S:g} s")
+    top.set_aspect("equal", adjustable="datalim")
     for ax, (xl, yl, title) in ((top, ("x [mm]", "y [mm]", "top view (world x–y)")),
-                                (side, (f"{'xy'[h]} [mm]", "z [mm]", f"side view (world {'xy'[h]}–z: height)"))):
-        ax.set_aspect("equal", adjustable="datalim")
+                                (side, ("t [s]", f"z − {z0:.1f} mm [mm]",
+                                        "height: its deviation from the desired start, over time (own scale)"))):
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
         ax.set_title(title, fontsize=10)
         ax.grid(True, lw=0.3)
+    lo, hi = side.get_ylim()
+    if hi - lo < 0.2:  # a flat path: at least ±0.1 mm, so that rounding is not drawn as a height error
+        mid = 0.5 * (lo + hi)
+        side.set_ylim(mid - 0.1, mid + 0.1)
     err.set_xlabel("t [s]")
-    err.set_ylabel("path error |p_ref − p| [mm]")
-    err2.set_ylabel("pitch error θ_ref − θ [rad]")
+    err.set_ylabel(r"path error $|p_{\mathrm{ref}} - p|$ [mm]")
+    err2.set_ylabel(r"pitch error $\theta_{\mathrm{ref}} - \theta$ [rad]", color="#b35900")
     err.set_ylim(bottom=0.0)
     err.grid(True, lw=0.3)
     handles, labels = top.get_legend_handles_labels()
     h2, l2 = err.get_legend_handles_labels()
     h3, l3 = err2.get_legend_handles_labels()
-    fig.legend(handles + h2 + h3, labels + l2 + l3, loc="upper center", ncol=min(4, len(labels + l2 + l3)),
-               fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.955))
+    fig.legend(handles + h2 + h3, labels + l2 + l3, loc="upper center", ncol=min(3, len(labels + l2 + l3)),
+               fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.965))
     fig.suptitle("Twist segments: desired (reference the commander tracked) vs recorded gripper path", y=0.995)
     return _save(fig, path)
 
@@ -428,7 +482,7 @@ def plot_twist_velocity(segments: Sequence, path: str | Path, origin_ns: int = 0
         raise ValueError("plot_twist_velocity: no twist segments to draw")
     fig = _figure(left=0.08, top=0.88, hspace=0.12)
     axes = fig.subplots(4, 1, sharex=True)
-    units = ("ṗ_x [mm/s]", "ṗ_y [mm/s]", "ṗ_z [mm/s]", "θ̇ [rad/s]")
+    units = (r"$\dot{p}_x$ [mm/s]", r"$\dot{p}_y$ [mm/s]", r"$\dot{p}_z$ [mm/s]", r"$\dot{\theta}$ [rad/s]")
     for k, s in enumerate(segments):
         color = _SEGMENT_COLORS[k % len(_SEGMENT_COLORS)]
         ticks = np.asarray(s.tick_stamps_ns)
@@ -449,6 +503,6 @@ def plot_twist_velocity(segments: Sequence, path: str | Path, origin_ns: int = 0
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=min(4, len(labels)), fontsize=9, frameon=False,
                bbox_to_anchor=(0.5, 0.955))
-    fig.suptitle("Twist segments: commanded vs measured velocity of the gripper point (ṗ = v_s + ω × p, world) "
-                 "and pitch rate", y=0.995)
+    fig.suptitle(r"Twist segments: commanded vs measured velocity of the gripper point ($\dot{p} = v_s + \omega \times p$,"
+                 " world) and pitch rate", y=0.995)
     return _save(fig, path)

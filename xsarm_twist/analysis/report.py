@@ -43,11 +43,13 @@ from jinja2 import DictLoader, Environment, FileSystemBytecodeCache, StrictUndef
 from markupsafe import Markup
 
 from xsarm_twist.analysis.analyze import ESTIMATOR_DESCRIPTIONS, static_parts
+from xsarm_twist.analysis.mathml import literal, plain, prose, tex
 from xsarm_twist.analysis.metrics import format_percent
 from xsarm_twist.core import contract
 from xsarm_twist.core.model import RobotModel, px100_model
 
-__all__ = ["write_report", "start_figures", "Figures", "interpret", "twist_findings", "SECTIONS", "ReportWorker", "ESTIMATOR_LABELS"]
+__all__ = ["write_report", "start_figures", "Figures", "interpret", "twist_findings", "SECTIONS", "ReportWorker",
+           "ESTIMATOR_LABELS", "ReportError", "REPORT_FILES", "remove_stale_outputs"]
 
 SECTIONS = ("Summary", "What the numbers mean", "Plots", "Method", "Engineering choices", "Recording")
 """Headings of the report's sections, in order."""
@@ -86,10 +88,27 @@ ROUNDING = 1e-10
 
 
 # ------------------------------------------------------------------------------ formatting
+_SUPERSCRIPT_DIGITS = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
 def _g(x, digits: int = 3) -> str:
+    """A number to ``digits`` significant figures, trailing zeros kept, so that the numbers of a column
+    read alike: 0.0466, 1.00, and below 0.001 or from 10⁴ on as 4.00×10⁻⁵ (never "4e-05")."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
-    return f"{x:.{digits}g}"
+    x = float(x)
+    if x == 0.0:
+        return "0"
+    if 1e-3 <= abs(x) < 1e4:
+        out = f"{x:#.{digits}g}"
+        return out[:-1] if out.endswith(".") else out
+    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
+    return f"{mantissa}×10{str(int(exponent)).translate(_SUPERSCRIPT_DIGITS)}"
+
+
+def _times(r: float) -> str:
+    """A ratio as the console prints it: whole from 100 on (4372×), else 3 significant figures (26.9×)."""
+    return f"{r:.0f}×" if r >= 100.0 else f"{r:#.3g}×"
 
 
 def _pct(x, digits: int = 3) -> str:
@@ -99,7 +118,7 @@ def _pct(x, digits: int = 3) -> str:
 
 def _ratio(a, b) -> str:
     ok = all(isinstance(x, (int, float)) and math.isfinite(x) and x > ROUNDING for x in (a, b))
-    return f"{a / b:.3g}×" if ok else "—"
+    return _times(a / b) if ok else "—"
 
 
 def _png_size(data: bytes) -> tuple[int, int]:
@@ -126,7 +145,8 @@ def _image(path: str | Path, caption: str) -> dict:
 
 def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = None,
               min_straight_arm: float | None = None) -> list[str]:
-    """Plain-language reading of the numbers, one paragraph per finding (plain text, unescaped)."""
+    """Plain-language reading of the numbers, one paragraph per finding: text with inline maths between
+    ``$…$`` (:func:`~xsarm_twist.analysis.mathml.prose`; unescaped)."""
     o, b = summary["overall"], summary["baseline_classroom"]
     est = summary["estimator"]
     out = []
@@ -137,7 +157,7 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
     else:
         out.append(
             f"Over the dance (t = {o['t_start']:.2f}–{o['t_end']:.2f} s, {o['samples']} comparisons) the Jacobian "
-            f"twist J_s(q) q̇ agrees with the twist measured from TF ({est}) to {_pct(ra)} (angular) and {_pct(rl)} "
+            f"twist $J_s(q) q̇$ agrees with the twist measured from TF ({est}) to {_pct(ra)} (angular) and {_pct(rl)} "
             f"(linear) of the motion's RMS twist: RMS differences {_g(o['rms_error_angular'])} rad/s and "
             f"{_g(o['rms_error_linear'])} m/s against an RMS twist of {_g(o['rms_twist_angular'])} rad/s and "
             f"{_g(o['rms_twist_linear'])} m/s.")
@@ -152,7 +172,7 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
                        "or servo quantisation).")
         else:
             out.append("That is too large for numerical error alone: check the frames (world vs base), the quaternion "
-                       "order, the units of the screw axes, the timing (q and q̇ at the estimate's instant) and the "
+                       "order, the units of the screw axes, the timing (q and $q̇$ at the estimate's instant) and the "
                        "joint-name mapping (pitfalls 1–9).")
     if b.get("samples"):
         rb_a, rb_l = b.get("relative_error_angular"), b.get("relative_error_linear")
@@ -160,7 +180,7 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
         text = (f"The handout's node (classroom_timer: a 10 Hz timer with a fixed Δt = 0.1 s) on the same messages "
                 f"is off by {_pct(rb_a)} (angular) and {_pct(rb_l)} (linear)")
         if imp.get("angular") and imp.get("linear"):
-            text += f": {imp['angular']:.3g}× and {imp['linear']:.3g}× the error of {est}"
+            text += f": {_times(imp['angular'])} and {_times(imp['linear'])} the error of {est}"
         text += "."
         cw = (timing or {}).get("classroom_window")
         tf = (timing or {}).get("tf")
@@ -169,7 +189,7 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
                      f"between TF updates, so each tick's twist is scaled by ×{cw['min']:.2f}…×{cw['max']:.2f} "
                      f"({100 * cw['fraction_off']:.0f} % of the ticks more than 5 % off, pitfall 6); and its forward "
                      "difference is stamped at the end of the interval it covers, a first-order error of about "
-                     "(Δt/2)|d𝒱/dt|.")
+                     "$(Δt/2)\\,|d𝒱/dt|$.")
         out.append(text)
     phases = [p for p in summary["phases"] if p["name"] not in ("before", "after") and p["samples"]]
     moving = [p for p in phases if p.get("relative_error_angular") is not None or p.get("relative_error_linear") is not None]
@@ -178,19 +198,19 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
             return max(p.get("relative_error_angular") or 0.0, p.get("relative_error_linear") or 0.0)
 
         w = max(moving, key=worst_rel)
-        out.append(f"The largest relative error of a phase is in '{w['name']}' ({_pct(w.get('relative_error_angular'))} "
+        out.append(f"The largest relative error of a phase is in '{literal(w['name'])}' ({_pct(w.get('relative_error_angular'))} "
                    f"angular, {_pct(w.get('relative_error_linear'))} linear); its largest single error is "
                    f"{_g(w['max_error_angular'])} rad/s and {_g(w['max_error_linear'])} m/s.")
     still = [p["name"] for p in phases if p not in moving]
     if still:
-        out.append("In " + ", ".join(f"'{n}'" for n in still) + " the arm is still; the errors there are absolute "
+        out.append("In " + ", ".join(f"'{literal(n)}'" for n in still) + " the arm is still; the errors there are absolute "
                    "(rounding, or the tail of the previous motion as the servos ramp down).")
     ests = summary.get("estimators") or {}
     ranked = sorted(((n, e.get("rms_error_angular")) for n, e in ests.items()
                      if isinstance(e.get("rms_error_angular"), float) and math.isfinite(e["rms_error_angular"])),
                     key=lambda x: x[1])
     if len(ranked) >= 2:
-        out.append("Ranked by RMS angular error on this run: " + ", ".join(f"{n} {_g(v)} rad/s" for n, v in ranked) +
+        out.append("Ranked by RMS angular error on this run: " + ", ".join(f"{literal(n)} {_g(v)} rad/s" for n, v in ranked) +
                    ". The estimators stamped at the midpoint of their interval are second order; classroom and "
                    "classroom_timer, stamped at its end, are first order.")
     if sweep and sweep.get("slopes"):
@@ -200,7 +220,7 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
                    ": halving the sampling period halves the classroom error and quarters the others'.")
     if min_straight_arm is not None:
         if min_straight_arm < 0.15:
-            out.append(f"The elbow came within {min_straight_arm:.3f} rad of the straight-arm singularity, where J_s "
+            out.append(f"The elbow came within {min_straight_arm:.3f} rad of the straight-arm singularity, where $J_s$ "
                        "loses rank and small joint-timing errors are amplified.")
         else:
             out.append(f"The elbow stayed at least {min_straight_arm:.3f} rad ({math.degrees(min_straight_arm):.0f}°) "
@@ -209,42 +229,46 @@ def interpret(summary: dict, timing: dict | None = None, sweep: dict | None = No
 
 
 def twist_findings(summary: dict) -> list[str]:
-    """Plain-language reading of the twist segments' numbers (none without twist segments)."""
+    """Plain-language reading of the twist segments' numbers (none without twist segments), as
+    :func:`interpret`'s."""
     out = []
     for g in summary.get("twist_segments") or []:
         te = g.get("rms_twist_error") or {}
-        text = (f"In the twist segment '{g['name']}' the gripper point stayed within {_g(1e3 * g['max_path_error_m'])} mm "
-                f"of the reference the commander tracked (RMS {_g(1e3 * g['rms_path_error_m'])} mm) and the pitch within "
-                f"{_g(g['max_pitch_error_rad'])} rad over {g['ticks']} ticks.")
+        text = (f"In the twist segment '{literal(g['name'])}' the gripper point stayed within {_g(_kilo(g.get('max_path_error_m')))} mm "
+                f"of the reference the commander tracked (RMS {_g(_kilo(g.get('rms_path_error_m')))} mm) and the pitch within "
+                f"{_g(g.get('max_pitch_error_rad'))} rad over {g.get('ticks', 0)} ticks.")
         if te.get("velocity_m_s") is not None and g.get("rms_commanded_speed_m_s"):
-            text += (f" The velocity measured from TF differs from the one commanded by {_g(1e3 * te['velocity_m_s'])} mm/s "
-                     f"RMS, against an RMS commanded speed of {_g(1e3 * g['rms_commanded_speed_m_s'])} mm/s: what the "
+            text += (f" The velocity measured from TF differs from the one commanded by {_g(_kilo(te['velocity_m_s']))} mm/s "
+                     f"RMS, against an RMS commanded speed of {_g(_kilo(g['rms_commanded_speed_m_s']))} mm/s: what the "
                      "servos did not follow of each command (their ramp and velocity steps), which the path feedback "
                      "then corrects.")
-        c = g.get("circle")
-        if c:
-            text += (f" The recorded path is a circle of radius {c['radius_mm']:.2f} mm with an RMS radial deviation of "
-                     f"{c['rms_radial_mm']:.3f} mm and a height peak-to-peak of {c['height_pp_mm']:.3f} mm.")
         out.append(text)
     return out
 
 
+def _kilo(x):
+    """m → mm (and m/s → mm/s); None stays None."""
+    return None if x is None else 1e3 * x
+
+
 # ------------------------------------------------------------------------------ the template
-_TEMPLATE = r"""<!DOCTYPE html>
+_PARTS = {
+    "head": r"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{{ title }}</title><style>{{ css }}</style></head><body><main>
 <h1>{{ title }}</h1>
-<p class="meta">Profile <b>{{ summary.profile }}</b>, estimator <b>{{ est }}</b>, q̇ from <b>{{ summary.qdot_source }}</b>;
+<p class="meta">Profile <b>{{ summary.profile }}</b>, estimator <b>{{ est }}</b>, {{ m("q̇") }} from <b>{{ summary.qdot_source }}</b>;
 {{ o.samples }} comparisons over {{ "%.2f"|format(o.t_end - o.t_start) }} s. Generated {{ generated }} by xsarm_twist.</p>
 <nav>{% for s in sections %}<a href="#s{{ loop.index0 }}">{{ s }}</a>{% endfor %}</nav>
-
+""",
+    "Summary": r"""
 <h2 id="s0">{{ sections[0] }}</h2>
 <table class="num">
 <tr><th rowspan="2">phase</th><th rowspan="2">t [s]</th><th rowspan="2">n</th><th colspan="4">ours: {{ est }}</th>
 <th colspan="5">classroom_timer (the handout's node: 10 Hz timer, Δt = 0.1 s)</th><th colspan="2">classroom_timer / ours</th></tr>
-<tr><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th>
-<th>n</th><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th><th>rel v</th><th>ω</th><th>v</th></tr>
+<tr><th>RMS {{ m("e_ω") }} [rad/s]</th><th>rel ω</th><th>RMS {{ m("e_v") }} [m/s]</th><th>rel v</th>
+<th>n</th><th>RMS {{ m("e_ω") }} [rad/s]</th><th>rel ω</th><th>RMS {{ m("e_v") }} [m/s]</th><th>rel v</th><th>ω</th><th>v</th></tr>
 {% for r in summary_rows %}<tr{% if r.p.name == "overall" %} class="overall"{% endif %}><td class="name">{{ r.p.name }}</td>
 <td>{{ "%.2f"|format(r.p.t_start) }}–{{ "%.2f"|format(r.p.t_end) }}</td><td>{{ r.p.samples }}</td>
 <td>{{ r.p.rms_error_angular|g }}</td><td>{{ r.p.relative_error_angular|pct }}</td><td>{{ r.p.rms_error_linear|g }}</td><td>{{ r.p.relative_error_linear|pct }}</td>
@@ -252,48 +276,49 @@ _TEMPLATE = r"""<!DOCTYPE html>
 <td>{{ ratio(r.b.rms_error_angular, r.p.rms_error_angular) }}</td><td>{{ ratio(r.b.rms_error_linear, r.p.rms_error_linear) }}</td>
 {% else %}{% for _ in range(7) %}<td>—</td>{% endfor %}{% endif %}</tr>
 {% endfor %}</table>
-<p class="meta">Errors are |measured − J<sub>s</sub>(q) q̇| in world coordinates [rad/s], [m/s]; rel = RMS error / RMS twist of the span
+<p class="meta">Errors are {{ m("|𝒱̂ − J_s(q) q̇|") }} (measured minus Jacobian) in world coordinates [rad/s], [m/s]; rel = RMS error / RMS twist of the span
 (— when the arm is still there, where a relative error means nothing). The classroom_timer columns apply the handout's own node
 to the same messages; the headline ratio below compares {{ est }} with it.</p>
 {% if twist_rows %}<h3>Twist segments</h3>
-<table class="num"><tr><th>segment</th><th>t [s]</th><th>ticks</th><th>RMS |e<sub>p</sub>| [mm]</th><th>max |e<sub>p</sub>| [mm]</th>
-<th>max |e<sub>θ</sub>| [rad]</th><th>RMS |ṗ<sub>cmd</sub> − ṗ| [mm/s]</th><th>RMS |θ̇<sub>cmd</sub> − θ̇| [rad/s]</th>
+<table class="num"><tr><th>segment</th><th>t [s]</th><th>ticks</th><th>RMS {{ m("|e_p|") }} [mm]</th><th>max {{ m("|e_p|") }} [mm]</th>
+<th>max {{ m("|e_θ|") }} [rad]</th><th>RMS {{ m("|ṗ_{cmd} − ṗ|") }} [mm/s]</th><th>RMS {{ m("|θ̇_{cmd} − θ̇|") }} [rad/s]</th>
 <th>RMS commanded speed [mm/s]</th></tr>
 {% for g in twist_rows %}<tr><td class="name">{{ g.name }}</td><td>{{ "%.2f"|format(g.t_start) }}–{{ "%.2f"|format(g.t_end) }}</td><td>{{ g.ticks }}</td>
 <td>{{ g.rms_path_error_m|mm }}</td><td>{{ g.max_path_error_m|mm }}</td><td>{{ g.max_pitch_error_rad|g }}</td>
 <td>{{ g.rms_twist_error.velocity_m_s|mm }}</td><td>{{ g.rms_twist_error.pitch_rate_rad_s|g }}</td><td>{{ g.rms_commanded_speed_m_s|mm }}</td></tr>
 {% endfor %}</table>
-{% for g in twist_rows %}{% if g.circle %}<p class="meta">'{{ g.name }}' is a circle: the recorded path fits one of radius
-{{ "%.2f"|format(g.circle.radius_mm) }} mm (desired {{ "%.2f"|format(g.desired_circle.radius_mm) }} mm), RMS radial deviation
-{{ "%.3f"|format(g.circle.rms_radial_mm) }} mm, height peak-to-peak {{ "%.3f"|format(g.circle.height_pp_mm) }} mm, pitch peak-to-peak
-{{ "%.4f"|format(g.circle.pitch_pp_rad) }} rad, {{ "%.3f"|format(g.circle.turn_rad / 6.283185307179586) }} turns.</p>
-{% endif %}{% endfor %}
-<p class="meta">e<sub>p</sub> = p<sub>ref</sub> − p and e<sub>θ</sub> = θ<sub>ref</sub> − θ as the commander published them at each tick;
-ṗ is the velocity of the gripper point (ee_gripper_link origin) in world, measured by differencing the TF poses.</p>
-{% endif %}
+{% for para in shapes %}<p class="meta">{{ para|prose }}</p>
+{% endfor %}
+<p class="meta">{{ m("e_p = p_{ref} − p") }} and {{ m("e_θ = θ_{ref} − θ") }} as the commander published them at each tick;
+{{ m("ṗ") }} is the velocity of the gripper point (ee_gripper_link origin) in world, measured by differencing the TF poses.</p>
+{% endif %}""",
+    "What the numbers mean": r"""
 <h2 id="s1">{{ sections[1] }}</h2>
-{% for para in findings %}<p>{{ para }}</p>
-{% endfor %}
-
+{% for para in findings %}<p>{{ para|prose }}</p>
+{% endfor %}""",
+    "Plots": r"""
 <h2 id="s2">{{ sections[2] }}</h2>
-{% for f in figures %}<figure><img src="{{ f.src }}" width="{{ f.width }}" height="{{ f.height }}" alt="{{ f.caption }}">
-<figcaption>{{ f.caption }}</figcaption></figure>
-{% endfor %}
-
+{% for f in figures %}<figure><img src="{{ f.src }}" width="{{ f.width }}" height="{{ f.height }}" alt="{{ f.caption|plain }}">
+<figcaption>{{ f.caption|prose }}</figcaption></figure>
+{% endfor %}""",
+    "Method": r"""
 <h2 id="s3">{{ sections[3] }}</h2>
 {% for heading, expl, eq in equations %}<h3>{{ heading }}</h3><p>{{ expl }}</p><div class="eq">{{ eq }}</div>
-{% endfor %}
-
+{% endfor %}""",
+    "Engineering choices": r"""
 <h2 id="s4">{{ sections[4] }}</h2>
 <h3>Topic names and message types</h3>
 <p>The arm-side names are the Interbotix stack's own (<code>/{{ robot }}/joint_states</code>, <code>/{{ robot }}/commands/joint_group</code>,
 frames <code>world</code>, <code>{{ robot }}/base_link</code>, <code>{{ robot }}/ee_gripper_link</code>), so the same nodes run against the
 real <code>xs_sdk</code> unchanged. The outputs keep the handout's names and types (<code>/end_eff_vel</code>, <code>/vel_err</code>,
 <code>geometry_msgs/Twist</code>) for the assignment, and add <code>TwistStamped</code> twins: a bare <code>Twist</code> has no stamp
-and no frame, so a plot or a bag of it cannot say which instant or which coordinates a number belongs to. This recording holds:</p>
-<table class="num"><tr><th>topic</th><th>type</th><th>messages</th><th>rate</th><th>why</th></tr>
-{% for t in topics %}<tr><td class="name"><code>{{ t.topic }}</code></td><td class="name">{{ t.type }}</td><td>{{ t.n }}</td><td>{{ t.rate }}</td><td class="name">{{ t.why }}</td></tr>
+and no frame, so a plot or a bag of it cannot say which instant or which coordinates a number belongs to. This recording holds
+{{ topics|length }} topics:</p>
+<table class="num"><tr><th>topic</th><th>type</th><th>messages</th><th>rate [Hz]</th><th>why</th></tr>
+{% for t in topics %}<tr><td class="name"><code>{{ t.topic }}</code></td><td class="name">{{ t.type }}</td><td>{{ t.n }}</td><td>{{ t.rate }}</td><td class="name">{{ t.why|prose }}</td></tr>
 {% endfor %}</table>
+<p class="meta">Rates: from the median interval between messages for the joint states and TF, messages ÷ the recording's duration for the others.
+{%- if empty_topics %} Subscribed to but never published on this run (not in the table): {% for t in empty_topics %}<code>{{ t }}</code>{{ ", " if not loop.last }}{% endfor %}.{% endif %}</p>
 
 <h3>Entry points</h3>
 {% if entry_points %}<p>One console script per node, so <code>ros2 run xsarm_twist &lt;name&gt;</code> works in a workspace, and one
@@ -322,7 +347,7 @@ range {{ ms(js.min_dt, 2) }}–{{ ms(js.max_dt, 2) }} ms){% endif %}
 dividing by 0.1 s instead of the true interval scales the twist by ×{{ "%.2f"|format(cw.min) }} to ×{{ "%.2f"|format(cw.max) }}
 (median ×{{ "%.2f"|format(cw.median) }}, σ {{ "%.2f"|format(cw.std) }}; {{ cw.zero }} of {{ cw.ticks }} ticks saw no new pose at all)
 — pitfall 6, measured.{% endif %}
-{%- if commands_per_s %} Commands went out at ≈ {{ "%.0f"|format(commands_per_s) }}/s.{% endif %}</p>
+{%- if commands_per_s %} Commands went out at {{ "%.1f"|format(commands_per_s) }} Hz.{% endif %}</p>
 
 <h3>Numeric differencing window</h3>
 <p>One pose interval, the shortest there is, differenced on SE(3) and stamped at its midpoint, where a first difference is
@@ -334,45 +359,53 @@ second-order accurate; the Jacobian side is evaluated at that same midpoint.
 node) {{ b.relative_error_angular|pct }} / {{ b.relative_error_linear|pct }}, {{ ratio(b.rms_error_angular, o.rms_error_angular) }} the
 angular error of ours.{% endif %}
 {%- if near %} On the sweep's smooth test motion at the nearest rate, {{ "%g"|format(near.rate_hz) }} Hz, {{ est }} is off by
-{{ "%.2g"|format(100 * near.ours) }}&nbsp;% and the classroom formula by {{ "%.2g"|format(100 * near.classroom) }}&nbsp;% (both grow with the
+{{ near.ours|pct }} and the classroom formula by {{ near.classroom|pct }} (both grow with the
 motion's speed and bandwidth; the ratio is what carries over): a longer window only adds truncation error, and the remedy for a slow
 TF stream is a faster one, not a longer window.{% endif %}</p>
-{% if ests %}<table class="num"><tr><th>estimator</th><th>n</th><th>RMS e<sub>ω</sub> [rad/s]</th><th>rel ω</th><th>RMS e<sub>v</sub> [m/s]</th>
+{% if ests %}<table class="num"><tr><th>estimator</th><th>n</th><th>RMS {{ m("e_ω") }} [rad/s]</th><th>rel ω</th><th>RMS {{ m("e_v") }} [m/s]</th>
 <th>rel v</th><th>formula</th><th>what it is</th></tr>
 {% for name, e in ests.items() %}<tr><td class="name">{{ name }}</td><td>{{ e.samples }}</td><td>{{ e.rms_error_angular|g }}</td>
 <td>{{ e.relative_error_angular|pct }}</td><td>{{ e.rms_error_linear|g }}</td><td>{{ e.relative_error_linear|pct }}</td>
-<td class="name">{{ formulas.get(name, "") }}</td><td class="name">{{ labels.get(name, e.get("description", "")) }}</td></tr>
+<td class="name">{{ formulas.get(name, "") }}</td><td class="name">{{ labels.get(name, e.get("description", ""))|prose }}</td></tr>
 {% endfor %}</table>{% endif %}
 
 <h3>Joint velocities for the Jacobian</h3>
-<p>q̇ = <b>{{ summary.qdot_source }}</b>. The secant of the joint positions over the pose interval is exactly the motion that
+<p>{{ m("q̇") }} = <b>{{ summary.qdot_source }}</b>. The secant of the joint positions over the pose interval is exactly the motion that
 interval's pose difference saw, needs no velocity field (the Interbotix simulator sends none, pitfall 10), and is immune to the
 servo's 0.024 rad/s velocity quantisation.
 {%- if qsrc %} On this run: positions {{ qsrc.positions.relative_error_angular|pct }} / {{ qsrc.positions.relative_error_linear|pct }},
-reported velocities {{ qsrc.measured.relative_error_angular|pct }} / {{ qsrc.measured.relative_error_linear|pct }} (ω / v).{% endif %}</p>
-
+reported velocities {{ qsrc.measured.relative_error_angular|pct }} / {{ qsrc.measured.relative_error_linear|pct }} (ω / v).{% endif %}</p>""",
+    "Recording": r"""
 <h2 id="s5">{{ sections[5] }}</h2>
-<p><code>{{ rec_path }}</code>: {{ "%.2f"|format(size_mb) }} MB, {{ "%.2f"|format(duration_s) }} s, {{ n_messages }} messages,
-MCAP profile '{{ mcap_profile }}', written by '{{ library }}'{% if truncated %} — <b class="warn">truncated</b>{% endif %}.
-{%- if bag %} The folder is a rosbag2 bag (<code>{{ bag }}</code>): <code>ros2 bag info</code> and <code>ros2 bag play</code> open it.{% endif %}</p>
+<p><code>{{ rec_path }}</code> (relative to this report's folder): {{ "%.2f"|format(size_mb) }} MB, {{ "%.2f"|format(duration_s) }} s,
+{{ n_messages }} messages on {{ topics|length }} topics, MCAP profile '{{ mcap_profile }}', written by '{{ library }}'{% if truncated %}
+— <b class="warn">truncated</b>{% endif %}.
+{%- if bag %} Its folder is a rosbag2 bag: <code>{{ bag }}</code> beside it names the storage ({{ bag_storage }}) and the topics, and
+this package's <code>analyze</code> and the <code>rosbags</code> library read it (both tested). On ROS 2 Humble, <code>ros2 bag info</code>
+and <code>ros2 bag play</code> open an MCAP bag only with the storage plugin installed (<code>ros-humble-rosbag2-storage-mcap</code>);
+Iron and later ship it; that was not tried on this run's machine.{% endif %}</p>
 {% if warnings %}<ul>{% for w in warnings %}<li class="warn">{{ w }}</li>{% endfor %}</ul>{% else %}<p>No warnings.</p>{% endif %}
 {% if metadata %}<table class="num"><tr><th>metadata</th><th>value</th></tr>
-{% for k, v in metadata %}<tr><td class="name">{{ k }}</td><td class="name">{{ v }}</td></tr>{% endfor %}</table>{% endif %}
-</main></body></html>
-"""
+{% for k, v in metadata %}<tr><td class="name">{{ k }}</td><td class="name">{{ v }}</td></tr>{% endfor %}</table>{% endif %}""",
+    "tail": "\n</main></body></html>\n",
+}
+"""The report's template in parts, rendered in this order: a part that fails is named in the error."""
 
-_ENV = Environment(loader=DictLoader({"report.html": _TEMPLATE}), autoescape=True, undefined=StrictUndefined,
-                   keep_trailing_newline=True)
+_ENV = Environment(loader=DictLoader(_PARTS), autoescape=True, undefined=StrictUndefined, keep_trailing_newline=True)
 _ENV.filters["g"] = _g
 _ENV.filters["pct"] = _pct
 _ENV.filters["mm"] = lambda x: _g(None if x is None else 1e3 * x)
+_ENV.filters["prose"] = lambda x: Markup(prose(str(x)))  # text with $…$ maths: escaped text, inline MathML
+_ENV.filters["plain"] = lambda x: plain(str(x))  # the same as plain text (alt texts), escaped by autoescape
+_ENV.globals["m"] = lambda x: Markup(tex(x))  # the template's own inline maths
 
 
 def _ms(x: float, digits: int) -> str:
     return f"{1e3 * x:.{digits}f}"
 
 
-#: What each topic of a run is for, by its role in :data:`xsarm_twist.core.contract.RUN_TOPICS`.
+#: What each topic of a run is for, by its role in :data:`xsarm_twist.core.contract.RUN_TOPICS` (text
+#: with inline maths, :func:`~xsarm_twist.analysis.mathml.prose`).
 _WHY = {
     "joint_states": "q of every joint by name (the driver's topic; velocities on the real arm only)",
     "tf": "moving transforms from the state publisher: the ground-truth pose samples",
@@ -381,14 +414,14 @@ _WHY = {
     "end_eff_vel": "measured twist, geometry_msgs/Twist as the handout names it",
     "vel_err": "measured − Jacobian twist, as the handout names it",
     "measured": "the same with a header: stamp = the estimate's instant, frame_id = world",
-    "jacobian": "J_s q̇ at that instant, stamped",
+    "jacobian": "$J_s(q) q̇$ at that instant, stamped",
     "error": "their difference, stamped",
-    "ee_point_velocity": "ṗ, the end-effector point's velocity [m/s] (not v_s, pitfall 12)",
+    "ee_point_velocity": "$ṗ$, the end-effector point's velocity [m/s] (not $v_s$, pitfall 12)",
     "manipulability": "Yoshikawa measure, condition number, straight-arm distance [rad]",
     "phases": "the dance segment now playing, for per-phase statistics",
     "twist_commanded": "twist segments: the gripper-point velocity and pitch rate the commander asked for",
-    "path_error": "twist segments: p_ref − p of the gripper point [m], world",
-    "pitch_error": "twist segments: θ_ref − θ [rad]",
+    "path_error": "twist segments: $p_{ref} − p$ of the gripper point [m], world",
+    "pitch_error": "twist segments: $θ_{ref} − θ$ [rad]",
 }
 
 
@@ -398,14 +431,17 @@ def _why(robot: str) -> dict[str, str]:
 
 
 def _topics(rec, timing: dict) -> list[dict]:
+    """The topics the recording holds messages of (a topic with none is not one it holds), with their
+    rate [Hz]: from the median interval for the joint states and TF, messages ÷ duration for the others."""
     why = _why(rec.robot)
     topics = contract.run_topics(f"/{rec.robot}")
     rates = {topics["joint_states"][0]: timing.get("joint_states"), topics["tf"][0]: timing.get("tf")}
     rows = []
     for topic, n in sorted(rec.topics.items()):
+        if not n:
+            continue
         r = rates.get(topic)
-        rate = f"{r['rate_hz']:.1f}\u00a0Hz" if r else (f"≈\u00a0{n / rec.duration_s:.1f}/s"
-                                                       if rec.duration_s > 0 and n > 1 else "")
+        rate = f"{r['rate_hz']:.1f}" if r else (f"{n / rec.duration_s:.1f}" if rec.duration_s > 0 and n > 1 else "—")
         rows.append({"topic": topic, "type": rec.types.get(topic, ""), "n": n, "rate": rate, "why": why.get(topic, "")})
     return rows
 
@@ -420,8 +456,8 @@ def _entry_points() -> list[tuple[str, str]]:
         return []
 
 
-def _template():
-    """The report's template, its compiled form kept in the report cache (a tenth of a second saved per
+def _template(part: str):
+    """One part of the report's template (:data:`_PARTS`), its compiled form kept in the report cache (a tenth of a second saved per
     report; jinja2 keys it by the template's source, so an edited template is compiled anew)."""
     if _ENV.bytecode_cache is None:
         from xsarm_twist.analysis.analyze import cache_dir
@@ -433,7 +469,7 @@ def _template():
                 _ENV.bytecode_cache = FileSystemBytecodeCache(str(folder / "jinja"))
             except OSError:  # a read-only home: compile each time
                 pass
-    return _ENV.get_template("report.html")
+    return _ENV.get_template(part)
 
 
 def _mode_settings() -> dict | None:
@@ -600,19 +636,20 @@ def _figure_specs(analysis, out: Path) -> list[tuple[str, tuple, dict, str]]:
     error_series = {est: main, **({"classroom_timer": timer} if timer is not None and len(timer) else {})}
     return [
         ("plot_twist_components", (main, str(out / "twist.png"), phases, origin), {},
-         f"Each component of the twist measured from TF ({est}, line) and J_s(q) q̇ (dots), in world coordinates: "
+         f"Each component of the twist measured from TF ({est}, line) and $J_s(q) q̇$ (dots), in world coordinates: "
          "ω in rad/s, v in m/s."),
         ("plot_errors", (error_series, str(out / "error.png"), phases, origin), {},
          f"Size of the error over time, log scale [rad/s], [m/s]: {est} and classroom_timer (the handout's node) on "
          "the same messages."),
         ("plot_contributions", (main, model, str(out / "contributions.png"), phases, origin), {},
-         "Each joint's contribution J_i q̇_i (column i of J_s times q̇_i) to ω_s [rad/s] and to the tool point "
-         "velocity ṗ [m/s]: its size (left) and its signed component along the total (right; the joints' lines add "
+         "Each joint's contribution $J_i q̇_i$ (column i of $J_s$ times $q̇_i$) to $ω_s$ [rad/s] and to the tool "
+         "point velocity $ṗ$ [m/s]: its size (left) and its signed component along the total (right; the joints' lines add "
          "up to the dashed total)."),
         ("plot_manipulability", (main, model, str(out / "manipulability.png"), phases, origin,
                                  analysis.safety_thresholds), {},
-         "Yoshikawa manipulability and condition number of J_b along the path, and the elbow's distance from the "
-         "straight-arm singularity [rad] with the thresholds the safety filter and the monitor use."),
+         "Yoshikawa manipulability and condition number of $J_b$ along the path, and the elbow's distance from the "
+         "straight-arm singularity [rad], on a log scale so that the thresholds the safety filter and the monitor "
+         "use (dashed) are readable beside the large distances of most of the motion."),
         *_twist_figure_specs(analysis, out),
     ]
 
@@ -626,11 +663,13 @@ def _twist_figure_specs(analysis, out: Path) -> list[tuple[str, tuple, dict, str
     return [
         ("plot_twist_paths", (segments, str(out / "twist_path.png"), origin), {},
          "Twist segments: the desired gripper path (the reference the commander tracked: its measured pose plus "
-         "its path error at each tick, dashed) and the path recorded from TF (solid), top view (x–y) and side view "
-         "(height), equal aspect, in mm; below, the commander's path error |p_ref − p| [mm] and pitch error [rad] "
-         "at each tick."),
+         "its path error at each tick, dashed) and the path recorded from TF (solid), top view (x–y, equal aspect) "
+         "and the height over time (its deviation from the desired path's starting height, on its own mm scale, "
+         "so that a sub-millimetre height error shows), in mm; below, the commander's path error $|p_{ref} − p|$ "
+         "[mm, black] at each tick and its pitch error $θ_{ref} − θ$ [rad, orange: each tick's value as a dot, "
+         "the line its RMS over 0.5 s]."),
         ("plot_twist_velocity", (segments, str(out / "twist_velocity.png"), origin), {},
-         "Twist segments: the commanded velocity of the gripper point ṗ (feed-forward + K × path error, held "
+         "Twist segments: the commanded velocity of the gripper point $ṗ$ (feed-forward + K × path error, held "
          "until the next tick) against the one measured from TF (central differences of the poses, at the middle "
          "of each tick's interval), x, y, z in mm/s in world, and the pitch rate in rad/s."),
     ]
@@ -643,9 +682,23 @@ class Figures:
         self._specs, self._futures = specs, futures
 
     def images(self) -> list[dict]:
-        """The drawn figures as embeddable images, in order (drawn here what a helper did not)."""
-        return [_image(_result(f, lambda k=kind, a=args, kw=kw: _draw(k, a, kw)), caption)
-                for f, (kind, args, kw, caption) in zip(self._futures, self._specs)]
+        """The drawn figures as embeddable images, in order (drawn here what a helper did not).
+
+        Raises:
+            ReportError: a figure failed (here, after its helper failed too); it names the file.
+        """
+        images = []
+        for f, (kind, args, kw, caption) in zip(self._futures, self._specs):
+            try:
+                images.append(_image(_result(f, lambda k=kind, a=args, kw=kw: _draw(k, a, kw)), caption))
+            except Exception as exc:
+                raise ReportError(f"figure {Path(args[_path_arg(kind)]).name}", exc) from exc
+        return images
+
+
+def _path_arg(kind: str) -> int:
+    """Where a plots function takes its PNG's path among its positional arguments."""
+    return 2 if kind in ("plot_contributions", "plot_manipulability") else 1
 
 
 def start_figures(analysis, out_dir: str | Path, worker: ReportWorker | None = None) -> Figures:
@@ -654,6 +707,9 @@ def start_figures(analysis, out_dir: str | Path, worker: ReportWorker | None = N
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     specs = _figure_specs(analysis, out)
+    drawn = {Path(args[_path_arg(kind)]).name for kind, args, _, _ in specs}
+    # a figure of an earlier run that this one does not draw (twist_path.png after a twist dance) goes
+    remove_stale_outputs(out, [n for n in _RUN_FIGURES if n not in drawn])
     return Figures(specs, [worker.draw(kind, *args, **kw) if worker is not None else None
                            for kind, args, kw, _ in specs])
 
@@ -664,7 +720,8 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
 
     Nothing is computed here: the numbers, the overview, the timing, the sweep and the equations all
     come from ``analysis`` (:func:`~xsarm_twist.analysis.analyze.complete_analysis`); the figures
-    are drawn from its series.
+    are drawn from its series. A ``report.html`` already in the folder is removed first, and the new
+    one is written whole or not at all: a report that fails leaves none behind.
 
     Args:
         analysis: A complete :class:`~xsarm_twist.analysis.analyze.Analysis`.
@@ -674,30 +731,66 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
 
     Raises:
         ValueError: The analysis is not complete.
+        ReportError: A part of the report failed (a figure, the report's inputs, a section); it names the part.
     """
+    import os
+
     from xsarm_twist.analysis.mathml import MATH_FONTS, estimator_formula
 
     if not analysis.complete:
         raise ValueError("write_report renders a complete analysis: call complete_analysis first")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    path = out / "report.html"
+    path.unlink(missing_ok=True)
+    figures = (figures or start_figures(analysis, out)).images()
+    try:
+        context = _context(analysis, out, figures, animation, MATH_FONTS, estimator_formula)
+    except Exception as exc:
+        raise ReportError("the report's inputs (summary, timing, equations)", exc) from exc
+    parts = []
+    for name in _PARTS:
+        try:
+            parts.append(_template(name).render(**context))
+        except Exception as exc:
+            raise ReportError(f"section '{name}'" if name in SECTIONS else f"the page's {name}", exc) from exc
+    tmp = path.with_name(f".report-{os.getpid()}.html")
+    tmp.write_text("".join(parts), encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def _relative(target: str | Path, folder: Path) -> str:
+    """``target`` as a path relative to ``folder`` (the report's), so that a handed-in report names no
+    local absolute path."""
+    import os
+
+    try:
+        return os.path.relpath(Path(target).resolve(), folder.resolve())
+    except ValueError:  # another drive (Windows): the name alone
+        return Path(target).name
+
+
+def _context(analysis, out: Path, figures: list[dict], animation, math_fonts: str, estimator_formula) -> dict:
+    """The template's variables."""
     rec, model, summary, static = analysis.rec, analysis.model or px100_model(), analysis.summary, analysis.static
     est = analysis.estimator
     timing = summary["timing"]
     sweep = static["sweep"]
-    figures = (figures or start_figures(analysis, out)).images()
+    figures = list(figures)
     figures.append(_image(static["sweep_png"], "RMS error against the exact twist versus sampling period for each "
                                                "estimator (servo model, smooth motion; xsarm-twist sweep), log–log, "
                                                "[rad/s] and [m/s]; the legends give the fitted orders."))
     if animation is not None and Path(animation).exists():
-        figures.append(_image(animation, "The arm as a stick figure (URDF chain) doing the dance; arrows: ω_s and "
-                                         "the end-effector point velocity ṗ at the gripper, v_s at the base origin."))
+        figures.append(_image(animation, "The arm as a stick figure (URDF chain) doing the dance; arrows: $ω_s$ and "
+                                         "the end-effector point velocity $ṗ$ at the gripper, $v_s$ at the base "
+                                         "origin."))
     min_dist = analysis.min_straight_arm_distance
     twist_equations = []
     if summary.get("twist_segments"):
         from xsarm_twist.analysis.mathml import resolved_rate_equations
 
-        twist_equations = [(h, e, Markup(m)) for h, e, m in resolved_rate_equations()]
+        twist_equations = [(Markup(h), Markup(e), Markup(m)) for h, e, m in resolved_rate_equations()]
 
     o, b = summary["overall"], summary["baseline_classroom"]
     base = {p["name"]: p for p in b.get("phases", [])}
@@ -711,9 +804,13 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
         except KeyError:
             pass
     size = rec.path.stat().st_size if rec.path.exists() else 0
-    context = {
+    bag = rec.path.parent / "metadata.yaml"
+    here = {str(rec.path.resolve()): _relative(rec.path, out), str(rec.path.parent.resolve()): _relative(rec.path.parent, out),
+            str(rec.path): _relative(rec.path, out)}
+    topics = _topics(rec, timing)
+    return {
         "title": f"{model.name.upper()} twist report — {rec.path.name}",
-        "css": Markup(_CSS.replace("MATHFONTS", MATH_FONTS)),
+        "css": Markup(_CSS.replace("MATHFONTS", math_fonts)),
         "summary": summary, "est": est, "o": o, "b": b,
         "generated": datetime.datetime.now().isoformat(timespec="seconds"),
         "sections": SECTIONS,
@@ -722,10 +819,12 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
         "ratio": _ratio, "ms": _ms,
         "findings": interpret(summary, timing, sweep, min_dist) + twist_findings(summary),
         "figures": figures,
-        "equations": [(h, e, Markup(m)) for h, e, m in static["equations"]] + twist_equations,
+        "equations": [(Markup(h), Markup(e), Markup(m)) for h, e, m in static["equations"]] + twist_equations,
         "twist_rows": summary.get("twist_segments") or [],
+        "shapes": [_shape_text(g) for g in summary.get("twist_segments") or []],
         "robot": rec.robot,
-        "topics": _topics(rec, timing),
+        "topics": topics,
+        "empty_topics": sorted(t for t, n in rec.topics.items() if not n),
         "entry_points": _entry_points(),
         "mode": _mode_settings(),
         "ramp": timing.get("velocity_ramp"),
@@ -736,12 +835,86 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
         "near": _nearest_sweep(sweep, tf["rate_hz"] if tf else None, est),
         "formulas": formulas, "labels": ESTIMATOR_LABELS,
         "qsrc": q if "positions" in q and "measured" in q else None,
-        "rec_path": str(rec.path), "size_mb": size / 1e6, "duration_s": rec.duration_s,
+        "rec_path": _relative(rec.path, out), "size_mb": size / 1e6, "duration_s": rec.duration_s,
         "n_messages": sum(rec.topics.values()), "mcap_profile": rec.profile, "library": rec.library,
-        "truncated": rec.truncated, "warnings": list(rec.warnings),
-        "bag": str(rec.path.parent / "metadata.yaml") if (rec.path.parent / "metadata.yaml").is_file() else None,
-        "metadata": sorted((k, str(v)) for k, v in rec.metadata.items()),
+        "truncated": rec.truncated, "warnings": [_replace_paths(w, here) for w in rec.warnings],
+        "bag": _relative(bag, out) if bag.is_file() else None,
+        "bag_storage": rec.path.suffix.lstrip(".") or "mcap",
+        "metadata": sorted((k, _replace_paths(str(v), here)) for k, v in rec.metadata.items()),
     }
-    path = out / "report.html"
-    path.write_text(_template().render(**context), encoding="utf-8")
-    return path
+
+
+def _replace_paths(text: str, paths: dict[str, str]) -> str:
+    """``text`` with each absolute path of ``paths`` replaced by its relative form (longest first)."""
+    for absolute in sorted(paths, key=len, reverse=True):
+        if absolute and absolute != ".":
+            text = text.replace(absolute, paths[absolute])
+    return text
+
+
+def _shape_text(g: dict) -> str:
+    """One sentence on what a twist segment's path is (its ``path`` block, circle or still-point fit), in
+    :func:`~xsarm_twist.analysis.mathml.prose`'s text; every kind of path gets one."""
+    shape = g.get("path") or {}
+    kind = shape.get("kind", "path")
+    rec, want = shape.get("recorded") or {}, shape.get("desired") or {}
+
+    def mm(x, digits=3):
+        return "—" if x is None else f"{x:.{digits}f} mm"
+
+    def rad(x):
+        return "—" if x is None else f"{x:.4f} rad"
+
+    name = literal(g.get("name", "?"))
+    c, d, sp = g.get("circle"), g.get("desired_circle"), g.get("still_point")
+    if kind == "circle" and c and d:
+        return (f"'{name}' is a circle: the recorded path fits one of radius {c['radius_mm']:.2f} mm (desired "
+                f"{d['radius_mm']:.2f} mm), RMS radial deviation {mm(c['rms_radial_mm'])}, height peak-to-peak "
+                f"{mm(c['height_pp_mm'])} (desired {mm(d['height_pp_mm'])}), pitch peak-to-peak {rad(c['pitch_pp_rad'])}, "
+                f"{c['turn_rad'] / (2 * math.pi):.3f} turns.")
+    if kind == "still point" and sp:
+        return (f"'{name}' holds the gripper point still while the pitch changes (desired pitch peak-to-peak "
+                f"{rad(want.get('pitch_pp_rad'))}, recorded {rad(rec.get('pitch_pp_rad'))}): the recorded point stayed "
+                f"within {mm(sp['max_offset_mm'])} of where it started (RMS {mm(sp['rms_offset_mm'])}), height "
+                f"peak-to-peak {mm(sp['height_pp_mm'])}.")
+    ext = rec.get("extent_mm")
+    extent = "—" if not ext else " × ".join(f"{x:.1f}" for x in ext) + " mm"
+    return (f"'{name}' is a path ({'a circle, but' if kind == 'circle' else 'not a circle'}"
+            f"{' without a recorded fit' if kind == 'circle' else ''}): recorded length {mm(rec.get('length_mm'), 1)} "
+            f"(desired {mm(want.get('length_mm'), 1)}), extent x × y × z {extent}, height peak-to-peak "
+            f"{mm(rec.get('height_pp_mm'))} (desired {mm(want.get('height_pp_mm'))}), pitch peak-to-peak "
+            f"{rad(rec.get('pitch_pp_rad'))}, end {mm(rec.get('start_to_end_mm'), 2)} from its start.")
+
+
+class ReportError(RuntimeError):
+    """A part of the report failed.
+
+    Attributes:
+        part: What failed, in words: ``figure twist_path.png``, ``section 'Summary'``, ….
+        cause: The exception it failed with.
+    """
+
+    def __init__(self, part: str, cause: BaseException):
+        super().__init__(f"{part}: {type(cause).__name__}: {cause}")
+        self.part, self.cause = part, cause
+
+
+_RUN_FIGURES = ("twist.png", "error.png", "contributions.png", "manipulability.png", "twist_path.png",
+                "twist_velocity.png")
+"""The figures drawn from a run's series (:func:`start_figures`)."""
+
+#: Every file a report's run writes beside ``summary.json``, its figures and the page.
+REPORT_FILES = ("report.html", "twist.png", "error.png", "contributions.png", "manipulability.png", "sweep.png",
+                "twist_path.png", "twist_velocity.png", "animation.gif")
+
+
+def remove_stale_outputs(out_dir: str | Path, names=REPORT_FILES + ("summary.json",)) -> list[Path]:
+    """Remove the files a run writes (``names``: the report, its figures, ``summary.json``) from a folder
+    an earlier run used, so that it holds only this run's; return those removed."""
+    gone = []
+    for name in names:
+        p = Path(out_dir) / name
+        if p.is_file() or p.is_symlink():
+            p.unlink()
+            gone.append(p)
+    return gone

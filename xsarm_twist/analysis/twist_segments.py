@@ -14,8 +14,13 @@ segment when such ticks were received during it. For each one :func:`twist_segme
   first measured pose and integrates the dance's velocity from there, so neither the dance file
   alone (which lacks that start) nor the TF poses (capped at 20 Hz by the state publisher, so they
   usually lack the joint state the commander held) give it;
-- the recorded gripper path, from /tf (:func:`~xsarm_twist.analysis.paths.ee_path`), and when
-  the desired path is a horizontal circle the fit of both (:func:`~xsarm_twist.analysis.paths.fit_circle`);
+- the recorded gripper path, from /tf (:func:`~xsarm_twist.analysis.paths.ee_path`), and what
+  shape the desired path has (:func:`path_kind`): a ``circle`` (then the circle fit of both,
+  :func:`~xsarm_twist.analysis.paths.fit_circle`), a ``still point`` (the point held while only
+  the pitch changed; then how far the recorded point strayed,
+  :func:`~xsarm_twist.analysis.paths.fit_still_point`) or any other ``path`` (a square, a line);
+  every segment, whatever its kind, gets the same description of both paths (length, extent,
+  height and pitch peak-to-peak, start-to-end distance: :func:`describe_path`);
 - the commanded task velocity (v_x, v_y, v_z of the ``ee_gripper_link`` origin in world, θ̇)
   against the measured one, differentiated from the TF poses (central differences on the
   stamps). Each command is held from its tick to the next, so it is compared with the measured
@@ -35,16 +40,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from xsarm_twist.analysis.metrics import phase_spans
-from xsarm_twist.analysis.paths import CircleFit, EePath, ee_path, fit_circle
+from xsarm_twist.analysis.paths import CircleFit, EePath, StillPointFit, ee_path, fit_circle, fit_still_point
 from xsarm_twist.core.model import RobotModel, px100_model
 from xsarm_twist.core.resolved_rate import task_pose
 
 __all__ = ["TwistSegment", "twist_segments", "segment_summaries", "measured_task_velocity", "is_circle",
-           "CIRCLE_TOLERANCE"]
+           "path_kind", "describe_path", "CIRCLE_TOLERANCE", "STILL_POINT_TOLERANCE_M", "PATH_KINDS"]
 
 CIRCLE_TOLERANCE = 0.01
-"""A desired path is a horizontal circle when its RMS radial deviation and its height peak-to-peak
-are at most this fraction of the fitted radius and it sweeps at least half a turn."""
+"""A desired path is a circle when its RMS radial deviation from the fitted horizontal circle is at
+most this fraction of the radius and it sweeps at least half a turn. Its height and pitch
+peak-to-peak are not part of the test: they are figures the report gives (a circle rebuilt from a
+real-time recording varies in height by about a millimetre, from the joint state the rebuild has to
+guess the commander held)."""
+
+STILL_POINT_TOLERANCE_M = 1e-3
+"""A desired path is a still point when no point of it is farther than this from its first [m]."""
+
+PATH_KINDS = ("circle", "still point", "path")
+"""What :func:`path_kind` calls a desired path."""
 
 
 @dataclass(frozen=True)
@@ -63,8 +77,10 @@ class TwistSegment:
         measured: Measured (ṗ [m/s] world, θ̇ [rad/s]) at the middle of each tick's interval, from
             TF, shape (M, 4); NaN where the TF poses do not cover that instant.
         path: The recorded gripper path from /tf over the phase.
+        kind: What the desired path is (one of :data:`PATH_KINDS`, :func:`path_kind`).
         circle: Circle fit of the recorded path when the desired path is a circle, else None.
         desired_circle: Circle fit of the desired path when it is a circle, else None.
+        still_point: How still the recorded point stayed when the desired path is a still point, else None.
     """
 
     name: str
@@ -77,14 +93,19 @@ class TwistSegment:
     desired: np.ndarray
     measured: np.ndarray
     path: EePath
+    kind: str = "path"
     circle: CircleFit | None = None
     desired_circle: CircleFit | None = None
+    still_point: StillPointFit | None = None
 
     def __len__(self) -> int:
         return int(self.tick_stamps_ns.shape[0])
 
     def as_dict(self, origin_ns: int) -> dict:
-        """The ``summary["twist_segments"]`` entry: plain numbers in SI units (circles in mm, rad)."""
+        """The ``summary["twist_segments"]`` entry: plain numbers in SI units (paths and fits in mm, rad).
+
+        Every key is there for every kind of path: ``circle``, ``desired_circle`` and ``still_point``
+        are None where they do not apply."""
         e = np.linalg.norm(self.path_error_world, axis=1)
         eth = np.abs(self.pitch_error)
         ok = np.all(np.isfinite(self.measured), axis=1)
@@ -109,10 +130,13 @@ class TwistSegment:
             "max_twist_error": {"velocity_m_s": mx(dv), "pitch_rate_rad_s": mx(dth)},
             "rms_commanded_speed_m_s": rms(np.linalg.norm(self.commanded[:, :3], axis=1)),
         }
-        if self.circle is not None:
-            out["circle"] = self.circle.as_dict()
-        if self.desired_circle is not None:
-            out["desired_circle"] = self.desired_circle.as_dict()
+        ok_desired = np.all(np.isfinite(self.desired), axis=1)
+        out["path"] = {"kind": self.kind,
+                       "desired": describe_path(self.desired[ok_desired, :3], self.desired[ok_desired, 3]),
+                       "recorded": describe_path(self.path.p_world, self.path.pitch)}
+        out["circle"] = None if self.circle is None else self.circle.as_dict()
+        out["desired_circle"] = None if self.desired_circle is None else self.desired_circle.as_dict()
+        out["still_point"] = None if self.still_point is None else self.still_point.as_dict()
         return out
 
 
@@ -143,10 +167,49 @@ def measured_task_velocity(path: EePath, at_ns) -> np.ndarray:
 
 
 def is_circle(fit: CircleFit, tolerance: float = CIRCLE_TOLERANCE) -> bool:
-    """Whether a fit describes a horizontal circle (see :data:`CIRCLE_TOLERANCE`)."""
+    """Whether a fit describes a circle (see :data:`CIRCLE_TOLERANCE`)."""
     r = fit.radius_m
-    return (math.isfinite(r) and r > 0.0 and fit.rms_radial_m <= tolerance * r
-            and fit.height_pp_m <= tolerance * r and abs(fit.turn_rad) >= math.pi)
+    return (math.isfinite(r) and r > 0.0 and fit.rms_radial_m <= tolerance * r and abs(fit.turn_rad) >= math.pi)
+
+
+def describe_path(p_world, pitch) -> dict:
+    """What any path is, whatever its shape: its length, extent, height and pitch peak-to-peak and how far
+    it ends from where it started (mm, rad; None for an empty path).
+
+    Args:
+        p_world: Points [m], shape (N, 3), in order.
+        pitch: Pitch per point [rad], shape (N,).
+
+    Example:
+        >>> d = describe_path([[0.2, 0, 0.1], [0.23, 0.04, 0.1], [0.2, 0, 0.1]], [0.0, 0.1, 0.0])
+        >>> round(d["length_mm"], 9), [round(x, 9) for x in d["extent_mm"]], round(d["start_to_end_mm"], 9)
+        (100.0, [30.0, 40.0, 0.0], 0.0)
+    """
+    p = np.asarray(p_world, dtype=float).reshape(-1, 3)
+    th = np.asarray(pitch, dtype=float).reshape(-1)
+    if not p.shape[0]:
+        return {"points": 0, "length_mm": None, "extent_mm": None, "height_pp_mm": None, "pitch_pp_rad": None,
+                "start_to_end_mm": None}
+    return {"points": int(p.shape[0]), "length_mm": 1e3 * float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))),
+            "extent_mm": (1e3 * np.ptp(p, axis=0)).tolist(), "height_pp_mm": 1e3 * float(np.ptp(p[:, 2])),
+            "pitch_pp_rad": float(np.ptp(np.unwrap(th))) if th.size else None,
+            "start_to_end_mm": 1e3 * float(np.linalg.norm(p[-1] - p[0]))}
+
+
+def path_kind(desired: np.ndarray) -> tuple[str, CircleFit | None]:
+    """What a desired path (x_ref per tick, shape (M, 4): p [m] in world, θ [rad]) is: ``"still point"``
+    when the point stays within :data:`STILL_POINT_TOLERANCE_M` of its first position, ``"circle"`` when
+    it fits one (:func:`is_circle`), else ``"path"``; with the circle fit when it is a circle.
+    Rows that are not finite (before the first joint state) are left out."""
+    x = np.asarray(desired, dtype=float)
+    x = x[np.all(np.isfinite(x), axis=1)]
+    if x.shape[0] and float(np.max(np.linalg.norm(x[:, :3] - x[0, :3], axis=1))) <= STILL_POINT_TOLERANCE_M:
+        return "still point", None
+    if x.shape[0] >= 3:
+        fit = _fit_or_none(x[:, :3], x[:, 3])
+        if fit is not None and is_circle(fit):
+            return "circle", fit
+    return "path", None
 
 
 def _fit_or_none(p: np.ndarray, pitch: np.ndarray | None = None) -> CircleFit | None:
@@ -198,16 +261,14 @@ def twist_segments(rec, model: RobotModel | None = None) -> list[TwistSegment]:
             if path.stamps_ns.shape[0] >= 1 else path
         measured = (measured_task_velocity(wide, stamps + period_ns // 2) if wide.stamps_ns.shape[0] >= 2
                     else np.full((stamps.shape[0], 4), np.nan))
-        circle = desired_circle = None
-        ok = np.all(np.isfinite(desired), axis=1)
-        if ok.sum() >= 3:
-            fit = _fit_or_none(desired[ok, :3], desired[ok, 3])
-            if fit is not None and is_circle(fit):
-                desired_circle = fit
-                if path.stamps_ns.shape[0] >= 3:
-                    circle = _fit_or_none(path.p_world, path.pitch)
+        kind, desired_circle = path_kind(desired)
+        circle = still = None
+        if kind == "circle" and path.stamps_ns.shape[0] >= 3:
+            circle = _fit_or_none(path.p_world, path.pitch)
+        if kind == "still point":
+            still = fit_still_point(path.p_world, path.pitch)
         out.append(TwistSegment(name, int(lo), int(hi), stamps, cmd, e_p, e_th, desired, measured, path,
-                                circle, desired_circle))
+                                kind, circle, desired_circle, still))
     return out
 
 

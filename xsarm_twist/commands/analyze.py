@@ -121,27 +121,56 @@ def _analyze_one(args, inp, out, quiet: bool) -> tuple[dict, object]:
         print(f"{PROG}: error: cannot create {out}: {exc.strerror or exc} (choose another with --out)",
               file=sys.stderr)
         raise _Failed(2) from None
+    from xsarm_twist.analysis.report import remove_stale_outputs
+
+    remove_stale_outputs(out)  # the folder holds this run's files only
     report = None
     animation = None
+    # the summary first: an animation or a report that fails leaves it
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     if args.animation:
         from xsarm_twist.analysis.animation import animate_series
 
         if not quiet:
             _say(args, "rendering the animation")
-        animation = animate_series(analysis.series[summary["estimator"]], out / "animation.gif",
-                                   phases=rec.phases, origin_ns=rec.origin_ns, max_frames=args.animation_frames)
+        try:
+            animation = animate_series(analysis.series[summary["estimator"]], out / "animation.gif",
+                                       phases=rec.phases, origin_ns=rec.origin_ns, max_frames=args.animation_frames)
+        except Exception as exc:
+            print(f"{PROG}: error: the animation failed: {type(exc).__name__}: {exc} ({out / 'summary.json'} is "
+                  "written)", file=sys.stderr)
+            raise _Failed from None
         summary["animation"] = str(animation)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     if not args.no_report:
-        from xsarm_twist.analysis.analyze import complete_analysis
-        from xsarm_twist.analysis.report import start_figures, write_report
-
         if not quiet:
             _say(args, "plots and report")
-        figures = start_figures(analysis, out)
-        report = write_report(complete_analysis(analysis, out_dir=out), out, animation=animation, figures=figures)
+        report = _report(analysis, out, animation)
         summary["report"] = str(report)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return summary, report
+
+
+def _report(analysis, out, animation):
+    """Draw the figures and write ``out/report.html``; a part that fails is one line naming it (the
+    summary is already written) and :class:`_Failed`."""
+    from xsarm_twist.analysis.analyze import complete_analysis
+    from xsarm_twist.analysis.report import ReportError, start_figures, write_report
+
+    part = "the figures"
+    try:
+        figures = start_figures(analysis, out)
+        part = "the analysis the report needs (estimator overview, q̇ sources, timing, equations, sweep)"
+        full = complete_analysis(analysis, out_dir=out)
+        part = "the report"
+        return write_report(full, out, animation=animation, figures=figures)
+    except ReportError as exc:
+        part, cause = exc.part, exc.cause
+    except Exception as exc:  # any other failure of a part: still one line, and the summary stays
+        cause = exc
+    print(f"{PROG}: error: the report failed in {part}: {type(cause).__name__}: {cause} "
+          f"({out / 'summary.json'} is written)", file=sys.stderr)
+    raise _Failed from None
 
 
 def _default_out(inputs):

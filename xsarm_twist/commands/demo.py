@@ -136,10 +136,19 @@ def format_twist_table(summary: dict) -> str:
     lines.append("path error |p_ref − p| of the gripper point in mm, pitch error in rad (the commander's own, at each "
                  "tick); velocities in mm/s: commanded vs from TF")
     for g in segments:
-        c = g.get("circle")
-        if c:
+        c, d, still = g.get("circle"), g.get("desired_circle"), g.get("still_point")
+        rec = (g.get("path") or {}).get("recorded") or {}
+        if still:
+            lines.append(f"{g['name']}: the gripper point held still while the pitch changed: within "
+                         f"{still['max_offset_mm']:.3f} mm of its start (RMS {still['rms_offset_mm']:.3f} mm), "
+                         f"height p-p {still['height_pp_mm']:.3f} mm")
+        elif not (c and d) and rec.get("length_mm") is not None:
+            lines.append(f"{g['name']}: recorded path {rec['length_mm']:.1f} mm long, extent "
+                         + " × ".join(f"{x:.1f}" for x in rec["extent_mm"])
+                         + f" mm, height p-p {rec['height_pp_mm']:.3f} mm, pitch p-p {rec['pitch_pp_rad']:.4f} rad")
+        if c and d:
             lines.append(f"{g['name']}: recorded path fits a circle of radius {c['radius_mm']:.2f} mm (desired "
-                         f"{g['desired_circle']['radius_mm']:.2f} mm), RMS radial {c['rms_radial_mm']:.3f} mm, "
+                         f"{d['radius_mm']:.2f} mm), RMS radial {c['rms_radial_mm']:.3f} mm, "
                          f"height p-p {c['height_pp_mm']:.3f} mm, pitch p-p {c['pitch_pp_rad']:.4f} rad, "
                          f"turn {c['turn_rad'] / (2 * 3.141592653589793):.3f}")
     return "\n".join(lines)
@@ -185,6 +194,9 @@ def run(args) -> int:
     if not args.json:
         print(f"xsarm-twist demo: profile {args.profile}, {'fast (sim clock)' if args.fast else 'real time'}, "
               f"output {args.out}", file=sys.stderr)
+    from xsarm_twist.analysis.report import remove_stale_outputs
+
+    remove_stale_outputs(args.out)  # an earlier run's summary, report and figures: the folder gets this run's only
     worker = _start_report_worker(args)
     try:
         return _run(args, progress, worker, checked)
@@ -237,6 +249,35 @@ def preflight(path=None, profile: str = "hardware"):
     return checked
 
 
+class _ReportFailed(Exception):
+    """The report failed: the message names the part and the error, in one line."""
+
+
+def _report(analysis, out: Path, worker, overalls):
+    """Draw the figures (in the helpers while this process completes the analysis) and write the report.
+
+    Raises:
+        _ReportFailed: a part failed; its message names the part.
+    """
+    from xsarm_twist.analysis.analyze import complete_analysis
+    from xsarm_twist.analysis.report import ReportError, start_figures, write_report
+
+    part = "the figures"
+    try:
+        figures = start_figures(analysis, out, worker)
+        part = "the parts that do not depend on the recording (J_s in closed form, the sweep)"
+        static = worker.static_parts() if worker is not None else None
+        part = "the analysis the report needs (estimator overview, q̇ sources, timing)"
+        full = complete_analysis(analysis, static=static, out_dir=out,
+                                 overalls=worker.overalls(overalls) if worker is not None else None)
+        part = "the report"
+        return write_report(full, out, figures=figures)
+    except ReportError as exc:
+        raise _ReportFailed(f"{exc.part}: {type(exc.cause).__name__}: {exc.cause}") from exc
+    except Exception as exc:  # any other failure of a part: one line, and the summary stays
+        raise _ReportFailed(f"{part}: {type(exc).__name__}: {exc}") from exc
+
+
 def _run(args, progress, worker, checked=None) -> int:
     from xsarm_twist.analysis.analyze import summarize_recording
     from xsarm_twist.analysis.recording import RecordingError, read_recording
@@ -279,16 +320,11 @@ def _run(args, progress, worker, checked=None) -> int:
     report_path = None
     if not args.no_report:
         try:
-            from xsarm_twist.analysis.analyze import complete_analysis
-            from xsarm_twist.analysis.report import start_figures, write_report
-        except ImportError:
-            write_report = None
-        if write_report is not None:
-            # the figures draw in the helpers while this process completes the analysis
-            figures = start_figures(analysis, out, worker)
-            full = complete_analysis(analysis, static=worker.static_parts() if worker is not None else None,
-                                     out_dir=out, overalls=worker.overalls(overalls) if worker is not None else None)
-            report_path = write_report(full, out, figures=figures)
+            report_path = _report(analysis, out, worker, overalls)
+        except _ReportFailed as exc:
+            print(f"xsarm-twist demo: error: the report failed in {exc}; {out / 'summary.json'} is written",
+                  file=sys.stderr)
+            return 1
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
         return 0
