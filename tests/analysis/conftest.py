@@ -14,6 +14,9 @@ from pathlib import Path
 
 import pytest
 
+# the shared browser checks live in a helper module: rewrite its asserts too, so a failure shows its values
+pytest.register_assert_rewrite("tests.analysis.report_browser_checks")
+
 
 @pytest.fixture(scope="session")
 def demo_run(tmp_path_factory) -> Path:

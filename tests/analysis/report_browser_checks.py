@@ -15,6 +15,9 @@ read what a reader would see from the browser's own layout:
 - no display equation needs a vertical scrollbar;
 - every image decodes to its stated size, and alt texts are plain text;
 - the method's headings are all distinct;
+- the prose (text outside ``<math>`` and ``<code>``) has no ASCII subscript ("J_s") and no combining
+  accent, the dots of 𝒱̈ are an accent above its letter, fences sit within a tenth of an em of what
+  they enclose, and no equation has a third-level script;
 - a full-page screenshot is kept in ``runs/test-artifacts/report-<browser>[-circle].png`` (its path printed
   and recorded as a test property).
 
@@ -145,6 +148,44 @@ IMAGES_JS = """
 
 HEADINGS_JS = "[...document.querySelectorAll('h3')].map(h => h.textContent)"
 
+# The text a reader sees outside <math> and <code> (names such as log_midpoint or /px100/joint_states are
+# code or words, not maths): no "J_s" (a single letter, then "_"), and no combining accent, which a
+# browser may draw beside its letter or not at all (the dots of 𝒱̈ on U+1D4B1 showed in neither)
+PROSE_PROBLEMS_JS = r"""
+  (() => { const out = [];
+    const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT, { acceptNode: n =>
+      n.parentElement.closest('math, code, script, style') ? NodeFilter.FILTER_REJECT : NodeFilter.FILTER_ACCEPT });
+    const sub = /(?<![\p{L}\p{N}_])\p{L}\p{M}*\p{N}*_[\p{L}\p{N}]/u, mark = /\p{M}/u;
+    for (let n; (n = walker.nextNode());) {
+      const t = n.textContent;
+      if (sub.test(t) || mark.test(t)) out.push(t.trim().slice(0, 120));
+    }
+    for (const m of document.querySelectorAll('math mi, math mn'))  // an mtext may name a frame
+      if (m.textContent.includes('_')) out.push('maths: ' + m.textContent);
+    return out; })()"""
+
+# Every fence of a line's height: the gap between its glyph (the text's own box, not the operator's,
+# which holds its spacing) and what it encloses, in em of its font: [equation, gap, side]
+FENCE_GAPS_JS = """
+  [...document.querySelectorAll('math mo')].filter(o => ['(', '[', ')', ']'].includes(o.textContent.trim()))
+    .flatMap(o => { const f = parseFloat(getComputedStyle(o).fontSize), r = o.getBoundingClientRect();
+      if (r.height > 1.6 * f) return [];  // stretched around a table or a fraction
+      const range = document.createRange(); range.selectNodeContents(o); const g = range.getBoundingClientRect();
+      const opening = '(['.includes(o.textContent.trim());
+      const next = opening ? o.nextElementSibling : o.previousElementSibling;
+      if (!next || g.width === 0) return [];
+      const n = next.getBoundingClientRect();
+      if (n.width === 0) return [];
+      const gap = opening ? n.left - g.right : g.left - n.right;
+      return [[o.closest('math').textContent.slice(0, 40), gap / f, opening ? 'after (' : 'before )']]; })"""
+
+# The smallest script of each display equation, as a fraction of its equation's font size
+SCRIPT_SIZES_JS = """
+  [...document.querySelectorAll('math[display="block"]')].map(m => { const base = parseFloat(getComputedStyle(m).fontSize);
+    const sizes = [...m.querySelectorAll('mi, mn, mo, mtext')].map(t => parseFloat(getComputedStyle(t).fontSize));
+    return [m.closest('div')?.previousElementSibling?.previousElementSibling?.textContent || '',
+            Math.min(...sizes) / base]; })"""
+
 
 class ReportInBrowser:
     """The checks; a browser's module subclasses this as ``Test<Browser>`` and defines the ``page`` fixture."""
@@ -185,6 +226,30 @@ class ReportInBrowser:
         for alt, nw, nh, w, h in imgs:
             assert nw > 0 and (nw, nh) == (w, h), alt
             assert "<" not in alt and "&" not in alt  # alt text is plain text, not escaped markup
+
+    def test_prose_has_no_ascii_subscripts_or_loose_accents(self, page: Page):
+        # "J_s(q) q̇", "T_world_ee", "𝒱_s", "|e_ω|" once stood in the text; now they are MathML
+        assert page.evaluate(PROSE_PROBLEMS_JS) == []
+
+    def test_the_second_derivative_shows_its_two_dots(self, page: Page):
+        # "error ≈ Δt²|𝒱̈|/24": the diaeresis as a MathML accent, checked for its place like every accent
+        accents = page.evaluate(ACCENTS_JS)
+        ddot = [a for a in accents if a[0].startswith("\u00a8 on ")]
+        assert ddot and all(all(a[1:]) for a in ddot), ddot
+
+    def test_fences_sit_tight_on_their_content(self, page: Page):
+        # Chromium once put a gap inside "2 ( xy − zw )" that Firefox did not: no more than a tenth of an em
+        gaps = page.evaluate(FENCE_GAPS_JS)
+        assert len(gaps) >= 30
+        loose = [g for g in gaps if g[1] > 0.1]
+        assert loose == []  # [equation, gap in em, side]
+
+    def test_no_third_level_scripts(self, page: Page):
+        # a script of a script of a script (the Space Jacobian's Ad subscript once) is under half the text's size
+        sizes = page.evaluate(SCRIPT_SIZES_JS)
+        assert len(sizes) >= 10
+        small = [s for s in sizes if s[1] < 0.5]
+        assert small == []  # [heading, smallest font size / equation's]
 
     def test_method_headings_are_distinct(self, page: Page):
         heads = page.evaluate(HEADINGS_JS)

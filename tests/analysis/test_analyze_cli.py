@@ -231,3 +231,53 @@ def test_several_runs_with_one_unreadable(demo_run, capsys, tmp_path):
     assert "all runs (pooled)" in out and "Traceback" not in err
     code, out, err = run_cli(capsys, "analyze", tmp_path / "nothing-here", "--no-report")
     assert code == 2 and out == "" and err.count("\n") == 1 and "no such file or folder" in err  # a wrong argument
+
+
+# ------------------------------------------------------------------------------ a report that fails
+def test_a_figure_that_fails_leaves_the_summary_and_names_the_figure(demo_run, tmp_path, capsys, monkeypatch):
+    from xsarm_twist.analysis import plots
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no canvas today")
+
+    monkeypatch.setattr(plots, "plot_errors", broken)
+    code, _, err = run_cli(capsys, "analyze", demo_run / "run.mcap", "--out", tmp_path)
+    assert code == 1
+    lines = [ln for ln in err.splitlines() if "error" in ln]
+    assert lines == [f"xsarm-twist analyze: error: the report failed in figure error.png: RuntimeError: no canvas "
+                     f"today ({tmp_path / 'summary.json'} is written)"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert {"phases", "overall", "estimators"} <= set(summary) and "report" not in summary
+    assert not (tmp_path / "report.html").exists()
+
+
+def test_a_section_that_fails_is_named(demo_run, tmp_path, capsys, monkeypatch):
+    from xsarm_twist.analysis import report
+
+    real = report._context
+
+    def without_topics(*args, **kwargs):  # a section's variable missing: StrictUndefined raises
+        ctx = real(*args, **kwargs)
+        del ctx["topics"]
+        return ctx
+
+    monkeypatch.setattr(report, "_context", without_topics)
+    (tmp_path / "report.html").write_text("an earlier run's report")
+    code, _, err = run_cli(capsys, "analyze", demo_run / "run.mcap", "--out", tmp_path)
+    assert code == 1
+    assert "the report failed in section 'Engineering choices': UndefinedError: 'topics' is undefined" in err
+    assert len([ln for ln in err.splitlines() if "error" in ln]) == 1
+    assert (tmp_path / "summary.json").is_file()
+    assert not (tmp_path / "report.html").exists()  # neither a half-written one nor the earlier one
+
+
+def test_a_reused_folder_holds_only_this_runs_figures(demo_run, circle_run, tmp_path, capsys):
+    circle, _ = circle_run
+    assert run_cli(capsys, "analyze", circle, "--out", tmp_path)[0] == 0
+    assert (tmp_path / "twist_path.png").is_file() and (tmp_path / "twist_velocity.png").is_file()
+    assert run_cli(capsys, "analyze", demo_run, "--out", tmp_path)[0] == 0  # the handout: no twist segments
+    assert not (tmp_path / "twist_path.png").exists() and not (tmp_path / "twist_velocity.png").exists()
+    assert (tmp_path / "report.html").is_file() and (tmp_path / "twist.png").is_file()
+    assert run_cli(capsys, "analyze", circle, "--out", tmp_path, "--no-report")[0] == 0
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == ["summary.json"]  # no report of the run before beside this run's summary

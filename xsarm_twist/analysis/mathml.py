@@ -80,11 +80,19 @@ def space(em: float = 0.5) -> str:
     return f'<mspace width="{em}em"></mspace>'
 
 
+def _tall(x: str) -> bool:
+    """Whether MathML content is taller than a line of text (a table of rows, a fraction, an operator with
+    limits)."""
+    return x.count("<mtr>") > 1 or any(tag in x for tag in ("<mfrac", "<munder", "<msubsup><mo"))
+
+
 def fenced(x: str, left: str = "(", right: str = ")") -> str:
-    # prefix and postfix forms explicit, so the pair stretches around its content
-    # lspace/rspace 0: Chromium otherwise spaces a fence it is told the form of from its content
-    return row(f'<mo form="prefix" stretchy="true" lspace="0em" rspace="0em">{escape(left)}</mo>', x,
-               f'<mo form="postfix" stretchy="true" lspace="0em" rspace="0em">{escape(right)}</mo>')
+    # prefix and postfix forms explicit, so that a pair around tall content stretches to it; around a
+    # line of text they do not stretch: Chromium gives a stretchy fence a fifth of an em of space on its
+    # inner side even when it has nothing to stretch to ("2 ( xy − zw )"; Firefox does not)
+    stretchy = "true" if _tall(x) else "false"
+    return row(f'<mo form="prefix" stretchy="{stretchy}" lspace="0em" rspace="0em">{escape(left)}</mo>', x,
+               f'<mo form="postfix" stretchy="{stretchy}" lspace="0em" rspace="0em">{escape(right)}</mo>')
 
 
 def matrix(rows: Sequence[Sequence[str]], left: str = "[", right: str = "]") -> str:
@@ -132,7 +140,7 @@ def _V(s: str = "s") -> str:
 
 
 def _bracket(x: str) -> str:
-    return row(mo("["), x, mo("]"))
+    return fenced(x, "[", "]")
 
 
 def _inv(x: str) -> str:
@@ -253,8 +261,12 @@ def _discrete_forms() -> list[tuple[str, str, str]]:
 
 
 def tidy_sympy_mathml(sympy_mathml: str) -> str:
-    """Tidy sympy's presentation MathML of J_s: a true minus sign (U+2212), numeric subscripts as ``<mn>``."""
+    """Tidy sympy's presentation MathML of J_s: a true minus sign (U+2212), numeric subscripts as ``<mn>``,
+    parentheses that neither stretch nor take operator spacing."""
     out = sympy_mathml.replace("<mo>-</mo>", "<mo>\u2212</mo>")
+    # the parentheses of sin(q₁) hold one line: not stretchy, no spacing (Chromium spaces a stretchy one)
+    for fence in ("(", ")"):
+        out = out.replace(f"<mo>{fence}</mo>", f'<mo stretchy="false" lspace="0em" rspace="0em">{fence}</mo>')
     return re.sub(r"<msub><mi>([A-Za-z])</mi><mi>(\d+)</mi></msub>", r"<msub><mi>\1</mi><mn>\2</mn></msub>", out)
 
 
@@ -342,7 +354,7 @@ def method_equations(model: RobotModel, jacobian_mathml: str | None = None) -> l
         out.append(("$J_s(q)$ of the " + model.name.upper() + " in closed form",
                     "Derived symbolically with sympy from the screw axes above (trigsimp); q = (waist, shoulder, "
                     "elbow, wrist_angle) [rad], lengths in m: the ω rows are in rad/s and the v rows in m/s per "
-                    "rad/s of joint rate. The wrist does not appear: the last column of J_s never depends on its "
+                    "rad/s of joint rate. The wrist does not appear: the last column of $J_s$ never depends on its "
                     "own joint.",
                     '<math display="block" class="wide">' + row(sub(mi("J"), mi("s")), fenced(mi("q")), mo("="),
                                                                  tidy_sympy_mathml(jacobian_mathml))
@@ -445,7 +457,7 @@ def resolved_rate_equations() -> list[tuple[str, str, str]]:
         ("Feed-forward plus feedback on the integrated reference path",
          "The reference $x_{ref} = (p_{ref}, θ_{ref})$ starts at the pose measured at the segment's first tick and "
          "integrates the dance's velocity; the command adds K times the path error to the feed-forward, so that "
-         "drift from discrete commands, the servo ramp and quantised velocities decays as $e^{−Kt}$ instead of "
+         "drift from discrete commands, the servo ramp and quantised velocities decays as $e^{−K t}$ instead of "
          "accumulating. The joint velocities then pass the same safety filter as a joint segment's. The recorded "
          "path error $e = x_{ref} − x_{meas}$ is what the tables and the path figure show.",
          _feedback(rr.DEFAULT_GAIN_POSITION, rr.DEFAULT_GAIN_PITCH)),
@@ -582,10 +594,21 @@ class _Tex:
         return ("scripts", base, sub_, sup_)
 
 
+def _unary(items: list, k: int) -> bool:
+    """Whether the sign at ``items[k]`` is a unary one: first in its row, or after an operator or an
+    opening fence (then it takes no space from what comes before it)."""
+    if k == 0:
+        return True
+    prev = items[k - 1]
+    return prev[0] == "op" and prev[1] not in ")]|‖}⟩"
+
+
 def _render(item: tuple) -> str:
     kind = item[0]
     if kind == "row":
-        return row(*(_render(x) for x in item[1]))
+        return row(*(f'<mo form="prefix">{escape("−" if x[1] == "-" else x[1])}</mo>'
+                     if x[0] == "op" and x[1] in "−-+" and _unary(item[1], k) else _render(x)
+                     for k, x in enumerate(item[1])))
     if kind == "id":
         return mi(item[1])
     if kind == "id_normal":
@@ -634,7 +657,7 @@ def tex(src: str) -> str:
     Raises:
         ValueError: unbalanced braces, a script without a base or an unknown command.
     """
-    return "<math>" + row(*(_render(x) for x in _Tex(src).expr())) + "</math>"
+    return "<math>" + _render(("row", _Tex(src).expr())) + "</math>"
 
 
 def literal(text: str) -> str:

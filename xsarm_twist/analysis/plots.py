@@ -136,7 +136,7 @@ def _span_ns(series: TwistSeries, origin_ns: int) -> tuple[int, int]:
 def plot_twist_components(series: TwistSeries, path: str | Path, phases: Sequence[tuple[int, str]] = (),
                           origin_ns: int = 0, measured_label: str | None = None) -> Path:
     """Measured (from TF) and Jacobian twist, one subplot per component (ω x,y,z | v x,y,z)."""
-    fig = _figure()
+    fig = _figure(top=0.86)
     axes = fig.subplots(3, 2, sharex=True)
     t = _times(series, origin_ns)
     label = plain_text(measured_label or f"from TF ({series.estimator or 'measured'})")
@@ -150,9 +150,10 @@ def plot_twist_components(series: TwistSeries, path: str | Path, phases: Sequenc
     _shade_phases(axes.ravel(), phases, origin_ns, a, b, label_axes=(axes[0, 0], axes[0, 1]))
     axes[2, 0].set_xlabel("t [s]")
     axes[2, 1].set_xlabel("t [s]")
-    axes[0, 1].legend(loc="upper right", fontsize=8)
+    handles, labels = axes[0, 1].get_legend_handles_labels()  # above the plots, never over the data
+    fig.legend(handles, labels, loc="upper center", ncol=2, fontsize=9, frameon=False, bbox_to_anchor=(0.5, 0.96))
     fig.suptitle(r"End-effector twist $\mathcal{V}_{\mathrm{world}}$: measured from TF vs Jacobian ($\omega$ left, "
-                 r"$v$ right)")
+                 r"$v$ right)", y=0.995)
     return _save(fig, path)
 
 
