@@ -271,6 +271,7 @@ def test_a_section_that_fails_is_named(demo_run, tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "report.html").exists()  # neither a half-written one nor the earlier one
 
 
+@pytest.mark.timeout(400)  # three analyses with their reports
 def test_a_reused_folder_holds_only_this_runs_figures(demo_run, circle_run, tmp_path, capsys):
     circle, _ = circle_run
     assert run_cli(capsys, "analyze", circle, "--out", tmp_path)[0] == 0

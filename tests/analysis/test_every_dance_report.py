@@ -89,9 +89,9 @@ def test_every_twist_segment_says_what_its_path_is(cell):
             assert (g["circle"] is not None) == (kind == "circle")
             assert (g["still_point"] is not None) == (kind == "still point")
             # the report's sentence on that segment names what it is
-            said = {"circle": f"&#39;{g['name']}&#39; is a circle",
-                    "still point": f"&#39;{g['name']}&#39; holds the gripper point still",
-                    "path": f"&#39;{g['name']}&#39; is a path"}[kind]
+            said = {"circle": f"'{g['name']}' is a circle",
+                    "still point": f"'{g['name']}' holds the gripper point still",
+                    "path": f"'{g['name']}' is a path"}[kind]
             assert said in html
         # the shipped twist dances are what their files say they are
         want = {"circle": ["circle"], "nod": ["still point"], "square": ["path"]}.get(dance, [])

@@ -49,8 +49,10 @@ def test_written_where_asked(report):
 
 def test_has_every_section(report):
     _, html, _, _ = report
-    headings = re.findall(r"<h2[^>]*>(.*?)</h2>", html)
-    assert headings == list(SECTIONS)
+    # in the order they are shown (each section's CSS order; the Plots come last in the page's source)
+    shown = sorted(re.findall(r'<section style="order:(\d+)">\s*<h2[^>]*>(.*?)</h2>', html), key=lambda x: int(x[0]))
+    assert [h for _, h in shown] == list(SECTIONS) and len(re.findall(r"<h2", html)) == len(SECTIONS)
+    assert html.index("<img") > html.rindex("<math")  # every equation and caption before the first image
     for h3 in ("Quaternion (x, y, z, w) to rotation matrix", "Twist from the transform and its derivative",
                "Space Jacobian", "Twist and velocity equations", "Topic names and message types", "Entry points",
                "Operating mode", "Sampling period", "Numeric differencing window"):
@@ -105,7 +107,20 @@ def test_engineering_choices_quote_this_runs_numbers(report):
     for name in ("log_midpoint", "midpoint_inverse", "central", "classroom", "classroom_timer"):
         assert f"<td class=\"name\">{name}</td>" in html
     ratio = summary["improvement_over_classroom"]["angular"]
-    assert f"{ratio:.3g}×" in html
+    # as the console prints it (907×, never 9.07e+02×), and 3 significant figures below 100
+    assert (f"{ratio:.0f}×" if ratio >= 100 else f"{ratio:#.3g}×") in html
+    text = re.sub(r'src="data:[^"]*"', "", html.split('<h2 id="s3">')[0])  # up to the method, images left out
+    assert not re.search(r"\de[+-]\d", text)  # no "4e-05" or "4.37e+03"
+
+
+def test_numbers_keep_their_significant_figures():
+    from xsarm_twist.analysis.report import _g, _ratio
+
+    # "4e-05" beside "3.78e-05" read as numbers of different precision: both are three figures
+    assert [_g(4e-05), _g(3.78e-05), _g(0.0466), _g(1.0), _g(0.000438), _g(0.0)] == \
+        ["4.00×10⁻⁵", "3.78×10⁻⁵", "0.0466", "1.00", "4.38×10⁻⁴", "0"]
+    assert _g(12345.0) == "1.23×10⁴" and _g(None) == "—" and _g(float("nan")) == "—"
+    assert [_ratio(4.372, 1e-3), _ratio(0.269, 0.01), _ratio(1.0, 1.0)] == ["4372×", "26.9×", "1.00×"]
 
 
 def test_interpretation_follows_the_numbers(report):

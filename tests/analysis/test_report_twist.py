@@ -86,7 +86,7 @@ def test_the_report_has_the_twist_figures_table_and_method(circle_run):
     for name in ("twist_path.png", "twist_velocity.png"):
         assert png_size((out / name).read_bytes()) == (1200, 800)
     assert "<h3>Twist segments</h3>" in html
-    for h3 in ("Task rows: the gripper point&#39;s velocity and the pitch rate",
+    for h3 in ("Task rows: the gripper point's velocity and the pitch rate",
                "Damped least squares (singularity robust)",
                "Feed-forward plus feedback on the integrated reference path"):
         assert f"<h3>{h3}</h3>" in html

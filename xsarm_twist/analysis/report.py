@@ -60,7 +60,8 @@ ESTIMATOR_LABELS = ESTIMATOR_DESCRIPTIONS
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0;color:#1d1d1f;
 background:#fafafa;line-height:1.45}
-main{max-width:1240px;margin:0 auto;padding:1.2em 1.5em 3em;background:#fff}
+main{max-width:1240px;margin:0 auto;padding:1.2em 1.5em 3em;background:#fff;display:flex;flex-direction:column}
+main>*{min-width:0}
 h1{font-size:1.6em;margin:.2em 0 .1em}h2{font-size:1.3em;border-bottom:2px solid #d0d7de;padding-bottom:.2em;
 margin-top:1.8em}h3{font-size:1.05em;margin:1.2em 0 .3em}
 .meta{color:#555;font-size:.9em}
@@ -70,7 +71,8 @@ th{background:#f3f5f7}
 table.num td{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 table.num td.name{text-align:left;white-space:normal}
 tr.overall td{font-weight:600;background:#f7faff}
-figure{margin:1em 0}figcaption{color:#444;font-size:.9em;margin-top:.3em}
+.figs{display:grid;grid-template-columns:minmax(0,1fr)}.figs img{margin-top:1em}
+.caption{color:#444;font-size:.9em;margin:.3em 0 0}
 img{max-width:100%;height:auto;border:1px solid #e5e5e5}
 .eq{overflow-x:auto;overflow-y:hidden;padding:.3em 0}
 math{font-family:MATHFONTS;font-size:1.1em}
@@ -99,6 +101,8 @@ def _g(x, digits: int = 3) -> str:
     x = float(x)
     if x == 0.0:
         return "0"
+    if 10.0 ** digits <= abs(x) < 1e4:  # 1270: whole, as "g" would write 1.27e+03
+        return f"{x:.0f}"
     if 1e-3 <= abs(x) < 1e4:
         out = f"{x:#.{digits}g}"
         return out[:-1] if out.endswith(".") else out
@@ -112,7 +116,10 @@ def _times(r: float) -> str:
 
 
 def _pct(x, digits: int = 3) -> str:
-    # a no-break space before "%": the sign never wraps onto a line of its own
+    """A relative error in %, as :func:`_g` writes numbers (26.0 %, not 26 %, beside 24.2 %); a no-break
+    space before "%", so that the sign never wraps onto a line of its own."""
+    if x is not None and math.isfinite(x) and abs(x) >= 1e-5:
+        return f"{_g(100.0 * x, digits)}\u00a0%"
     return format_percent(x, digits, sep="\u00a0")
 
 
@@ -252,6 +259,8 @@ def _kilo(x):
 
 
 # ------------------------------------------------------------------------------ the template
+# The figures' captions come before all their images in the page and the grid places each under its
+# image, for the reason given at _PAGE_ORDER: no inline MathML between two images' data.
 _PARTS = {
     "head": r"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
@@ -298,9 +307,10 @@ to the same messages; the headline ratio below compares {{ est }} with it.</p>
 {% endfor %}""",
     "Plots": r"""
 <h2 id="s2">{{ sections[2] }}</h2>
-{% for f in figures %}<figure><img src="{{ f.src }}" width="{{ f.width }}" height="{{ f.height }}" alt="{{ f.caption|plain }}">
-<figcaption>{{ f.caption|prose }}</figcaption></figure>
-{% endfor %}""",
+<div class="figs">
+{% for f in figures %}<p class="caption" id="fig{{ loop.index }}" style="grid-row:{{ 2 * loop.index }}">{{ f.caption|prose }}</p>
+{% endfor %}{% for f in figures %}<img src="{{ f.src }}" width="{{ f.width }}" height="{{ f.height }}" alt="{{ f.caption|plain }}" aria-describedby="fig{{ loop.index }}" style="grid-row:{{ 2 * loop.index - 1 }}">
+{% endfor %}</div>""",
     "Method": r"""
 <h2 id="s3">{{ sections[3] }}</h2>
 {% for heading, expl, eq in equations %}<h3>{{ heading }}</h3><p>{{ expl }}</p><div class="eq">{{ eq }}</div>
@@ -381,15 +391,22 @@ reported velocities {{ qsrc.measured.relative_error_angular|pct }} / {{ qsrc.mea
 {{ n_messages }} messages on {{ topics|length }} topics, MCAP profile '{{ mcap_profile }}', written by '{{ library }}'{% if truncated %}
 — <b class="warn">truncated</b>{% endif %}.
 {%- if bag %} Its folder is a rosbag2 bag: <code>{{ bag }}</code> beside it names the storage ({{ bag_storage }}) and the topics, and
-this package's <code>analyze</code> and the <code>rosbags</code> library read it (both tested). On ROS 2 Humble, <code>ros2 bag info</code>
-and <code>ros2 bag play</code> open an MCAP bag only with the storage plugin installed (<code>ros-humble-rosbag2-storage-mcap</code>);
-Iron and later ship it; that was not tried on this run's machine.{% endif %}</p>
+this package's <code>analyze</code> and the <code>rosbags</code> library read such a folder (both tested). <code>ros2 bag info</code>
+and <code>ros2 bag play</code> were not run on it here; on ROS 2 Humble, whose default storage is sqlite3, they open an MCAP bag
+only with the storage plugin installed (<code>ros-humble-rosbag2-storage-mcap</code>).{% endif %}</p>
 {% if warnings %}<ul>{% for w in warnings %}<li class="warn">{{ w }}</li>{% endfor %}</ul>{% else %}<p>No warnings.</p>{% endif %}
 {% if metadata %}<table class="num"><tr><th>metadata</th><th>value</th></tr>
 {% for k, v in metadata %}<tr><td class="name">{{ k }}</td><td class="name">{{ v }}</td></tr>{% endfor %}</table>{% endif %}""",
     "tail": "\n</main></body></html>\n",
 }
-"""The report's template in parts, rendered in this order: a part that fails is named in the error."""
+"""The report's template in parts: a part that fails is named in the error."""
+
+_PAGE_ORDER = ("head", "Summary", "What the numbers mean", "Method", "Engineering choices", "Recording", "Plots", "tail")
+"""The parts in the page's source order. The Plots come last, shown in their place by the CSS ``order`` of
+each section (``main`` is a flex column): every equation and caption is then parsed before the first
+image's data. Firefox lays out what it has parsed whenever an input chunk ends, and once the images'
+megabytes have put it past its first paint, a chunk that ended inside an equation showed it half
+parsed ("Invalid markup: Incorrect number of children for <msub/>" on the console)."""
 
 _ENV = Environment(loader=DictLoader(_PARTS), autoescape=True, undefined=StrictUndefined, keep_trailing_newline=True)
 _ENV.filters["g"] = _g
@@ -749,11 +766,12 @@ def write_report(analysis, out_dir: str | Path, *, animation: str | Path | None 
     except Exception as exc:
         raise ReportError("the report's inputs (summary, timing, equations)", exc) from exc
     parts = []
-    for name in _PARTS:
+    for name in _PAGE_ORDER:
         try:
-            parts.append(_template(name).render(**context))
+            html = _template(name).render(**context)
         except Exception as exc:
             raise ReportError(f"section '{name}'" if name in SECTIONS else f"the page's {name}", exc) from exc
+        parts.append(f'<section style="order:{SECTIONS.index(name) + 1}">{html}</section>' if name in SECTIONS else html)
     tmp = path.with_name(f".report-{os.getpid()}.html")
     tmp.write_text("".join(parts), encoding="utf-8")
     os.replace(tmp, path)
@@ -824,7 +842,7 @@ def _context(analysis, out: Path, figures: list[dict], animation, math_fonts: st
         "shapes": [_shape_text(g) for g in summary.get("twist_segments") or []],
         "robot": rec.robot,
         "topics": topics,
-        "empty_topics": sorted(t for t, n in rec.topics.items() if not n),
+        "empty_topics": _empty_topics(rec),
         "entry_points": _entry_points(),
         "mode": _mode_settings(),
         "ramp": timing.get("velocity_ramp"),
@@ -840,8 +858,16 @@ def _context(analysis, out: Path, figures: list[dict], animation, math_fonts: st
         "truncated": rec.truncated, "warnings": [_replace_paths(w, here) for w in rec.warnings],
         "bag": _relative(bag, out) if bag.is_file() else None,
         "bag_storage": rec.path.suffix.lstrip(".") or "mcap",
-        "metadata": sorted((k, _replace_paths(str(v), here)) for k, v in rec.metadata.items()),
+        # the recorder's list of the topics it subscribed to is the topic table and its "never published" line
+        "metadata": sorted((k, _replace_paths(str(v), here)) for k, v in rec.metadata.items() if k != "topics"),
     }
+
+
+def _empty_topics(rec) -> list[str]:
+    """Topics the recorder subscribed to (its metadata's ``topics``) or registered that hold no message."""
+    held = {t for t, n in rec.topics.items() if n}
+    subscribed = set(str(rec.metadata.get("topics", "")).split()) | set(rec.topics)
+    return sorted(subscribed - held)
 
 
 def _replace_paths(text: str, paths: dict[str, str]) -> str:
