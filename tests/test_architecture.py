@@ -5,6 +5,7 @@ The rules (docs/architecture.md):
 - no import cycle among xsarm_twist modules, counting imports inside functions too;
 - ``core``, ``sim`` and ``analysis`` reach (directly or through other xsarm_twist modules) neither
   ``xsarm_twist.ros`` nor ``xsarm_twist.commands``, and require no ROS package;
+- ``core`` reaches neither ``sim`` nor ``analysis`` (``sim`` imports ``core``, never the reverse);
 - only ``xsarm_twist.ros`` requires ROS packages (rclpy, message and interface packages, ...).
 
 An import inside a ``try:`` whose handler catches ImportError is optional (the code runs without
@@ -161,7 +162,8 @@ def test_the_reader_sees_the_package():
     for layer in ("core", "sim", "analysis", "ros", "commands"):
         assert len(layer_modules(layer)) >= 2, layer
     assert f"{PACKAGE}.core.urdf" in GRAPH[f"{PACKAGE}.core.model"]  # a relative import
-    assert f"{PACKAGE}.sim.dynamixel" in GRAPH[f"{PACKAGE}.sim.servo"]  # `from pkg import module`
+    assert f"{PACKAGE}.core.servo.dynamixel" in GRAPH[f"{PACKAGE}.core.servo.bank"]  # `from pkg import module`
+    assert f"{PACKAGE}.core.safe_yaml" in GRAPH[f"{PACKAGE}.sim.configs"]  # sim imports core
     assert "rclpy" in {n.split(".")[0] for m in layer_modules("ros") for n, _ in IMPORTS[m]}
     assert required_ros(f"{PACKAGE}.resources") == []  # its ament look-up is optional
 
@@ -193,6 +195,21 @@ def test_pure_layers_reach_neither_ros_nor_commands(layer):
             if m.startswith((f"{PACKAGE}.ros", f"{PACKAGE}.commands")) or required_ros(m):
                 bad.setdefault(start, " -> ".join(path) + (f" (requires {required_ros(m)})" if required_ros(m) else ""))
     assert bad == {}
+
+
+def test_core_reaches_neither_sim_nor_analysis():
+    bad = {}
+    for start in layer_modules("core"):
+        for m, path in reachable(start).items():
+            if m.startswith((f"{PACKAGE}.sim", f"{PACKAGE}.analysis")):
+                bad.setdefault(start, " -> ".join(path))
+    assert bad == {}
+
+
+def test_the_core_rule_catches_a_planted_import(monkeypatch):
+    monkeypatch.setitem(GRAPH, f"{PACKAGE}.core.safety", GRAPH[f"{PACKAGE}.core.safety"] + [f"{PACKAGE}.sim.configs"])
+    with pytest.raises(AssertionError):
+        test_core_reaches_neither_sim_nor_analysis()
 
 
 def test_outside_ros_only_commands_still_require_ros_packages():

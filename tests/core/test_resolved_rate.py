@@ -3,7 +3,7 @@
 Oracles: central finite differences of FK (the task Jacobian), numpy.linalg.lstsq (the undamped
 solution) and scipy.optimize.least_squares on the damped objective (the damped solution), the
 damping law written out, and closed-loop simulations of a 0.04 m circle, integrated exactly in
-joint space and through the servo model (``xsarm_twist.sim.servo.ServoBank``) at 50 Hz with
+joint space and through the servo model (``xsarm_twist.core.servo.bank.ServoBank``) at 50 Hz with
 zero-order hold. Tolerances come from the step sizes (see each test).
 """
 
@@ -29,9 +29,9 @@ from xsarm_twist.core.resolved_rate import (
     task_jacobian,
     task_pose,
 )
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 from xsarm_twist.core.task_paths import circle_path, line_path
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
 
 Q_CIRCLE = np.array([0.0, -0.6, 0.6, 0.6])
 """Start pose of the circle tests: the gripper point at (0.166, 0, 0.131) m, pitch 0.6 rad."""

@@ -154,7 +154,7 @@ def servo_run(filt: SafetyFilter, ramp_ms: int, commands, dt: float = 0.02, q0: 
     """Play elbow commands through ``filt`` into the simulator's servo model (time profile,
     ``ramp_ms``; an independent oracle of the ramp) and return the elbow's furthest position,
     sampled every 1 ms."""
-    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+    from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 
     bank = ServoBank([JointSpec(n, -10, 10, 3.14, has_stops=False) for n in NAMES],
                      get_profile("hardware", read_latency_s=0, stamp_jitter_s=0, enforce_limits=False,

@@ -224,7 +224,7 @@ def test_an_arm_that_restarts_mid_dance_stops_the_dance(tmp_path):
         assert run_sim_until(runner, lambda: cmd.state == "running", 5.0)
         run_sim_until(runner, lambda: False, 1.0)
         # the "restart": the arm is back at its start pose at once
-        from xsarm_twist.sim.servo import ServoBank
+        from xsarm_twist.core.servo.bank import ServoBank
         arm.bank = ServoBank([arm.bank._joints[n].spec for n in arm.bank.joint_names], arm.bank.profile,
                              [SLEEP_POSITIONS[i] if i < 4 else 0.0 for i in range(len(arm.bank.joint_names))])
         arm.bank.set_operating_mode(ARM, "velocity", "time", 0, 0)

@@ -22,9 +22,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from tests.ros.helpers import fast_runner, ros_context
 from tests.ros.xs_api_client import XsApiClient
 from xsarm_twist.core.kinematics import fk_space
+from xsarm_twist.core.servo import dynamixel as dxl
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import ArmSimNode
-from xsarm_twist.sim import dynamixel as dxl
 
 pytestmark = pytest.mark.timeout(120)
 TICK = dxl.RAD_PER_TICK

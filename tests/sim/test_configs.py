@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from xsarm_twist.sim import dynamixel as dxl
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import ServoBank, get_profile
 from xsarm_twist.sim.configs import (
     GripperConfig,
     ModeSettings,
@@ -17,7 +18,6 @@ from xsarm_twist.sim.configs import (
     load_mode_config,
     load_motor_config,
 )
-from xsarm_twist.sim.servo import ServoBank, get_profile
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 ARM = ("waist", "shoulder", "elbow", "wrist_angle")

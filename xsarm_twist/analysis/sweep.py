@@ -6,7 +6,7 @@ piecewise-constant velocity commands (50 Hz by default, at most 1 kHz), so every
 kink in q(t) that the pose differences straddle, and the reference the monitor compares against
 (J_s q̇ with q̇ from the joint states) is itself sampled. Both floors hide the estimators' own
 orders at the higher rates, and a ROS run per rate costs seconds. Instead the sweep drives the
-servo model (:class:`~xsarm_twist.sim.servo.ServoBank`, ``ideal`` profile, velocity mode) directly
+servo model (:class:`~xsarm_twist.core.servo.bank.ServoBank`, ``ideal`` profile, velocity mode) directly
 with the exact average velocity of an analytic motion over each command step (≤ 1 ms), so the
 integrated joint positions equal q(t) at every command instant to rounding; poses are FK of those
 positions, sampled at each rate; and each estimate is compared with the exact twist
@@ -154,7 +154,7 @@ def fit_slope(dt: Sequence[float], err: Sequence[float]) -> float:
 
 def _servo_positions(model: RobotModel, motion: SmoothMotion, rate_hz: float, duration_s: float) -> np.ndarray:
     """Joint positions at the sample instants k/rate, as the servo model integrates them."""
-    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+    from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 
     period = 1.0 / rate_hz
     m = max(1, math.ceil(period / MAX_COMMAND_STEP_S - 1e-9))

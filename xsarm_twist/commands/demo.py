@@ -52,8 +52,8 @@ def run_pipeline(args, progress=None, dance=None, checked=None) -> dict:
     ``dance`` is the parsed dance and ``checked`` its verdict (:func:`preflight`); None: the
     commander reads ``args.dance`` and checks it.
     """
+    from xsarm_twist.core.servo.bank import get_profile
     from xsarm_twist.ros.launch import run_demo
-    from xsarm_twist.sim.servo import get_profile
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -225,9 +225,9 @@ def preflight(path=None, profile: str = "hardware"):
     from xsarm_twist.core.dance import default_servo, load_dance
     from xsarm_twist.core.dance.handover import check_start
     from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+    from xsarm_twist.core.servo.dynamixel import quantize_position
+    from xsarm_twist.core.servo.profiles import get_profile
     from xsarm_twist.resources import data_path
-    from xsarm_twist.sim.dynamixel import quantize_position
-    from xsarm_twist.sim.profiles import get_profile
 
     model = px100_model()
     dance = load_dance(path or data_path("dances", "handout.yaml"), joint_names=model.joint_names)

@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from xsarm_twist.core.contract import LIMIT_MARGIN_RAD, SINGULARITY_THRESHOLD_RAD
-from xsarm_twist.sim import dynamixel as dxl
+from xsarm_twist.core.servo import dynamixel as dxl
 
 __all__ = [
     "ACCEL",

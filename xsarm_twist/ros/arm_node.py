@@ -1,4 +1,4 @@
-"""An ``xs_sdk``-compatible PX100 arm node backed by the servo model in :mod:`xsarm_twist.sim`.
+"""An ``xs_sdk``-compatible PX100 arm node backed by the servo model in :mod:`xsarm_twist.core.servo`.
 
 Node name ``xs_sdk_sim``; it serves what Interbotix's ``xs_sdk`` serves, under ``/<robot_name>``
 (parameter ``robot_name``, default ``px100``) when started in the root namespace, as Interbotix's
@@ -23,7 +23,7 @@ launch file places ``xs_sdk``, or under its own namespace when given one (``-r _
 ============================================  ===========================================
 
 Registers are the XL430 control table by name, in raw units, stored per motor and acting on the
-motion as on the servo (see :mod:`xsarm_twist.sim.servo`): with a time profile, writing
+motion as on the servo (see :mod:`xsarm_twist.core.servo.bank`): with a time profile, writing
 Profile_Velocity = 3000 makes the next position move last 3 s. The motor config's ``motors:``
 values are written to the EEPROM registers at start-up. ``reboot_motors`` follows xs_sdk: a group
 reboot with ``smart_reboot`` only reboots motors whose Hardware_Error_Status is nonzero (the model
@@ -69,12 +69,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from xsarm_twist.core import contract
+from xsarm_twist.core.servo.bank import POSITION_MODES, JointSpec, ServoBank, get_profile
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
 from xsarm_twist.ros.node_utils import STATE_QOS, Throttle, arm_namespace, declare, quiet_publisher, run_node
 from xsarm_twist.sim.configs import finger_position, load_mode_config, load_motor_config
-from xsarm_twist.sim.servo import POSITION_MODES, JointSpec, ServoBank, get_profile
 
 _GAIN_FIELDS = (
     ("kp_pos", "Position_P_Gain"), ("ki_pos", "Position_I_Gain"), ("kd_pos", "Position_D_Gain"),

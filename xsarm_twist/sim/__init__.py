@@ -1,16 +1,6 @@
-"""Pure-Python model of the PX100's servos and of the Interbotix configuration files (no ROS).
+"""Readers for the Interbotix configuration files and the gripper geometry (no ROS).
 
-- :mod:`.dynamixel`: XL430-W250 register units and conversions (ticks, 0.229 rpm, profiles),
-  and the control table.
-- :mod:`.profiles`: :class:`SimProfile` and the ``hardware``, ``interbotix-sim`` and ``ideal``
-  profiles.
-- :mod:`.motion`: the closed-form motion planner (constant-acceleration pieces, ramps,
-  trapezoids, stop contacts).
-- :mod:`.servo_state`: one servo's registers and goals, and the value types (JointSpec,
-  JointReading, StopEvent).
-- :mod:`.engines`: one integration engine per mode, exact (``hardware``, ``ideal``) and
-  ``xs_sdk_sim.py``-like nominal (``interbotix-sim``).
-- :mod:`.servo`: :class:`ServoBank`, the operating-mode/profile model behind the simulated arm
-  node (it checks input and delegates to its engine); re-exports the public names above.
 - :mod:`.configs`: readers for Interbotix motor and mode configs, and the gripper geometry.
+
+The servo model the simulated arm drives is :mod:`xsarm_twist.core.servo`.
 """

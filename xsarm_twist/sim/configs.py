@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from xsarm_twist.core.safe_yaml import MAX_YAML_BYTES, YamlError, load_yaml
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.servo import MODES
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import MODES
 
 ALL_GROUP = "all"
 """The implicit group of every joint in ``joint_order``."""
@@ -114,7 +114,7 @@ class ModeSettings:
     """Operating mode of one group or joint, with the driver's defaults for missing keys.
 
     Attributes:
-        operating_mode: One of :data:`xsarm_twist.sim.servo.MODES` (lower case).
+        operating_mode: One of :data:`xsarm_twist.core.servo.bank.MODES` (lower case).
         profile_type: 'velocity' or 'time'.
         profile_velocity: Profile_Velocity register (time: move time [ms]; velocity: [0.229 rpm]).
         profile_acceleration: Profile_Acceleration register (time: accel time [ms];

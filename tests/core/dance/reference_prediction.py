@@ -19,7 +19,7 @@ from xsarm_twist.core.safety import ServoRamp
 
 
 def _servo_bank(dance: Dance, q0: np.ndarray, servo: ServoRamp | None, quantize: bool):
-    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+    from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 
     if servo is None:
         profile = get_profile("ideal", enforce_limits=False)

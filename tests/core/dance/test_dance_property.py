@@ -2,7 +2,7 @@
 own safety filter at its ticks, brings a joint within the margin of its limit on the simulator's
 hardware-profile servos.
 
-Oracle: :class:`xsarm_twist.sim.servo.ServoBank` (the simulator's servo model, independent of the
+Oracle: :class:`xsarm_twist.core.servo.bank.ServoBank` (the simulator's servo model, independent of the
 filter's own ramp maths), with its mechanical stops moved in to ``limit ∓ margin``: it locates the
 first contact with a stop exactly (closed form per constant-acceleration piece), so "no
 StopEvent" means the motion never entered the margin, between ticks included. Seeded random
@@ -26,7 +26,7 @@ from xsarm_twist.core.dance import (
 )
 from xsarm_twist.core.model import px100_model
 from xsarm_twist.core.safety import SafetyConfig, SafetyFilter, ServoRamp
-from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 
 MODEL = px100_model()
 NAMES = list(MODEL.joint_names)

@@ -219,7 +219,7 @@ def _vector(value: Any, n: int, name: str, unit: str) -> np.ndarray:
 
 
 def _servo_bank(dance: Dance, q0: np.ndarray, servo: ServoRamp | None, quantize: bool):
-    from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+    from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 
     if servo is None:
         profile = get_profile("ideal", enforce_limits=False)
@@ -242,7 +242,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     This is what the commander will send and what the servos will do with it: the commands are
     evaluated at the commander's ticks (:func:`command_times`), limited to ``vmax`` as the
     safety filter does, held for one period each (zero-order hold), and passed through the
-    simulator's own servo model (:class:`xsarm_twist.sim.servo.ServoBank`, ``hardware`` profile
+    simulator's own servo model (:class:`xsarm_twist.core.servo.bank.ServoBank`, ``hardware`` profile
     without noise, stops or read latency) with the velocity ramp ``servo`` the arm reports:
     each different Goal_Velocity ramps linearly from the present velocity, over
     Profile_Acceleration ms in a time profile. The goal truncation of xs_sdk
@@ -330,7 +330,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     substeps = max(1, math.ceil(period / dt - 1e-9))
     h = period / substeps
     bank, names = _servo_bank(dance, q0, servo, bool(quantize))
-    from xsarm_twist.sim.servo import MotionTrace
+    from xsarm_twist.core.servo.bank import MotionTrace
 
     trace = MotionTrace(bank)  # the bank's motion, evaluated at all its steps at once afterwards
     n_ticks = len(times)

@@ -58,7 +58,7 @@ Behaviour common to the non-nominal profiles (``hardware``, ``ideal``):
   back to position mode can rely on the arm staying where it is until it sends a new position. (The
   ``interbotix-sim`` profile keeps ``xs_sdk_sim.py``'s quirk instead; see above.)
 - Registers (:meth:`ServoBank.read_register`, :meth:`ServoBank.write_register`): the XL430
-  control table by name (:data:`xsarm_twist.sim.dynamixel.CONTROL_TABLE`), in raw units. Profile
+  control table by name (:data:`xsarm_twist.core.servo.dynamixel.CONTROL_TABLE`), in raw units. Profile
   values, goals, torque, mode and profile type (Drive_Mode bit 2) act on the motion; gains and the
   other registers are stored and read back; EEPROM registers need torque off, as on the servo.
   :meth:`ServoBank.reboot` resets RAM registers (so Profile_Velocity/Acceleration become 0) and
@@ -68,10 +68,10 @@ Behaviour common to the non-nominal profiles (``hardware``, ``ideal``):
   Torque on restarts the present mode from rest at the present position; in velocity (pwm) mode
   it resumes the stored Goal_Velocity (Goal_PWM), ramped from rest.
 
-The model is split by concept: :mod:`xsarm_twist.sim.profiles` (:class:`SimProfile`,
-:func:`get_profile`), :mod:`xsarm_twist.sim.motion` (the closed-form motion planner),
-:mod:`xsarm_twist.sim.servo_state` (one servo's registers and goals, and the value types),
-:mod:`xsarm_twist.sim.engines` (one engine per integration mode: exact, and ``xs_sdk_sim.py``-like
+The model is split by concept: :mod:`xsarm_twist.core.servo.profiles` (:class:`SimProfile`,
+:func:`get_profile`), :mod:`xsarm_twist.core.servo.motion` (the closed-form motion planner),
+:mod:`xsarm_twist.core.servo.servo_state` (one servo's registers and goals, and the value types),
+:mod:`xsarm_twist.core.servo.engines` (one engine per integration mode: exact, and ``xs_sdk_sim.py``-like
 nominal) and this module (the bank, which checks input and hands it to its engine). The public
 names of those modules are importable from here too.
 
@@ -94,17 +94,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.engines import (
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.engines import (
     INTERBOTIX_SIM_PWM_DIVISOR,
     INTERBOTIX_SIM_TIMED_MOVE_MIN_MS,
     ExactEngine,
     NominalEngine,
     make_engine,
 )
-from xsarm_twist.sim.motion import STOP_TOLERANCE, evaluate_pieces
-from xsarm_twist.sim.profiles import PROFILES, SimProfile, get_profile
-from xsarm_twist.sim.servo_state import (
+from xsarm_twist.core.servo.motion import STOP_TOLERANCE, evaluate_pieces
+from xsarm_twist.core.servo.profiles import PROFILES, SimProfile, get_profile
+from xsarm_twist.core.servo.servo_state import (
     CURRENT_MODES,
     DERIVED_REGISTERS,
     EFFORT_MODES,
@@ -683,7 +683,7 @@ class MotionTrace:
     :meth:`sync` after each :meth:`ServoBank.command_many` (and after steps that may hit a stop);
     then :meth:`states` returns what :meth:`ServoBank.true_positions` /
     :meth:`ServoBank.true_velocities` returned, or would have returned, at any model times since
-    the trace began, in one vectorised evaluation (:func:`xsarm_twist.sim.motion.evaluate_pieces`,
+    the trace began, in one vectorised evaluation (:func:`xsarm_twist.core.servo.motion.evaluate_pieces`,
     the engine's own formula). The bank stays the only servo model: the trace reads the plans its
     engine made and adds no maths of its own.
 

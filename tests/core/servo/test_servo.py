@@ -14,8 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.servo import (
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import (
     CURRENT_MODES,
     MODES,
     PROFILES,
@@ -675,7 +675,7 @@ def test_nan_never_enters_the_interbotix_sim(specs):
 def test_sim_package_imports_without_ros():
     code = (
         "import sys; sys.modules['rclpy'] = None; sys.modules['rclpy.node'] = None\n"
-        "import xsarm_twist.sim.servo, xsarm_twist.sim.dynamixel, xsarm_twist.sim.configs\n"
+        "import xsarm_twist.core.servo.bank, xsarm_twist.core.servo.dynamixel, xsarm_twist.sim.configs\n"
         "assert not any(m.startswith(('rclpy', 'sensor_msgs')) and sys.modules[m] for m in sys.modules)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=30)

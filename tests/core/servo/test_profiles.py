@@ -1,4 +1,4 @@
-"""The behaviour profiles (xsarm_twist.sim.profiles): the named ones, overrides, bad values."""
+"""The behaviour profiles (xsarm_twist.core.servo.profiles): the named ones, overrides, bad values."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from xsarm_twist.sim.profiles import PROFILES, SimProfile, get_profile
+from xsarm_twist.core.servo.profiles import PROFILES, SimProfile, get_profile
 
 
 def test_named_profiles():

@@ -1,10 +1,10 @@
 """The two integration engines of the servo model: exact (closed form) and nominal (``xs_sdk_sim.py``).
 
-The servo bank (:class:`xsarm_twist.sim.servo.ServoBank`) keeps the registers and checks every
+The servo bank (:class:`xsarm_twist.core.servo.bank.ServoBank`) keeps the registers and checks every
 input; how a goal turns into motion, and how motion advances in time, is its engine's:
 
 :class:`ExactEngine` (profiles ``hardware`` and ``ideal``)
-    Every joint's motion is a plan of constant-acceleration pieces (:mod:`xsarm_twist.sim.motion`)
+    Every joint's motion is a plan of constant-acceleration pieces (:mod:`xsarm_twist.core.servo.motion`)
     integrated in closed form; goals follow the Dynamixel profile (ramps, trapezoids), are
     quantised and clamped as the profile says, mode switches and torque cycles start from rest,
     and stop contacts are located at their exact instant.
@@ -14,11 +14,11 @@ input; how a goal turns into motion, and how motion advances in time, is its eng
     becomes a position target on a switch to a position mode.
 
 :func:`make_engine` chooses one from ``SimProfile.nominal_integration``. Every engine method takes
-the :class:`~xsarm_twist.sim.servo_state.ServoState` of one joint (or all of them) and the model
+the :class:`~xsarm_twist.core.servo.servo_state.ServoState` of one joint (or all of them) and the model
 time [s]; engines hold no per-joint state of their own.
 
 Example:
-    >>> from xsarm_twist.sim.profiles import get_profile
+    >>> from xsarm_twist.core.servo.profiles import get_profile
     >>> type(make_engine(get_profile("interbotix-sim"))).__name__, type(make_engine(get_profile("ideal"))).__name__
     ('NominalEngine', 'ExactEngine')
 """
@@ -30,8 +30,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.motion import (
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.motion import (
     STOP_TOLERANCE,
     Piece,
     evaluate,
@@ -41,8 +41,8 @@ from xsarm_twist.sim.motion import (
     plan_time_profile,
     plan_velocity_change,
 )
-from xsarm_twist.sim.profiles import SimProfile
-from xsarm_twist.sim.servo_state import EFFORT_MODES, POSITION_MODES, ServoState, StopEvent
+from xsarm_twist.core.servo.profiles import SimProfile
+from xsarm_twist.core.servo.servo_state import EFFORT_MODES, POSITION_MODES, ServoState, StopEvent
 
 __all__ = [
     "INTERBOTIX_SIM_PWM_DIVISOR",

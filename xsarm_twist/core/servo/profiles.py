@@ -2,9 +2,9 @@
 
 A :class:`SimProfile` is a frozen record of switches (publish rate, ramp, quantisation, limits,
 integration mode, latency and jitter); :data:`PROFILES` holds the three named ones (``hardware``,
-``interbotix-sim``, ``ideal``; :mod:`xsarm_twist.sim.servo` describes what each means) and
+``interbotix-sim``, ``ideal``; :mod:`xsarm_twist.core.servo.bank` describes what each means) and
 :func:`get_profile` returns one with some fields replaced. ``nominal_integration`` chooses the
-integration engine (:func:`xsarm_twist.sim.engines.make_engine`).
+integration engine (:func:`xsarm_twist.core.servo.engines.make_engine`).
 
 Example:
     >>> get_profile("interbotix-sim").rate_hz, get_profile("ideal", rate_hz=50.0).rate_hz
@@ -24,7 +24,7 @@ __all__ = ["SimProfile", "PROFILES", "get_profile"]
 
 @dataclass(frozen=True)
 class SimProfile:
-    """How the model behaves; :mod:`xsarm_twist.sim.servo` describes the three named profiles.
+    """How the model behaves; :mod:`xsarm_twist.core.servo.bank` describes the three named profiles.
 
     Attributes:
         name: ``hardware``, ``interbotix-sim``, ``ideal`` or a name of your own.
@@ -36,7 +36,7 @@ class SimProfile:
             integer Goal_PWM.
         enforce_limits: Mechanical stops at the URDF limits (clamp, zero velocity, StopEvent).
         clamp_velocity: Goal_Velocity limited to Velocity_Limit 131 counts, Goal_PWM to 885.
-        nominal_integration: Emulate ``xs_sdk_sim.py``: every :meth:`~xsarm_twist.sim.servo.ServoBank.step` is one tick
+        nominal_integration: Emulate ``xs_sdk_sim.py``: every :meth:`~xsarm_twist.core.servo.bank.ServoBank.step` is one tick
             of exactly ``1/rate_hz`` of motion whatever its ``dt``, plus that node's quirks
             (waypoint moves, torque without effect, stored velocity → position target).
         read_latency_s: Bus read latency [s] added to the stamp.

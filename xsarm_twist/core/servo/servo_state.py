@@ -2,8 +2,8 @@
 
 :class:`ServoState` is what one Dynamixel holds: its mode and Dynamixel profile, torque, the three
 goals (velocity, position, PWM) and the registers the model stores but does not derive from its
-motion (gains, IDs, limits, ...; :data:`xsarm_twist.sim.dynamixel.CONTROL_TABLE`). Its motion
-fields belong to the integration engine in use (:mod:`xsarm_twist.sim.engines`). The module also
+motion (gains, IDs, limits, ...; :data:`xsarm_twist.core.servo.dynamixel.CONTROL_TABLE`). Its motion
+fields belong to the integration engine in use (:mod:`xsarm_twist.core.servo.engines`). The module also
 holds the value types the servo bank takes and returns: :class:`JointSpec` (one joint),
 :class:`JointReading` (one joint-state sample) and :class:`StopEvent` (a stop contact), and
 :func:`read_derived_register` (a register whose value is the servo's state).
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.motion import Piece, hold
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.motion import Piece, hold
 
 __all__ = [
     "MODES",
@@ -134,7 +134,7 @@ class StopEvent:
 class ServoState:
     """Mutable state of one model servo: registers, goals, and the engine's motion fields.
 
-    The exact engine keeps ``plan`` (a list of :class:`~xsarm_twist.sim.motion.Piece`) and
+    The exact engine keeps ``plan`` (a list of :class:`~xsarm_twist.core.servo.motion.Piece`) and
     ``contact``; the nominal engine keeps ``q``, ``v``, ``waypoints`` and ``contact``.
     """
 

@@ -1,4 +1,4 @@
-"""One servo's state (xsarm_twist.sim.servo_state): joint specs, defaults, derived registers.
+"""One servo's state (xsarm_twist.core.servo.servo_state): joint specs, defaults, derived registers.
 
 Oracles: the register units written out here (2048 ticks = 0 rad, 0.229 rpm counts) and the
 control table's documented defaults.
@@ -10,8 +10,8 @@ import math
 
 import pytest
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.servo_state import (
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.servo_state import (
     DERIVED_REGISTERS,
     RAM_RESET,
     JointSpec,

@@ -2,7 +2,7 @@
 
 The PX100's five servos are XL430-W250s. The Interbotix driver (through dynamixel-workbench) maps
 raw register values to SI units with the constants below; the servo model in
-:mod:`xsarm_twist.sim.servo` uses the same mapping so that a simulated joint state carries the
+:mod:`xsarm_twist.core.servo.bank` uses the same mapping so that a simulated joint state carries the
 same quantisation as one read from the bus.
 
 Notation (raw = the integer in the control-table register):

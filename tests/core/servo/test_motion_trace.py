@@ -14,8 +14,9 @@ import math
 import numpy as np
 import pytest
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.motion import (
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import JointSpec, MotionTrace, ServoBank, get_profile
+from xsarm_twist.core.servo.motion import (
     evaluate,
     evaluate_many,
     evaluate_pieces,
@@ -23,7 +24,6 @@ from xsarm_twist.sim.motion import (
     plan_time_profile,
     plan_velocity_change,
 )
-from xsarm_twist.sim.servo import JointSpec, MotionTrace, ServoBank, get_profile
 
 NAMES = ["waist", "shoulder", "elbow"]
 

@@ -1,4 +1,4 @@
-"""The integration engines (xsarm_twist.sim.engines) on their own, and how the bank uses them.
+"""The integration engines (xsarm_twist.core.servo.engines) on their own, and how the bank uses them.
 
 Oracles: q0 + v·t (exact), q0 + v/rate per tick whatever dt (xs_sdk_sim.py's nominal period).
 """
@@ -10,10 +10,11 @@ import inspect
 
 import pytest
 
-from xsarm_twist.sim import engines, motion, profiles, servo, servo_state
-from xsarm_twist.sim.engines import ExactEngine, NominalEngine, make_engine
-from xsarm_twist.sim.profiles import PROFILES, get_profile
-from xsarm_twist.sim.servo_state import JointSpec, ServoState
+from xsarm_twist.core.servo import bank as servo
+from xsarm_twist.core.servo import engines, motion, profiles, servo_state
+from xsarm_twist.core.servo.engines import ExactEngine, NominalEngine, make_engine
+from xsarm_twist.core.servo.profiles import PROFILES, get_profile
+from xsarm_twist.core.servo.servo_state import JointSpec, ServoState
 
 EXACT = 1e-12
 
@@ -88,7 +89,7 @@ def test_nominal_engine_torque_and_reboot_only_record_the_flag():
 
 
 def test_servo_re_exports_the_split_modules():
-    """``xsarm_twist.sim.servo`` keeps every public name, the same objects as the new modules'."""
+    """``xsarm_twist.core.servo.bank`` keeps every public name, the same objects as the new modules'."""
     for name in servo.__all__:
         obj = getattr(servo, name)
         homes = [m for m in (engines, motion, profiles, servo_state) if getattr(m, name, None) is obj]

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.servo import JointSpec, ServoBank, get_profile
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
 
 SPECS = [JointSpec("waist", -3.14, 3.14, 3.14), JointSpec("elbow", -2.1, 1.6, 3.14)]
 EXACT = 1e-12

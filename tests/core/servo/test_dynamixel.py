@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from xsarm_twist.sim import dynamixel as dxl
+from xsarm_twist.core.servo import dynamixel as dxl
 
 
 # ------------------------------------------------------------------ constants
@@ -135,9 +135,10 @@ def test_profile_errors_list_valid_values():
         dxl.time_profile_durations(-5, 0)
 
 
-def test_docstring_examples_of_the_sim_package():
-    from xsarm_twist.sim import configs, engines, motion, profiles, servo, servo_state
+def test_docstring_examples_of_the_servo_model_and_the_config_readers():
+    from xsarm_twist.core.servo import bank, engines, motion, profiles, servo_state
+    from xsarm_twist.sim import configs
 
-    for module in (dxl, profiles, motion, servo_state, engines, servo, configs):
+    for module in (dxl, profiles, motion, servo_state, engines, bank, configs):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0, module.__name__

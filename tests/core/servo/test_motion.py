@@ -1,4 +1,4 @@
-"""The motion planner (xsarm_twist.sim.motion) against closed forms written out here.
+"""The motion planner (xsarm_twist.core.servo.motion) against closed forms written out here.
 
 Oracles: areas under velocity ramps and trapezoids, and the kinematics of constant acceleration
 (v² = 2·a·d); tolerances are float64 rounding of O(1) closed forms (1e-12).
@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from xsarm_twist.sim.motion import (
+from xsarm_twist.core.servo.motion import (
     STOP_TOLERANCE,
     Piece,
     evaluate,
