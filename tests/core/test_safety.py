@@ -180,6 +180,60 @@ def test_ramp_keeps_a_linearly_ramping_servo_out_of_the_margin():
     assert servo_run(make(ramp_time=0.3), 50, full) <= limit + 1e-9
 
 
+def servo_stall(filt: SafetyFilter, ramp_ms: int, commands, hold_s: float, dt: float = 0.02) -> float:
+    """As :func:`servo_run`, but after the commands the last one is held for ``hold_s`` (a stalled
+    commander) before a watchdog's zero; the elbow's furthest position until it is at rest."""
+    from xsarm_twist.core.servo.bank import JointSpec, ServoBank, get_profile
+
+    bank = ServoBank([JointSpec(n, -10, 10, 3.14, has_stops=False) for n in NAMES],
+                     get_profile("hardware", read_latency_s=0, stamp_jitter_s=0, enforce_limits=False,
+                                 quantize=False), np.where(np.arange(4) == ELBOW, 0.0, MID))
+    bank.set_operating_mode(list(NAMES), "velocity", "time", 0, ramp_ms)
+    furthest = -math.inf
+    for k, u in enumerate(commands):
+        out = run(filt, elbow_cmd(u), q=bank.true_positions(), dt=dt).qdot
+        bank.command_many(list(NAMES), out)
+        steps = 20 if k < len(commands) - 1 else int(round(hold_s / dt * 20))
+        for _ in range(steps):
+            bank.step(dt / 20)
+            furthest = max(furthest, bank.true_positions()[ELBOW])
+    bank.command_many(list(NAMES), [0.0] * 4)  # the watchdog's zero
+    for _ in range(2000):
+        bank.step(1e-3)
+        furthest = max(furthest, bank.true_positions()[ELBOW])
+    return furthest
+
+
+@pytest.mark.parametrize("n_commands", [40, 60, 70, 75, 80])
+def test_a_command_held_for_the_watchdog_timeout_still_stops_outside_the_margin(n_commands):
+    """command_persist_s: whichever command is the last before a 0.5 s stall, the joint comes to
+    rest outside the margin after the watchdog's zero (and without the rule it does not)."""
+    limit = UPPER[ELBOW] - 0.05
+    commands = [1.0] * n_commands
+    kept = servo_stall(make(servo=ServoRamp("time", 300), command_persist_s=0.5), 300, commands, 0.5)
+    assert kept <= limit + 1e-9
+
+
+def test_without_command_persist_a_stall_near_the_limit_coasts_past_the_margin():
+    """The oracle above is not vacuous: one period of hold is not enough near the limit."""
+    limit = UPPER[ELBOW] - 0.05
+    furthest = [servo_stall(make(servo=ServoRamp("time", 300)), 300, [1.0] * n, 0.5) for n in range(40, 81, 5)]
+    assert max(furthest) > limit + 0.05
+
+
+def test_command_persist_without_a_ramp_model_caps_at_room_over_the_hold():
+    f = make(command_persist_s=0.5)
+    room = UPPER[ELBOW] - 0.05 - 1.0
+    out = run(f, elbow_cmd(3.0), q=np.where(np.arange(4) == ELBOW, 1.0, MID), dt=0.02).qdot
+    assert out[ELBOW] == pytest.approx(min(3.0, VMAX[ELBOW], room / 0.5))
+
+
+def test_command_persist_must_be_a_finite_non_negative_time():
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="command_persist_s"):
+            make(command_persist_s=bad)
+
+
 @pytest.mark.parametrize("ramp_ms", [300, 1000])
 def test_inward_then_outward_at_full_speed_does_not_reach_the_stop(ramp_ms):
     """The issue's attack: 0.3 s inward, then outward at pi rad/s. A first-order-lag model

@@ -72,3 +72,37 @@ def test_a_slow_regular_stream_is_never_held():
     # the second sample (no interval known yet) is held once and the third restarts from it
     assert statuses[:3] == [NEXT, HOLD, RESTART]
     assert set(statuses[3:]) == {NEXT}
+
+
+# ----------------------------------------------------------------------------- the clock-step rule
+from xsarm_twist.core.stamps import (  # noqa: E402
+    AHEAD,
+    AHEAD_TOLERANCE_S,
+    BACK_TOLERANCE_S,
+    DUPLICATE,
+    FRESH,
+    STEP_BACK,
+    classify_clock_step,
+    sample_time_ns,
+)
+
+S = 10**9
+
+
+@pytest.mark.parametrize("stamp, received, newest, expected", [
+    (5 * S, 5 * S, None, FRESH),
+    (5 * S + int(AHEAD_TOLERANCE_S * S), 5 * S, None, FRESH),  # at the tolerance: accepted
+    (5 * S + int(AHEAD_TOLERANCE_S * S) + 1, 5 * S, None, AHEAD),
+    (5 * S, 5 * S, 5 * S, DUPLICATE),
+    (5 * S - int(BACK_TOLERANCE_S * S), 5 * S, 5 * S, DUPLICATE),  # a late sample
+    (5 * S - int(BACK_TOLERANCE_S * S) - 1, 5 * S, 5 * S, STEP_BACK),
+    (5 * S + 1, 5 * S + 1, 5 * S, FRESH),
+    (9 * S, 5 * S, 4 * S, AHEAD),  # ahead wins over fresh
+])
+def test_classify_clock_step(stamp, received, newest, expected):
+    assert classify_clock_step(stamp, received, newest) == expected
+
+
+def test_sample_time_is_the_earlier_of_stamp_and_arrival():
+    assert sample_time_ns(3 * S, 4 * S) == 3 * S  # latency: the stamp
+    assert sample_time_ns(7 * S, 4 * S) == 4 * S  # a stamp from the future: the arrival

@@ -13,6 +13,8 @@ Example:
 
 from __future__ import annotations
 
+import re
+
 # ---------------------------------------------------------------------------------- robot and frames
 #: The robot name Interbotix's launch files use for the PX100; it prefixes namespaces and frames.
 DEFAULT_ROBOT = "px100"
@@ -23,6 +25,25 @@ BASE_LINK = "base_link"
 EE_LINK = "ee_gripper_link"
 #: The joint group of the four arm joints, as in the motor config's ``groups:``.
 ARM_GROUP = "arm"
+
+
+#: A robot name is one ROS name token: it prefixes topics (``/<robot>/joint_states``) and frames.
+_ROBOT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_robot_name(robot_name: str) -> str:
+    """Return ``robot_name`` if it is one ROS name token (letters, digits, ``_``; not starting with a
+    digit, no ``__``), else raise ValueError naming it.
+
+    >>> check_robot_name("arm1")
+    'arm1'
+    """
+    if not isinstance(robot_name, str) or not _ROBOT_NAME.match(robot_name) or "__" in robot_name:
+        raise ValueError(
+            f"robot_name must be one ROS name token (letters, digits and '_', not starting with a digit), "
+            f"got {robot_name!r}"
+        )
+    return robot_name
 
 
 def base_frame(robot: str = DEFAULT_ROBOT) -> str:
@@ -181,5 +202,9 @@ NEAR_SINGULAR_RAD = 0.05
 STALE_TIMEOUT_S = 0.2
 #: The commander repeats an unchanged command this often [s]; a supervisor's timeout must exceed it.
 KEEPALIVE_S = 0.2
+#: The embedded arm's ``command_timeout_s`` every launch asks for, and how long the commander's
+#: safety filter assumes its last command may persist [s]: a joint in velocity mode whose goal no
+#: command renewed for this long is zeroed. It exceeds the keep-alive period.
+ARM_COMMAND_TIMEOUT_S = 0.5
 #: The supervisor zeroes a group whose nonzero command has not been repeated for this long [s].
 SUPERVISOR_TIMEOUT_S = 0.5

@@ -35,6 +35,12 @@ command therefore passes :meth:`SafetyFilter.filter`, which applies these rules 
      ``dt`` the cap is ``(d − m)/τ``. ``ramp_time`` τ is the shorthand for a time profile of
      τ·1000 ms without truncation. Without a ramp, on hardware with a 0.3 s ramp a joint stopped
      at the margin at π rad/s would coast on by about 0.47 rad.
+   - with ``command_persist_s`` (how long the last command may persist when nothing more
+     arrives: the timeout of the watchdog that zeroes it, the arm's ``command_timeout_s`` or a
+     supervisor's) the hold above lasts ``max(dt, command_persist_s)`` instead of ``dt``: a
+     commander that stalls right after a command (SIGSTOP, swap, a long pause) still leaves every
+     joint outside the margin once the watchdog's zero has ramped the servo down; without a
+     ramp model the one-period cap becomes ``(d − m)/max(dt, command_persist_s)``.
 5. ``singular``: with a ``singularity_measure`` below ``singularity_slowdown`` the whole command
    is scaled by ``(measure − stop)/(slowdown − stop)``, clipped to [0, 1]: linearly down to zero at
    ``singularity_stop``. The measure is whatever distance-like quantity the caller uses, 0 at the
@@ -242,6 +248,8 @@ class SafetyConfig:
         servo: The servos' velocity ramp (:class:`ServoRamp`), or None: caps outward speed near
             a limit so that the coast after a stop stays outside the margin (rule 4).
         joint_names: Names used in the reasons; default ``joint0``, ``joint1``, ...
+        command_persist_s: How long the last command may persist if nothing more arrives [s]
+            (a watchdog's timeout), or None: one command period (rule 4).
     """
 
     lower: np.ndarray
@@ -255,6 +263,7 @@ class SafetyConfig:
     ramp_time: float | None = None
     joint_names: tuple[str, ...] = field(default=())
     servo: ServoRamp | None = None
+    command_persist_s: float | None = None
 
     def __post_init__(self) -> None:
         lower = _array(self.lower, "lower")
@@ -309,6 +318,9 @@ class SafetyConfig:
         elif servo is not None:
             ramp = servo.longest_ramp_s if servo.profile_type == "velocity" else \
                 servo.profile_acceleration / 1000.0
+        persist = None if self.command_persist_s is None else float(self.command_persist_s)
+        if persist is not None and not (math.isfinite(persist) and persist >= 0):
+            raise ValueError(f"command_persist_s must be >= 0 [s] or None, got {self.command_persist_s}")
         names = tuple(self.joint_names) or tuple(f"joint{j}" for j in range(n))
         if len(names) != n:
             raise ValueError(f"joint_names must have {n} entries, got {len(names)}")
@@ -316,7 +328,7 @@ class SafetyConfig:
                             ("position_margin", margin), ("stale_timeout", timeout),
                             ("singularity_slowdown", slow), ("singularity_stop", stop),
                             ("max_accel", accel), ("ramp_time", ramp), ("joint_names", names),
-                            ("servo", servo)):
+                            ("servo", servo), ("command_persist_s", persist)):
             object.__setattr__(self, attr, value)
 
     @property
@@ -427,6 +439,8 @@ class SafetyFilter:
             if not (math.isfinite(dt) and dt > 0):
                 raise ValueError(f"dt must be > 0 [s], got {dt}")
         names = cfg.joint_names
+        # how long this output may be held if nothing more arrives (rule 4)
+        hold = dt if dt is None or cfg.command_persist_s is None else max(dt, cfg.command_persist_s)
 
         # 1. Non-finite input.
         bad = [f"qdot_cmd[{names[j]}]={cmd[j]}" for j in np.flatnonzero(~np.isfinite(cmd))]
@@ -484,8 +498,8 @@ class SafetyFilter:
             room = d - m  # > 0: distance left before the margin
             if m > 0 and d < 2 * m:
                 cap = speed * room / m
-            if dt is not None:
-                cap = min(cap, room / dt)
+            if hold is not None:
+                cap = min(cap, room / hold)
             if cfg.max_accel is not None:
                 cap = min(cap, math.sqrt(2.0 * float(cfg.max_accel[j]) * room))
             if cfg.servo is not None and cfg.servo.ramps and dt is None:
@@ -498,9 +512,9 @@ class SafetyFilter:
 
         # 4b. The servo's coast: with a ramp model, hold-for-dt-then-stop must end outside the
         # margin on both sides (a reversal restarts the ramp and can lengthen a stop).
-        if cfg.servo is not None and cfg.servo.ramps and dt is not None:
+        if cfg.servo is not None and cfg.servo.ramps and hold is not None:
             for j in range(n):
-                scale = self._coast_scale(j, float(out[j]), float(q[j]), dt)
+                scale = self._coast_scale(j, float(out[j]), float(q[j]), hold)
                 if scale < 1.0:
                     reasons.append(f"{names[j]}: coasting servo ({self.servo_velocity[j]:+.3f} rad/s) would "
                                    f"reach the margin: {out[j]:+.3f} -> {out[j] * scale:+.3f} rad/s")
