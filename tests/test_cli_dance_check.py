@@ -48,3 +48,32 @@ def test_bad_margins_are_one_line_errors_with_exit_2(margin):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "argument --margin" in r.stderr and r.stderr.count("\n") == 1
+
+
+#: Runs the CLI in a Python where rclpy and every ROS message package cannot be imported.
+WITHOUT_ROS = (
+    "import sys\n"
+    "class Block:\n"
+    "    def find_spec(self, name, path=None, target=None):\n"
+    "        top = name.split('.')[0]\n"
+    "        if top == 'rclpy' or top.endswith('_msgs') or top.startswith('rosidl'):\n"
+    "            raise ImportError(f'{name} blocked: no ROS here')\n"
+    "sys.meta_path.insert(0, Block())\n"
+    "from xsarm_twist.cli import main\n"
+    "sys.exit(main(sys.argv[1:]))\n"
+)
+
+
+@pytest.mark.parametrize("argv", [["dance", "--check"], ["dance", "--check", "--robot", "arm1"]])
+def test_check_needs_no_ros(argv):
+    """``dance --check`` is documented as needing no ROS: with rclpy blocked it still answers."""
+    r = subprocess.run([sys.executable, "-c", WITHOUT_ROS, *argv], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "safe from the sleep pose" in r.stdout
+
+
+def test_the_block_really_blocks_ros():
+    r = subprocess.run([sys.executable, "-c", WITHOUT_ROS.replace("from xsarm_twist.cli import main\n",
+                                                                  "import rclpy\n")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "blocked: no ROS here" in r.stderr

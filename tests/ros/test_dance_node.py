@@ -42,6 +42,16 @@ def _observe(node, seen, states):
                              lambda m: states.append((time.monotonic(), np.array(m.position[:4]))), 10)
 
 
+def _started(dancer, seen, timeout_s=20):
+    """True once the dance's commands arrive; else the dancer is stopped and its output returned."""
+    if _wait(lambda: any(c[1][0] != 0 for c in seen) or dancer.poll() is not None, timeout_s) and \
+            any(c[1][0] != 0 for c in seen):
+        return True
+    os.killpg(dancer.pid, signal.SIGINT)
+    dancer.wait(timeout=20)
+    return dancer.stdout.read()
+
+
 def _held_after(states, t0, span=3.0):
     after = [q for t, q in states if t0 <= t <= t0 + span]
     assert len(after) > 10, "no joint states after the commander exited"
@@ -77,7 +87,7 @@ def test_switch_modes_leaves_a_position_mode_arm_where_it_stopped(interrupt, tmp
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT],
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGTSTP],
                          ids=lambda s: signal.Signals(s).name)
 def test_every_stop_signal_is_followed_by_zero_within_100_ms_and_the_arm_at_rest(sig, tmp_path):
     """Real processes in real time: the simulator and the commander, stopped mid-dance (pitfall 11)."""
@@ -91,7 +101,8 @@ def test_every_stop_signal_is_followed_by_zero_within_100_ms_and_the_arm_at_rest
                                  lambda m: velocities.append(np.array(m.velocity[:4])), 10)
         assert _wait(lambda: states, 20), "simulator did not come up"
         with process(cli("dance", dance), env) as dancer:
-            assert _wait(lambda: any(c[1][0] != 0 for c in seen), 20), "the dance did not start"
+            started = _started(dancer, seen)
+            assert started is True, f"the dance did not start:\n{started}"
             time.sleep(0.5)
             t_sig = time.monotonic()
             os.killpg(dancer.pid, sig)
@@ -131,6 +142,7 @@ def test_a_separate_commander_on_a_fast_clock_is_stopped_not_distorted(tmp_path)
 
 # ----------------------------------------------------------------------------- lock-stepped (sim time)
 from tests.ros.helpers import Probe, fast_runner, run_sim_until  # noqa: E402
+from xsarm_twist.core.dance.session import Fault  # noqa: E402
 from xsarm_twist.core.model import SLEEP_POSITIONS  # noqa: E402
 from xsarm_twist.ros.arm_node import ArmSimNode  # noqa: E402
 from xsarm_twist.ros.dance_node import DanceCommanderNode  # noqa: E402
@@ -139,17 +151,24 @@ ARM = ["waist", "shoulder", "elbow", "wrist_angle"]
 
 
 class Feeder:
-    """Publishes joint states from a test-controlled pose and stamp offset, every 10 ms."""
+    """An exact arm without a ramp that publishes its joint states every 10 ms, with a
+    test-controlled stamp offset, or nothing while ``on`` is False."""
 
     def __init__(self, probe, q=SLEEP_POSITIONS):
         self.q = np.array(q, dtype=float)
+        self.qdot = np.zeros(len(self.q))
         self.on = True
         self.stamp_offset_ns = 0
         self.probe = probe
         self.pub = probe.create_publisher(JointState, "/px100/joint_states", 10)
+        probe.create_subscription(JointGroupCommand, "/px100/commands/joint_group", self.command, 10)
         probe.create_timer(0.01, self.feed)
 
+    def command(self, msg):
+        self.qdot = np.array(msg.cmd, dtype=float)
+
     def feed(self):
+        self.q = self.q + self.qdot * 0.01
         if self.on:
             m = JointState(name=ARM, position=self.q.tolist())
             m.header.stamp.sec, m.header.stamp.nanosec = divmod(
@@ -184,15 +203,16 @@ def test_at_1_hz_the_zeros_follow_the_stale_timeout_plus_one_check_period(tmp_pa
         run_sim_until(runner, lambda: any(not any(c) for t, c in stamps if t > t_stop), 1.0)
         t_zero = next(t for t, c in stamps if t > t_stop and not any(c))
         assert (t_zero - t_stop) * 1e-9 <= 0.2 + 0.02 + 0.011  # timeout + one check period (+ one feed period)
+        n_after = len([c for t, c in stamps if t > t_zero and any(c)])
+        feeder.on = True  # the joint states come back: the dance is not resumed on them
         run_sim_until(runner, lambda: cmd.finished, 10.0)
-        assert cmd.outcome == "incomplete" and cmd.exit_code == 1
-        assert any("zeroed for stale joint states" in p for p in cmd.problems)
-        # one warning per cause: the stale warning was throttled, not logged per check
-        assert cmd._throttle.counts["stale"] >= 1
+        assert cmd.outcome == "aborted" and cmd.exit_code == 1 and cmd.faults == [Fault.GAP]
+        assert any("not resumed" in p for p in cmd.problems)
+        assert len([c for t, c in stamps if t > t_zero and any(c)]) == n_after == 0
 
 
 @pytest.mark.timeout(60)
-def test_a_joint_state_from_the_future_is_rejected_and_reported_not_obeyed(tmp_path):
+def test_a_joint_state_from_the_future_stops_the_dance_and_is_reported(tmp_path):
     path = _write(tmp_path, SHORT)
     with ros_context() as ctx, fast_runner(ctx) as runner:
         probe = runner.add(Probe(**runner.node_kwargs()))
@@ -200,17 +220,13 @@ def test_a_joint_state_from_the_future_is_rejected_and_reported_not_obeyed(tmp_p
         feeder = Feeder(probe)
         cmd = runner.add(DanceCommanderNode(**runner.node_kwargs(dance_file=path)))
         assert run_sim_until(runner, lambda: cmd.state == "running", 5.0)
+        n = len(_commands(probe))
         feeder.stamp_offset_ns = 3600 * 10**9
-        run_sim_until(runner, lambda: False, 0.05)
-        feeder.stamp_offset_ns = 0
-        feeder.q = np.array(SLEEP_POSITIONS)  # the fake arm does not move: behind the prediction
         run_sim_until(runner, lambda: cmd.finished, 10.0)
-        assert cmd.rejected_states >= 1
-        # the good states after it were used: not a single command zeroed for staleness
-        assert cmd._stale_zeroed == 0
-        assert cmd.outcome == "incomplete" and cmd.exit_code == 1
-        assert any("stamped in the future" in p for p in cmd.problems)
-        assert any("predicted end pose" in p for p in cmd.problems)
+        assert cmd.outcome == "aborted" and cmd.exit_code == 1 and cmd.faults == [Fault.AHEAD]
+        assert any("ahead of this node's clock" in p for p in cmd.problems)
+        after = [list(m.cmd) for m in _commands(probe)[n:]]
+        assert after and not any(any(c) for c in after[after.index([0.0] * 4):])
 
 
 @pytest.mark.timeout(60)
@@ -255,8 +271,7 @@ def _in_process_way_out(tmp_path, sabotage):
     import rclpy
 
     from xsarm_twist.ros.dance_node import DanceCommanderNode as Commander
-    from xsarm_twist.ros.dance_node import _on_exit
-    from xsarm_twist.ros.node_utils import run_node
+    from xsarm_twist.ros.dance_node import run_commander
 
     dance = _write(tmp_path, LONG)
     env = local_dds_env()
@@ -272,20 +287,20 @@ def _in_process_way_out(tmp_path, sabotage):
 
             n = Commander(parameter_overrides=[Parameter("dance_file", value=dance)])
             holder["node"] = n
-            original = n._run
+            original = n.session.tick
 
-            def run(now):
+            def tick(now):
                 if any(c[0] != 0 for _, c in seen):  # the observer (and the arm) see the dance
                     holder.setdefault("t", time.monotonic())
                 if "t" in holder and time.monotonic() - holder["t"] > 0.5 and "broken" not in holder:
                     holder["broken"] = time.monotonic()
                     sabotage(n)
-                original(now)
+                return original(now)
 
-            n._run = run
+            n.session.tick = tick
             return n
 
-        code = run_node(make, args=[], on_exit=_on_exit)
+        code = run_commander(make, args=[])
         assert not rclpy.ok()  # run_node shut its context down
         time.sleep(1.0)
         moved = _held_after(states, time.monotonic() - 0.5, 0.5)

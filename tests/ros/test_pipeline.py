@@ -295,11 +295,16 @@ def test_stale_joint_states_trigger_zero_commands(tmp_path):
         probe = runner.add(Probe(**runner.node_kwargs()))
         probe.watch(JointGroupCommand, "/px100/commands/joint_group")
         js = probe.create_publisher(JointState, "/px100/joint_states", 10)
-        feeding = {"on": True}
+        feeding = {"on": True, "q": np.array(SLEEP_POSITIONS, dtype=float), "qdot": np.zeros(4)}
+        # an exact arm without a ramp: it follows the commands (joint states that did not would be
+        # frozen, a fault of their own)
+        probe.create_subscription(JointGroupCommand, "/px100/commands/joint_group",
+                                  lambda m: feeding.__setitem__("qdot", np.array(m.cmd, dtype=float)), 10)
 
         def feed():
+            feeding["q"] = feeding["q"] + feeding["qdot"] * 0.01
             if feeding["on"]:
-                m = JointState(name=ARM, position=list(SLEEP_POSITIONS))
+                m = JointState(name=ARM, position=list(feeding["q"]))
                 m.header.stamp = probe.get_clock().now().to_msg()
                 js.publish(m)
 

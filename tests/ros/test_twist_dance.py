@@ -144,7 +144,10 @@ def test_circle_prediction_is_what_the_simulated_arm_did(run):
     arm's start, what the commander checked) against the recorded joint states of the hardware run:
     every joint within 0.01 rad at every state (measured 0.0043 rad: the commander closes its loop
     on the encoder-rounded positions read 5 ms late, the prediction on the model's own q), ten times
-    tighter than the commander's end-pose tolerance (0.1 rad)."""
+    tighter than the commander's end-pose tolerance (0.1 rad). The way back to the sleep pose (``back``,
+    ``rest``) is held to 0.02 rad: the sleep pose is 0.007 rad outside the shoulder's margin, and
+    the safety filter, which keeps every command safe to hold for the arm's 0.5 s command timeout,
+    slows the shoulder's last approach there (measured 0.0165 rad; the prediction has no filter)."""
     from xsarm_twist.commands.demo import preflight
 
     rec = run("circle", "hardware")
@@ -157,5 +160,10 @@ def test_circle_prediction_is_what_the_simulated_arm_did(run):
     during = (t >= 0.0) & (t <= prediction.t[-1])
     assert during.sum() > 2000  # 100 Hz over the 21 s dance
     predicted = np.stack([np.interp(t[during], prediction.t, prediction.q[:, j]) for j in range(model.n)], axis=1)
-    deviation = np.abs(js.position[during][:, idx] - predicted).max(axis=0)
+    error = np.abs(js.position[during][:, idx] - predicted)
+    back = [seg.name for seg in prediction.dance.segments].index("back")
+    t_last = prediction.t[np.flatnonzero(prediction.segment == back)[0]]
+    before_return = t[during] < t_last
+    deviation = error[before_return].max(axis=0)
     assert np.all(deviation < 0.01), dict(zip(model.joint_names, deviation))
+    assert np.all(error.max(axis=0) < 0.02), dict(zip(model.joint_names, error.max(axis=0)))

@@ -77,7 +77,7 @@ ROS_COMMANDS = ("sim", "monitor", "dance", "record")
 
 def robot_name(text: str) -> str:
     """argparse type for ``--robot``: one ROS name token (the nodes' own check), else a usage error."""
-    from xsarm_twist.ros.node_utils import check_robot_name
+    from xsarm_twist.core.contract import check_robot_name
 
     try:
         return check_robot_name(text)

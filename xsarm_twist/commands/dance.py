@@ -2,7 +2,7 @@
 
 Validates the dance from the arm's current joint state and refuses it before any motion if it
 would cross a limit; plays it in velocity mode behind the safety filter; always ends with zero
-velocity (end, Ctrl-C, SIGTERM, error). On the real arm the ``arm`` group must be in velocity mode:
+velocity (end, Ctrl-C, Ctrl-Z, SIGTERM, error). On the real arm the ``arm`` group must be in velocity mode:
 start ``xsarm_control`` with ``mode_configs:=`` our ``config/modes_velocity.yaml``, or pass
 ``--switch-modes``.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from xsarm_twist.commands.common import add_ros_options, bounded_float, node_parameters, robot_name
+from xsarm_twist.commands.common import add_ros_options, bounded_float, robot_name
 from xsarm_twist.core.contract import LIMIT_MARGIN_RAD
 
 
@@ -61,21 +61,8 @@ def run(args) -> int:
     except ValueError as exc:  # a DanceError (bad file, refused) or a bad --profile-acceleration
         print(f"xsarm-twist dance: {exc}", file=sys.stderr)
         return 2
-    from xsarm_twist.ros.dance_node import DanceCommanderNode, _on_exit
-    from xsarm_twist.ros.node_utils import run_node
+    from xsarm_twist.ros.launch import run_dance
 
-    # the parsed dance goes to the node (dance=); dance_file only names it in the node's log
-    params = node_parameters(args, dance_file=path, switch_modes=bool(args.switch_modes),
-                             limit_margin=float(args.margin), robot_name=args.robot,
-                             use_sim_time=bool(args.use_sim_time))
-    holder = {}
-
-    def make():
-        holder["node"] = DanceCommanderNode(model=m, dance=dance, parameter_overrides=params)
-        return holder["node"]
-
-    code = run_node(make, args=args.ros_args, on_exit=_on_exit)
-    node = holder.get("node")
-    if node is None:
-        return code or 1
-    return code or node.exit_code
+    # the parsed dance goes to the node; dance_file only names it in the node's log
+    return run_dance(args.ros_args, model=m, dance=dance, dance_file=path, switch_modes=bool(args.switch_modes),
+                     limit_margin=float(args.margin), robot_name=args.robot, use_sim_time=bool(args.use_sim_time))

@@ -35,9 +35,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=run_seconds, default=None, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.add_argument("--robot", default="px100", type=robot_name,
                    help="robot name: namespace /ROBOT and frames ROBOT/... (default px100)")
-    p.add_argument("--command-timeout", type=bounded_float(0.0, 60.0, "s", lo_open=False), default=0.0, metavar="S",
+    p.add_argument("--command-timeout", type=bounded_float(0.0, 60.0, "s", lo_open=False),
+                   default=contract.ARM_COMMAND_TIMEOUT_S, metavar="S",
                    help="zero a velocity goal that no command renewed for S seconds; 0 = never, as the real "
-                        "servo (default 0)")
+                        f"servo (default {contract.ARM_COMMAND_TIMEOUT_S:g}: what bounds a stalled commander)")
     add_ros_options(p)
     p.set_defaults(run=run)
     return p

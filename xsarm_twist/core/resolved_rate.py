@@ -569,10 +569,6 @@ class TwistTracker:
             cache[t] = d
         return d
 
-    def reference_pose(self) -> np.ndarray | None:
-        """The reference pose at the last tick (p [m] world, θ [rad]), or None before the first."""
-        return None if self._x_ref is None else self._x_ref.copy()
-
     def reset(self) -> None:
         """Forget the reference path: the next :meth:`step` starts it again at the measured pose."""
         self._x_ref, self._t = None, None

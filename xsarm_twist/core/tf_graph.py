@@ -605,13 +605,6 @@ class TfGraph:
         T_anc_source = self._compose(s_edges, stamp_ns)
         return inverse_se3(T_anc_target) @ T_anc_source
 
-    def can_transform(self, target: str, source: str, stamp_ns: int | None = None) -> bool:
-        try:
-            self.lookup(target, source, stamp_ns)
-        except TfError:
-            return False
-        return True
-
     def _compose(self, edges_child_first: list[str], stamp_ns: int | None) -> np.ndarray:
         """Pose of the first child in the common ancestor: product of edges from the top down."""
         T = np.eye(4)

@@ -97,11 +97,6 @@ class UrdfJoint:
     mimic_multiplier: float = 1.0
     mimic_offset: float = 0.0
 
-    @property
-    def is_moving(self) -> bool:
-        """True for revolute, continuous and prismatic joints."""
-        return self.type in MOVING_TYPES
-
     def transform(self, position=0.0) -> np.ndarray:
         """Return T_parent_child at joint position(s) ``position`` [rad or m].
 

@@ -22,6 +22,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from xsarm_twist.core import contract
 from xsarm_twist.ros import node_utils
 
 # ------------------------------------------------------------------------------ parameters
@@ -109,7 +110,8 @@ class SimInfo:
 
 
 def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float, tf_rate_hz: float,
-            mode_config: str = "", motor_config: str = "", command_timeout_s: float = 0.0, fast: bool = False,
+            mode_config: str = "", motor_config: str = "", command_timeout_s: float = contract.ARM_COMMAND_TIMEOUT_S,
+            fast: bool = False,
             duration_s: float | None = None, on_ready: Callable[[SimInfo], None] | None = None) -> str:
     """Run the embedded PX100 (arm node + state publisher) in namespace ``/<robot>`` until stopped.
 
@@ -121,7 +123,8 @@ def run_sim(ros_args: Sequence[str], *, robot: str, profile: str, rate_hz: float
         tf_rate_hz: The state publisher's cap [Hz].
         mode_config: Interbotix mode config file ("" = ours).
         motor_config: Interbotix motor config file ("" = ours).
-        command_timeout_s: Zero a velocity goal not renewed for this long [s]; 0 = never.
+        command_timeout_s: Zero a velocity goal not renewed for this long [s]; 0 = never (as the real
+            servo); by default :data:`~xsarm_twist.core.contract.ARM_COMMAND_TIMEOUT_S`.
         fast: Lock-stepped sim clock on ``/clock`` instead of real time.
         duration_s: Stop after this long [s] (None: until a stop signal).
         on_ready: Called once both nodes exist.
@@ -279,6 +282,29 @@ def run_record(ros_args: Sequence[str], out: str, *, robot: str, topics: list[st
                         write_errors=recorder.write_errors)
 
 
+# ------------------------------------------------------------------------------ dance
+
+
+def run_dance(ros_args: Sequence[str], *, model, dance, **params) -> int:
+    """Run the dance commander on ``dance`` against whatever arm is running, until it finished
+    or was stopped (:func:`xsarm_twist.ros.dance_node.run_commander`).
+
+    Args:
+        ros_args: ``--ros-args ...`` of the command line (they win over ``params``).
+        model: The robot model.
+        dance: The parsed dance (:class:`~xsarm_twist.core.dance.Dance`).
+        **params: The commander's parameters (``dance_file``, ``switch_modes``, ...).
+
+    Returns:
+        The commander's exit code: 0 for a dance done as predicted or a clean stop, else 1.
+    """
+    from xsarm_twist.ros.dance_node import DanceCommanderNode, run_commander
+
+    overrides = node_parameters(ros_args, **params)
+    return run_commander(lambda: DanceCommanderNode(model=model, dance=dance, parameter_overrides=overrides),
+                         args=list(ros_args))
+
+
 # ------------------------------------------------------------------------------ demo
 
 
@@ -323,7 +349,9 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
     runner = Runner(fast=fast)
     try:
         kw = runner.node_kwargs
-        arm = runner.add(ArmSimNode(namespace="px100", **kw(profile=profile, rate_hz=float(rate_hz))))
+        # the arm's own command timeout bounds a stalled commander (docs/real-arm.md)
+        arm = runner.add(ArmSimNode(namespace="px100", **kw(profile=profile, rate_hz=float(rate_hz),
+                                                           command_timeout_s=contract.ARM_COMMAND_TIMEOUT_S)))
         runner.add(StatePublisherNode(namespace="px100", **kw(publish_frequency=float(tf_rate_hz))))
         monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=estimator, qdot_source=qdot_source)))
         recorder = runner.add(RecorderNode(str(mcap_path), metadata=dict(metadata or {}), **kw()))

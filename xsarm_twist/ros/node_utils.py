@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import signal
 import sys
 import time
@@ -11,6 +10,8 @@ from collections.abc import Callable
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from xsarm_twist.core.contract import check_robot_name
 
 #: /tf_static is latched: a late subscriber still gets every static transform.
 TF_STATIC_QOS = QoSProfile(
@@ -59,21 +60,6 @@ def quiet_subscription(node: Node, msg_type, topic: str, callback, qos, **kwargs
 def declare(node: Node, name: str, default):
     """Declare a parameter once and return its value."""
     return node.declare_parameter(name, default).value
-
-
-#: A robot name is one ROS name token: it prefixes topics (``/<robot>/joint_states``) and frames.
-_ROBOT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-def check_robot_name(robot_name: str) -> str:
-    """Return ``robot_name`` if it is one ROS name token (letters, digits, ``_``; not starting with a
-    digit, no ``__``), else raise ValueError naming it."""
-    if not isinstance(robot_name, str) or not _ROBOT_NAME.match(robot_name) or "__" in robot_name:
-        raise ValueError(
-            f"robot_name must be one ROS name token (letters, digits and '_', not starting with a digit), "
-            f"got {robot_name!r}"
-        )
-    return robot_name
 
 
 def arm_prefix(node_namespace: str, robot_name: str) -> str:
@@ -128,10 +114,13 @@ STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SI
 STOP_SEQUENCE_TIMEOUT_S = 15.0
 
 
-def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None) -> int:
+def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None,
+             stop_signals: tuple[int, ...] = STOP_SIGNALS) -> int:
     """Spin one node until it is ``finished``, a stop signal, an exception or the context ends.
 
-    Stop signals are SIGINT, SIGTERM, SIGHUP (also: the terminal closed) and SIGQUIT. rclpy's
+    Stop signals are ``stop_signals``: by default SIGINT, SIGTERM, SIGHUP (also: the terminal
+    closed) and SIGQUIT; the commander adds SIGTSTP (Ctrl-Z), so that it stops the arm rather
+    than being suspended with a velocity command in force. rclpy's
     own signal handler would shut the context down before a final message could be published
     (pitfall 11), so it is replaced by ours: the signal only ends the spin loop. A node with a
     ``request_stop(why)`` method (the dance commander) is then asked to stop and spun on until it
@@ -139,6 +128,10 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
     so its stop sequence (zeros, proof the arm is at rest, mode switch back) runs with the
     executor spinning. An exception in a callback does the same (exit code 1). Finally
     ``on_exit(node)`` runs while ROS is still up, if it still is.
+
+    Returns:
+        1 after an error; else the node's own ``exit_code`` if it has one (the commander's:
+        0 for a dance done as predicted), else 0. 1 if the node could not be made.
     """
     from rclpy.signals import SignalHandlerOptions
 
@@ -149,7 +142,7 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
         signals.append(signum)
 
     old = {}
-    for s in STOP_SIGNALS:
+    for s in stop_signals:
         try:
             old[s] = signal.signal(s, _handler)
         except (ValueError, OSError):  # not the main thread, or not settable here
@@ -170,7 +163,7 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
                 n_signals = len(signals)
                 name = signal.Signals(signals[0]).name
                 if hasattr(node, "request_stop"):
-                    node.request_stop(f"interrupted by {name}")
+                    node.request_stop(name)
                 else:
                     break
             if stopping_since is not None and (len(signals) > n_signals or
@@ -210,4 +203,6 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
             rclpy.shutdown()
         for s, h in old.items():
             signal.signal(s, h)
-    return code
+    if node is None:
+        return code or 1
+    return code or int(getattr(node, "exit_code", 0))

@@ -39,7 +39,8 @@ class Harness:
     """One session against one simulated arm, stepped in 1 ms steps of a shared clock."""
 
     def __init__(self, dance, profile: str = "hardware", config: SessionConfig | None = None,
-                 q0=SLEEP_POSITIONS, t0_ns: int = 10**9, command_timeout_s: float = 0.0, **overrides):
+                 q0=SLEEP_POSITIONS, t0_ns: int = 10**9, command_timeout_s: float = 0.0,
+                 driver: str = "/px100/xs_sdk_sim", registers_answered=None, **overrides):
         self.model = px100_model()
         self.profile = get_profile(profile, **overrides)
         self.q0 = np.array(q0, dtype=float)
@@ -49,6 +50,7 @@ class Harness:
         self.session = DanceSession(dance, self.model, self.config, now_ns=t0_ns, wall_s=t0_ns * 1e-9)
         self.command_timeout_ns = int(command_timeout_s * 1e9)
         self.state_period_ns = int(round(1e9 / self.profile.rate_hz))
+        self._next_state_ns = t0_ns + self.state_period_ns
         self.tick_ns = 20 * MS
         self.sent: list[tuple[int, np.ndarray]] = []
         self.logs: list[Log] = []
@@ -66,6 +68,9 @@ class Harness:
         self.intruder_name: str | None = None  # ... and its node on the graph
         self.state_publisher = "/px100/xs_sdk_sim#1"
         self.answer_calls = True
+        self.driver_name = driver
+        #: the registers the driver answers (None: all; Interbotix's xs_sdk_sim.py: the profile's)
+        self.registers_answered = registers_answered
         self._pending_replies: list = []  # answers delivered at the next tick, as a node sees them
 
     def _new_bank(self) -> ServoBank:
@@ -108,7 +113,8 @@ class Harness:
             self._pending_replies.append(lambda: self.session.robot_info(self.bank.mode("waist"), "time"))
         elif call.service == contract.GET_MOTOR_REGISTERS:
             reg = call.fields["reg"]
-            values = [self.bank.read_register(j, reg) for j in ARM]
+            served = self.registers_answered is None or reg in self.registers_answered
+            values = [self.bank.read_register(j, reg) for j in ARM] if served else []
             self._pending_replies.append(lambda: self.session.registers(reg, values))
         elif call.service == contract.SET_OPERATING_MODES:
             self.set_mode(call.fields["mode"])
@@ -121,7 +127,13 @@ class Harness:
             if until is not None and until():
                 return True
             self.now_ns += MS
-            self.bank.step(1e-3)
+            state_due = self.now_ns >= self._next_state_ns
+            if state_due:
+                self._next_state_ns += self.state_period_ns
+            if not self.profile.nominal_integration:
+                self.bank.step(1e-3)
+            elif state_due:  # xs_sdk_sim.py: one tick of 1/rate of motion per publication
+                self.bank.step(self.state_period_ns * 1e-9)
             self.true_q.append(self.bank.true_positions()[:4].copy())
             if self.command_timeout_ns and self.now_ns - self._last_cmd_ns > self.command_timeout_ns \
                     and self.bank.mode("waist") == "velocity" and any(self.bank.goals[j] for j in ARM):
@@ -133,7 +145,7 @@ class Harness:
                     self._do(self.session.command_seen(None, list(self.intruder_cmd), self.now_ns))
             if self.stalled:
                 continue
-            if self.now_ns % self.state_period_ns == 0 and not self.silent:
+            if state_due and not self.silent:
                 reading = self.bank.read()
                 q = reading.positions[:4] if self.frozen_q is None else self.frozen_q
                 stamp = self.now_ns + int(reading.stamp_offset_s * 1e9) + self.stamp_offset_ns
@@ -145,6 +157,7 @@ class Harness:
                     self._do(reply())
                 others = [self.intruder_name] if self.intruder_name else []
                 self._do(self.session.graph(others, [self.state_publisher]))
+                self._do(self.session.driver(self.driver_name))
                 self._do(self.session.tick(self.now_ns))
             if self.now_ns % (100 * MS) == 0:
                 self._do(self.session.watchdog(self.now_ns * 1e-9, self.now_ns))

@@ -21,6 +21,7 @@ from xsarm_twist.core.dance.session import (
     MODE_POLL_S,
     Call,
     DanceSession,
+    DriverKind,
     Fault,
     Outcome,
     Send,
@@ -105,7 +106,8 @@ def test_a_joint_state_that_jumps_stops_the_dance(jump):
     h.jump = np.array([0.0, jump, 0.0, 0.0])
     h.run_to_end()
     assert h.session.faults == [Fault.JUMP] and "jumped" in h.session.problems[0]
-    assert first_zero_after(h, t) - t <= h.state_period_ns and not nonzero_after(h, t + h.state_period_ns)
+    # the mode is re-read first (a restarted driver may be in position mode): one tick more
+    assert first_zero_after(h, t) - t <= h.state_period_ns + h.tick_ns and not nonzero_after(h, t + h.state_period_ns)
 
 
 def test_joint_states_stamped_ahead_of_the_clock_stop_the_dance():
@@ -164,13 +166,12 @@ def test_a_mode_change_by_another_client_ends_the_commands_without_a_zero():
     t = h.now_ns
     h.set_mode("position")
     h.run_to_end()
-    assert h.session.outcome is Outcome.ABORTED and h.session.faults[0] in (Fault.MODE, Fault.FROZEN)
+    assert h.session.outcome is Outcome.ABORTED and Fault.MODE in h.session.faults, h.session.problems
     after = [c for tc, c in h.sent if tc > t]
     assert len(after) <= MODE_POLL_S / 0.02 + 2, "commands kept going after the mode change"
+    assert not any(not np.any(c) for c in after), "a zero, i.e. a goal of 0 rad, after the mode change"
     polls = [c for c in h.calls if c.service == contract.GET_ROBOT_INFO]
     assert len(polls) >= 2  # the probe, then the poll while dancing
-    assert not any(h.bank.goals[j] == 0.0 and abs(h.bank.true_positions()[i]) > 0.1
-                   for i, j in enumerate(("waist",)))  # no goal of 0 rad parks the waist
 
 
 def test_a_mode_change_reported_by_get_robot_info_is_named():
@@ -375,3 +376,30 @@ def test_a_joint_state_before_the_clock_runs_is_kept():
     s = DanceSession(dance(), px100_model())
     s.joint_state(JointSample(0, np.zeros(4), None), 0)
     assert s.state_age(10**9) == pytest.approx(1.0)
+
+
+# ----------------------------------------------------------------------------- the driver's kind
+INTERBOTIX_REGISTERS = ("Profile_Velocity", "Profile_Acceleration")
+
+
+@pytest.mark.parametrize("driver, answered, kind", [
+    ("/px100/xs_sdk", None, DriverKind.XS_SDK),
+    ("/px100/xs_sdk_sim", None, DriverKind.OURS),
+    ("/px100/xs_sdk_sim", INTERBOTIX_REGISTERS, DriverKind.INTERBOTIX_SIM),
+    ("/px100/someone_else", None, DriverKind.UNKNOWN),
+])
+def test_the_driver_kind_is_told_by_its_name_and_the_registers_it_answers(driver, answered, kind):
+    h = Harness(dance(), driver=driver, registers_answered=answered)
+    running(h, after_s=0.1)
+    assert h.session.driver_kind is kind
+    assert h.session.servo.ramps == (kind is not DriverKind.INTERBOTIX_SIM)
+
+
+def test_the_handout_dance_on_interbotix_s_simulator_is_done():
+    """xs_sdk_sim.py (no ramp, no truncation, 30 Hz): predicted with its own servo model."""
+    handout = load_dance(str(data_path("dances", "handout.yaml")), joint_names=px100_model().joint_names)
+    h = Harness(handout, profile="interbotix-sim", registers_answered=INTERBOTIX_REGISTERS)
+    h.run_to_end()
+    assert h.session.driver_kind is DriverKind.INTERBOTIX_SIM
+    assert h.session.outcome is Outcome.DONE, h.session.problems
+

@@ -75,7 +75,7 @@ from xsarm_twist.core.safety import STALE, SafetyConfig, SafetyFilter, ServoRamp
 from xsarm_twist.core.stamps import AHEAD, DUPLICATE, STEP_BACK, classify_clock_step, sample_time_ns
 
 __all__ = [
-    "AlignTicks", "Call", "DanceSession", "Fault", "Finish", "Log", "Outcome", "Phase", "Send",
+    "AlignTicks", "Call", "DanceSession", "DriverKind", "Fault", "Finish", "Log", "Outcome", "Phase", "Send",
     "SessionConfig", "State", "TwistOutput",
 ]
 
@@ -93,17 +93,25 @@ REST_WINDOW_S = 0.15
 MAX_REAL_TIME_LAG_S = 1.0
 #: The mode and torque are re-read this often while dancing [s].
 MODE_POLL_S = 0.2
+#: After a fault that a mode change can cause, how long the session waits for get_robot_info
+#: before it sends zeros without knowing the mode [s].
+MODE_CONFIRM_TIMEOUT_S = 0.5
 #: A joint that should have moved this far under our commands [rad] ...
 FREEZE_RAD = 0.03
 #: ... and moved less than this fraction of it, along the commanded direction, is frozen.
 FREEZE_FRACTION = 0.25
 #: The windows over which a joint's motion is compared with the commanded one [s].
-FREEZE_WINDOWS_S = (0.08, 0.15, 0.3, 0.6)
-#: A joint state stamped s is compared with the motion expected up to s minus this [s]: the
-#: driver's read latency and publish period (xs_sdk_sim.py's 30 Hz) may hide that much.
-FREEZE_LATENCY_S = 0.04
+FREEZE_WINDOWS_S = (0.2, 0.35, 0.6)
+#: A joint state stamped s is compared with the motion expected up to s and up to s minus this
+#: [s]: the command's way to the servo (DDS, the driver, a busy machine), the driver's read latency
+#: and its publish period (xs_sdk_sim.py's 30 Hz) may hide that much.
+FREEZE_LATENCY_S = 0.1
 #: How long a sent command is remembered to recognise it on the command topic [s].
 SENT_MEMORY_S = 2.0
+#: The name :meth:`DanceSession.graph` takes for a publisher whose node is not discovered yet.
+UNNAMED = "?"
+#: How long a publisher without a name is waited for before the start is refused anyway [s].
+NAME_DISCOVERY_S = 1.0
 #: Node names on the command topic that are not intruders: a supervisor zeroes, never dances.
 SUPERVISOR_NODE = "arm_supervisor"
 
@@ -129,6 +137,15 @@ class Outcome(enum.Enum):
     ABORTED = "aborted"
     REFUSED = "refused"
     STOPPED = "stopped"
+
+
+class DriverKind(enum.Enum):
+    """Which driver serves the arm: the servo model of the prediction follows it."""
+
+    XS_SDK = "xs_sdk"  # Interbotix's driver of the real arm: goal truncation and the profile's ramp
+    INTERBOTIX_SIM = "xs_sdk_sim.py"  # Interbotix's simulator: every goal at once, exactly
+    OURS = "xsarm_twist"  # the embedded simulator: registers as on the servo
+    UNKNOWN = "unknown"  # treated as xs_sdk
 
 
 class Fault(enum.Enum):
@@ -308,6 +325,8 @@ class DanceSession:
         self.prediction = None
         self.safety: SafetyFilter | None = None
         self.group_mode: str | None = None  # as the arm reports it; None = not known
+        self.driver_kind = DriverKind.UNKNOWN
+        self._driver_name: str | None = None
         self._may_send_zeros = True  # False after a restart until the new driver's mode is known
         self._original_mode: tuple | None = None
         self._switched = False
@@ -345,6 +364,8 @@ class DanceSession:
         self._expect_hist: deque = deque()  # (node clock ns, _expect_cum then)
         self._q_hist: deque = deque()  # (stamp ns, q) of the joint states since the start
         self._want_info = False
+        self._zeros_deadline_ns = 0
+        self._unnamed_since_ns: int | None = None
         self._now_ns = now_ns
 
     # ------------------------------------------------------------------ properties
@@ -396,7 +417,7 @@ class DanceSession:
         if step == STEP_BACK:
             back = (self._q_stamp_ns - sample.stamp_ns) * 1e-9
             if self.state is State.RUNNING:
-                self._restart_suspected()
+                self._confirm_mode_first()
                 self._abort(out, Fault.CLOCK_BACK, f"joint-state stamps went back by {back:.3f} s: the arm (or its "
                             "simulator) restarted or its clock stepped back; the dance is not continued")
                 return out
@@ -410,6 +431,7 @@ class DanceSession:
             reach = self._vmax * min(gap, 1.0) * 1.5 + 0.05
             if np.any(jump > reach):
                 j = int(np.argmax(jump - reach))
+                self._confirm_mode_first()
                 self._abort(out, Fault.JUMP, f"{self.joint_names[j]} jumped by {jump[j]:.3f} rad in {gap:.3f} s: "
                             "the arm (or its simulator) restarted or was moved; the dance is not continued")
                 return out
@@ -497,9 +519,15 @@ class DanceSession:
         if self.state is State.PROBING:
             self._answers["info"] = (mode, profile_type)
         elif mode and self.state in (State.RUNNING, State.STOPPING) and not self._may_send_zeros:
-            # a restarted driver: only a fresh answer says whether a zero is safe to send
+            # after a fault that a mode change or a restart can cause: only a fresh answer says
+            # whether a zero is safe to send
             self.group_mode = mode
             self._may_send_zeros = mode == "velocity"
+            if mode != "velocity":
+                self.faults.append(Fault.MODE)
+                self.problems.append(f"the group '{self.config.group}' is in {mode} mode: nothing more is sent (a "
+                                     "zero would be a position goal of 0 rad)")
+                out.append(Log("error", self.problems[-1]))
             self._send_zeros(out, self._now_ns)
         elif mode and mode != "velocity" and self.state in (State.READY, State.RUNNING, State.STOPPING):
             was = self.state
@@ -519,12 +547,31 @@ class DanceSession:
         out: list = []
         self._pending.discard(f"{contract.GET_MOTOR_REGISTERS}:{reg}")
         if self.state is State.PROBING:
-            self._answers[reg] = None if values is None or not len(values) else [int(v) for v in values]
+            self._answers[reg] = None if values is None else [int(v) for v in values]
         elif reg == "Torque_Enable" and values is not None and len(values) and self.state is State.RUNNING:
             if any(int(v) == 0 for v in values):
                 self._abort(out, Fault.TORQUE, f"torque was switched off on the group '{self.config.group}' by "
                             "another client: zeros sent, so that torque on does not resume the last command")
         return out
+
+    def driver(self, node_name: str) -> list:
+        """The node that serves ``get_robot_info`` (its fully qualified name), from the graph."""
+        self._driver_name = node_name
+        return []
+
+    def _classify_driver(self) -> DriverKind:
+        """xs_sdk, Interbotix's xs_sdk_sim.py or our simulator: by the driver's node name and the
+        registers it answers (xs_sdk_sim.py answers only Profile_Velocity and Profile_Acceleration)."""
+        name = (self._driver_name or "").rsplit("/", 1)[-1]
+        torque = self._answers.get("Torque_Enable")
+        if name == "xs_sdk":
+            return DriverKind.XS_SDK
+        if name == "xs_sdk_sim":
+            if torque == []:
+                return DriverKind.INTERBOTIX_SIM
+            if torque:
+                return DriverKind.OURS
+        return DriverKind.UNKNOWN
 
     def service_reply(self, service: str, ok: bool) -> list:
         """``set_operating_modes`` answered (``ok``: the switch was made)."""
@@ -540,19 +587,28 @@ class DanceSession:
         return out
 
     def graph(self, command_publishers: Sequence[str], state_publishers: Sequence[str] = ()) -> list:
-        """Who else publishes on the command topic (node names; this commander excluded), and who
-        publishes the joint states (any identity that changes when the driver restarts)."""
+        """Who else publishes on the command topic (node names, :data:`UNNAMED` for one whose name is
+        not discovered yet; this commander excluded), and who publishes the joint states (any
+        identity that changes when the driver restarts)."""
         out: list = []
         others = tuple(sorted(p for p in command_publishers if SUPERVISOR_NODE not in p))
         self._others = others
+        named = [p for p in others if p != UNNAMED]
+        if others and not named and self.state in (State.WAITING, State.PROBING, State.SWITCHING, State.READY):
+            # discovery sees the endpoint before its node's name: wait a little for the name
+            self._unnamed_since_ns = self._unnamed_since_ns or self._now_ns
+            if (self._now_ns - self._unnamed_since_ns) * 1e-9 < NAME_DISCOVERY_S:
+                return out
+        who = ", ".join(named) if named else "a node whose name is not discovered yet"
         if others and self.state in (State.WAITING, State.PROBING, State.SWITCHING, State.READY):
             self._refuse(out, f"another publisher on {self.config.arm_ns}/{contract.JOINT_GROUP_COMMAND}: "
-                         f"{', '.join(others)}; two commanders would interleave their commands")
+                         f"{who}; two commanders would interleave their commands")
             return out
         if others and self.state is State.RUNNING:
             self._abort(out, Fault.INTRUDER, f"another publisher appeared on {self.config.arm_ns}/"
-                        f"{contract.JOINT_GROUP_COMMAND}: {', '.join(others)}; zeros sent, the dance is stopped")
+                        f"{contract.JOINT_GROUP_COMMAND}: {who}; zeros sent, the dance is stopped")
             return out
+        self._unnamed_since_ns = None
         current = frozenset(state_publishers)
         if not current:
             return out
@@ -560,7 +616,7 @@ class DanceSession:
             if self.state is not State.STOPPING:
                 self._state_publishers = current
         elif self.state is State.RUNNING and not (current & self._state_publishers):
-            self._restart_suspected()
+            self._confirm_mode_first()
             self._abort(out, Fault.RESTART, f"the joint states now come from {', '.join(sorted(current))} instead of "
                         f"{', '.join(sorted(self._state_publishers))}: the driver restarted; the dance is not continued")
         return out
@@ -614,7 +670,7 @@ class DanceSession:
         self._probe_started_ns = now_ns
         g = self.config.group
         out.append(Call(contract.GET_ROBOT_INFO, {"cmd_type": "group", "name": g}))
-        for reg in ("Profile_Acceleration", "Profile_Velocity"):
+        for reg in ("Profile_Acceleration", "Profile_Velocity", "Torque_Enable"):
             out.append(Call(contract.GET_MOTOR_REGISTERS, {"cmd_type": "group", "name": g, "reg": reg}))
         self._probe(out, now_ns)
 
@@ -622,7 +678,7 @@ class DanceSession:
         """Take the group's mode, profile type and Profile_Acceleration, or the fallbacks at the timeout."""
         cfg = self.config
         waited = (now_ns - self._probe_started_ns) * 1e-9
-        if ("info" not in self._answers or "Profile_Acceleration" not in self._answers) and \
+        if any(k not in self._answers for k in ("info", "Profile_Acceleration", "Torque_Enable")) and \
                 waited < cfg.probe_timeout_s:
             return
         mode = ptype = None
@@ -643,7 +699,14 @@ class DanceSession:
         else:
             self.servo_source = "the arm's registers"
         self.group_mode = mode
-        self.servo = ServoRamp.xs_sdk(ptype, pa)
+        self.driver_kind = self._classify_driver()
+        if self.driver_kind is DriverKind.INTERBOTIX_SIM:
+            # xs_sdk_sim.py integrates every goal at once and exactly: no ramp, no truncation
+            self.servo = ServoRamp(ptype, 0)
+            out.append(Log("info", f"driver {self._driver_name}: Interbotix's xs_sdk_sim.py (it answers no register "
+                           "but the profile's), so the prediction has no ramp and no goal truncation"))
+        else:
+            self.servo = ServoRamp.xs_sdk(ptype, pa)
         pv_values = self._answers.get("Profile_Velocity")
         pv = pv_values[0] if pv_values else fallback[2]
         self._original_mode = (mode, ptype, pv, pa)
@@ -692,6 +755,8 @@ class DanceSession:
         self._ready_since_ns = now_ns
 
     def _start_if_fresh(self, out: list, now_ns: int) -> None:
+        if self._others:  # a publisher whose name is being discovered: no start meanwhile
+            return
         age = self.state_age(now_ns)
         if age is not None and age <= self.config.stale_timeout_s / 2:
             self._begin(out, now_ns)
@@ -743,7 +808,8 @@ class DanceSession:
                 self._pending.add(contract.GET_ROBOT_INFO)
                 out.append(Call(contract.GET_ROBOT_INFO, {"cmd_type": "group", "name": g}))
             key = f"{contract.GET_MOTOR_REGISTERS}:Torque_Enable"
-            if self.servo_source == "the arm's registers" and key not in self._pending:
+            if self.servo_source == "the arm's registers" and key not in self._pending and \
+                    self.driver_kind is not DriverKind.INTERBOTIX_SIM:
                 self._pending.add(key)
                 out.append(Call(contract.GET_MOTOR_REGISTERS, {"cmd_type": "group", "name": g, "reg": "Torque_Enable"}))
 
@@ -843,18 +909,20 @@ class DanceSession:
         """A joint that does not follow what we commanded (the module docstring's ``frozen``).
 
         Over each window of FREEZE_WINDOWS_S back from a joint state, its measured displacement
-        is compared with two expectations that bracket the arm: the servo model's (ramp and
+        is compared with the expectations that bracket the arm: the servo model's (ramp and
         truncation, as the safety filter models them) and the goals' own (an arm without a ramp),
-        each up to FREEZE_LATENCY_S before the stamp (what the driver's latency and publish
-        period may hide). A joint is frozen if both expect the same direction and more than
-        FREEZE_RAD, and it moved less than FREEZE_FRACTION of the smaller.
+        each with the window's ends taken at the stamps and FREEZE_LATENCY_S before them (what the
+        driver's latency and publish period may hide). A joint is frozen if all of them expect the
+        same direction and more than FREEZE_RAD, and it moved less than FREEZE_FRACTION of the
+        smallest.
         """
         hist = self._q_hist
         hist.append((stamp_ns, q.copy()))
         while len(hist) > 2 and hist[1][0] < stamp_ns - int(1e9 * max(FREEZE_WINDOWS_S)):
             hist.popleft()
-        late = self._expected_at(stamp_ns - int(FREEZE_LATENCY_S * 1e9))
-        if late is None:
+        lag = int(FREEZE_LATENCY_S * 1e9)
+        ends = [self._expected_at(stamp_ns - lag), self._expected_at(stamp_ns)]
+        if ends[0] is None:
             return
         for window in FREEZE_WINDOWS_S:
             start = None
@@ -864,15 +932,19 @@ class DanceSession:
                 start = (t0, q0)
             if start is None:
                 continue
-            base = self._expected_at(start[0])
-            if base is None:
+            bases = [self._expected_at(start[0] - lag), self._expected_at(start[0])]
+            if any(b is None for b in bases):
                 continue
-            e_servo, e_goal = late[0] - base[0], late[1] - base[1]
-            lower = np.minimum(np.abs(e_servo), np.abs(e_goal))
-            moved = (q - start[1]) * np.sign(e_servo)
-            stuck = (np.sign(e_servo) == np.sign(e_goal)) & (lower > FREEZE_RAD) & (moved < FREEZE_FRACTION * lower)
+            # every lag in [0, FREEZE_LATENCY_S] at either end, through either model
+            e = np.array([end[m] - base[m] for end in ends for base in bases for m in (0, 1)])
+            direction = np.sign(e[0])
+            same = np.all(np.sign(e) == direction, axis=0)
+            lower = np.min(np.abs(e), axis=0)
+            moved = (q - start[1]) * direction
+            stuck = same & (lower > FREEZE_RAD) & (moved < FREEZE_FRACTION * lower)
             if np.any(stuck):
                 j = int(np.argmax(np.where(stuck, lower, -1.0)))
+                self._confirm_mode_first()
                 self._abort(out, Fault.FROZEN, f"{self.joint_names[j]} does not follow the commands: it moved "
                             f"{moved[j]:+.3f} rad in {(stamp_ns - start[0]) * 1e-9:.3f} s where the commanded "
                             f"velocity should have moved it at least {lower[j]:.3f} rad (frozen joint states, a "
@@ -921,10 +993,13 @@ class DanceSession:
             out.append(Send(zeros))
             self._remember(zeros, now_ns)
 
-    def _restart_suspected(self) -> None:
-        """The driver restarted: its group's mode is re-read before even a zero is sent."""
+    def _confirm_mode_first(self) -> None:
+        """A fault that a mode change or a restarted driver can cause: the group's mode is re-read
+        before even a zero is sent (in position mode a zero is a goal of 0 rad); without an answer
+        within MODE_CONFIRM_TIMEOUT_S the zeros go out anyway."""
         self._may_send_zeros = False
         self._want_info = True
+        self._zeros_deadline_ns = self._now_ns + int(MODE_CONFIRM_TIMEOUT_S * 1e9)
 
     # ------------------------------------------------------------------ endings
     def _refuse(self, out: list, why: str) -> None:
@@ -972,6 +1047,10 @@ class DanceSession:
             self._rest_votes = 2
 
     def _progress_stop(self, out: list, now_ns: int) -> None:
+        if not self._may_send_zeros and self.group_mode in (None, "velocity") and now_ns >= self._zeros_deadline_ns:
+            self._may_send_zeros = True  # the driver did not say: the mode it had is the best guess
+            out.append(Log("warning", "get_robot_info did not answer after the fault: commanding zero anyway"))
+            self._send_zeros(out, now_ns)
         waited = (now_ns - self._stop_started_ns) * 1e-9
         at_rest = self._rest_votes >= 2
         if waited < STOP_CONFIRM_TIMEOUT_S and not at_rest:
