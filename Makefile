@@ -2,7 +2,7 @@
 #   make demo    run the embedded PX100 through the handout dance and print the error table
 #   make test    run the test suite (what CI runs)
 #   make bench   measure speed against Pinocchio and modern_robotics, and make demo itself; writes
-#                runs/bench/results.json (UPDATE_README=1 also rewrites README's speed section)
+#                runs/bench/results.json (PUBLISH=1 also rewrites docs/performance.md)
 #                (ONLY=dances: only the twist dances on the hardware profile, merged into it)
 #   make lint    ruff with a Python 3.10 target, and a python3.10 syntax check where one exists
 #   make clean   remove .venv and build leftovers
@@ -36,7 +36,7 @@ help:
 	@echo "make demo   - run the PX100 dance on the embedded simulator and print the error table"
 	@echo "make test   - run the tests (bootstraps .venv on first use)"
 	@echo "make test-py310 - core and sim tests on Python 3.10 with Humble's numpy 1.21 (if a 3.10 exists)"
-	@echo "make bench  - benchmarks; writes runs/bench/results.json (UPDATE_README=1: also the README's table)"
+	@echo "make bench  - benchmarks; writes runs/bench/results.json (PUBLISH=1: also docs/performance.md)"
 	@echo "make lint   - ruff (py310 target) and a Python 3.10 syntax check"
 	@echo "make clean  - remove .venv"
 
@@ -86,7 +86,7 @@ test-py310:
 	    --deselect tests/core/test_imports_without_ros.py::test_core_sim_analysis_import_without_ros; fi
 
 bench: env
-	@$(PY) bench/run.py $(if $(UPDATE_README),--update-readme) $(if $(ONLY),--only $(ONLY))
+	@$(PY) bench/run.py $(if $(PUBLISH),--publish) $(if $(ONLY),--only $(ONLY))
 
 lint: env
 	@$(VENV)/bin/ruff check xsarm_twist tests bench tools

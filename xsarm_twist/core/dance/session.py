@@ -31,7 +31,7 @@ once and ends it ``aborted`` with the reason, and the dance is never resumed:
 
 - ``frozen``: a joint that does not follow the velocity this session commanded: the servo model
   of the safety filter (its ramp, the driver's truncation) says it should have moved
-  :data:`FREEZE_RAD` and it moved less than a quarter of that (a relay that repeats the last
+  :data:`FREEZE_RAD` and it moved less than a tenth of that (a relay that repeats the last
   positions with fresh stamps, a blocked joint, a joint no longer in velocity mode). The
   resolved-rate loop never runs on a state that does not respond;
 - ``jump``: a joint moved further between two joint states than its velocity limit allows;
@@ -99,13 +99,13 @@ MODE_CONFIRM_TIMEOUT_S = 0.5
 #: A joint that should have moved this far under our commands [rad] ...
 FREEZE_RAD = 0.03
 #: ... and moved less than this fraction of it, along the commanded direction, is frozen.
-FREEZE_FRACTION = 0.25
+FREEZE_FRACTION = 0.1
 #: The windows over which a joint's motion is compared with the commanded one [s].
-FREEZE_WINDOWS_S = (0.2, 0.35, 0.6)
+FREEZE_WINDOWS_S = (0.35, 0.6, 1.0)
 #: A joint state stamped s is compared with the motion expected up to s and up to s minus this
 #: [s]: the command's way to the servo (DDS, the driver, a busy machine), the driver's read latency
 #: and its publish period (xs_sdk_sim.py's 30 Hz) may hide that much.
-FREEZE_LATENCY_S = 0.1
+FREEZE_LATENCY_S = 0.2
 #: How long a sent command is remembered to recognise it on the command topic [s].
 SENT_MEMORY_S = 2.0
 #: The name :meth:`DanceSession.graph` takes for a publisher whose node is not discovered yet.
