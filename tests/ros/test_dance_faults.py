@@ -68,7 +68,10 @@ def _ours(seen, after=-1.0):
     return [t for t, c in seen if t > after and c[0] == pytest.approx(OURS)]
 
 
-def test_another_publisher_on_the_command_topic_refuses_the_start_and_names_it(tmp_path):
+def test_another_publisher_on_the_command_topic_stops_the_commander_and_is_named(tmp_path):
+    """Refused before the start when discovery shows the other publisher in time; else stopped the
+    moment it shows (a participant that missed the commander's first announcements appears at its
+    next periodic one, up to 3 s later)."""
     env = local_dds_env()
     seen, states = [], []
     with process(cli("sim", "--profile", "ideal"), env), ros_context() as ctx, spinning(ctx, "observer") as node:
@@ -80,10 +83,17 @@ def test_another_publisher_on_the_command_topic_refuses_the_start_and_names_it(t
                 dancer.wait(timeout=60)
                 out = dancer.stdout.read()
         assert dancer.returncode == 1, out
-        assert "refused" in out and "another publisher" in out and "intruder_teleop" in out, out
-        assert not _ours(seen), "the commander sent its dance anyway"
-        q = np.array([q for _, q in states])
-        assert np.max(np.abs(q - q[0])) <= 1e-9, "the arm moved"
+        assert "another publisher" in out, out
+        # named, unless it was stopped before DDS delivered the node's name (then it says so)
+        assert "intruder_teleop" in out or "name is not discovered yet" in out, out
+        if "refused" not in out:  # stopped: within a few ticks, and the arm comes to rest
+            t_first = _ours(seen)[0]
+            assert len(_ours(seen)) <= 10 and not _ours(seen, after=t_first + 0.5), out
+        else:
+            assert not _ours(seen), "the commander sent its dance anyway"
+        time.sleep(0.5)
+        tail = np.array([q for t, q in states if t > time.monotonic() - 0.4])
+        assert len(tail) > 5 and np.max(np.abs(tail - tail[0])) <= 1e-9, "the arm is still moving"
 
 
 def test_an_intruder_mid_dance_stops_the_dance_and_is_named(tmp_path):
@@ -95,17 +105,15 @@ def test_an_intruder_mid_dance_stops_the_dance_and_is_named(tmp_path):
         with process(cli("dance", _dance_file(tmp_path)), env) as dancer:
             assert _wait(lambda: _ours(seen), 30), "the dance did not start"
             time.sleep(0.5)
+            t_intruder = time.monotonic()  # it shows in the graph, and then its commands arrive
             with process([sys.executable, "-c", INTRUDER, "3", "0", "0.2", "0", "0"], env):
                 dancer.wait(timeout=60)
                 out = dancer.stdout.read()
-                t_intruder = next(t for t, c in seen if c[1] == pytest.approx(0.2))
         assert dancer.returncode == 1, out
         assert "aborted" in out and ("intruder_teleop" in out or "did not send" in out), out
-        # the commander's own commands stop at the first intruder command (a few in flight)
         zeros = [t for t, c in seen if t > t_intruder and not any(c)]
-        assert zeros, "no zero after the intruder's command"
-        assert len(_ours(seen, after=t_intruder)) <= 10
-        assert not _ours(seen, after=zeros[-1])
+        assert zeros, "no zero after the intruder came"
+        assert not _ours(seen, after=zeros[0]), "the dance went on after its zeros"
         time.sleep(0.5)
         tail = np.array([q for t, q in states if t > time.monotonic() - 0.4])
         assert len(tail) > 5 and np.max(np.abs(tail - tail[0])) <= 1e-9, "the arm is still moving"

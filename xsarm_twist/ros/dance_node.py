@@ -40,6 +40,7 @@ from xsarm_twist.core import contract
 from xsarm_twist.core.dance import Dance, load_dance
 from xsarm_twist.core.dance.handover import CheckedStart
 from xsarm_twist.core.dance.session import (
+    DISCOVERY_S,
     UNNAMED,
     ZERO_REPEATS,
     AlignTicks,
@@ -110,7 +111,7 @@ class DanceCommanderNode(Node):
             sim_time=bool(self.get_parameter("use_sim_time").value),
             command_persist_s=persist if persist > 0 else None,
             fallback_profile=self._mode_file_profile(mode_config, group), fallback_source=f"mode file {mode_config}",
-            arm_ns=ns)
+            discovery_s=float(declare(self, "discovery_wait_s", DISCOVERY_S)), arm_ns=ns)
         check_period = float(declare(self, "state_check_period_s", 0.02))
         if not (np.isfinite(check_period) and check_period > 0):
             raise ValueError(f"parameter state_check_period_s must be a positive number, got {check_period}")

@@ -356,6 +356,7 @@ def run_demo(mcap_path: str, *, profile: str, rate_hz: float, tf_rate_hz: float,
         monitor = runner.add(TwistMonitorNode(model=model, **kw(estimator=estimator, qdot_source=qdot_source)))
         recorder = runner.add(RecorderNode(str(mcap_path), metadata=dict(metadata or {}), **kw()))
         dance_params = {"dance_file": str(dance_file)} if dance_file else {}
+        dance_params["discovery_wait_s"] = 0.0  # every node is in this process: nothing to discover
         if profile == "ideal":  # its servos follow every goal at once and exactly: nothing to compensate
             dance_params["compensate_servo"] = False
         commander = runner.add(DanceCommanderNode(model=model, dance=dance, checked=checked, **kw(**dance_params)))

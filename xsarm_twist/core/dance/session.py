@@ -110,6 +110,11 @@ FREEZE_LATENCY_S = 0.2
 SENT_MEMORY_S = 2.0
 #: The name :meth:`DanceSession.graph` takes for a publisher whose node is not discovered yet.
 UNNAMED = "?"
+#: By default the dance starts no sooner than this after the session's first tick [s], the time
+#: DDS discovery usually needs to show the other publishers on the command topic. A participant
+#: that missed this node's first announcements shows only at its next periodic one (Fast DDS: every
+#: 3 s); then the dance is stopped when it appears (graph), or at its first command.
+DISCOVERY_S = 1.0
 #: How long a publisher without a name is waited for before the start is refused anyway [s].
 NAME_DISCOVERY_S = 1.0
 #: Node names on the command topic that are not intruders: a supervisor zeroes, never dances.
@@ -236,6 +241,8 @@ class SessionConfig:
         compensate_servo: Twist segments compensate the servo ramp and truncation.
         switch_modes: Switch the group to velocity mode first, and back at the end.
         sim_time: The node follows /clock.
+        discovery_s: The dance starts no sooner than this after the first tick [s]: DDS discovery
+            shows the other publishers on the command topic meanwhile (0 for nodes in one process).
         command_persist_s: How long the last command may persist when nothing more arrives: the
             watchdog's timeout (the arm's ``command_timeout_s`` or a supervisor's) [s]; the safety
             filter keeps every command safe to hold that long, plus the servo's ramp.
@@ -261,6 +268,7 @@ class SessionConfig:
     fallback_profile: tuple[str, int, int] = ("time", 300, 2000)
     fallback_source: str = "the xs_sdk default"
     arm_ns: str = "/px100"
+    discovery_s: float = DISCOVERY_S
 
     def __post_init__(self) -> None:
         for name in ("stale_timeout_s", "keepalive_s", "tolerance_rad", "wait_timeout_s", "probe_timeout_s",
@@ -268,7 +276,7 @@ class SessionConfig:
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value > 0):
                 raise DanceError(f"parameter {name} must be a positive number, got {value}")
-        for name in ("margin", "start_delay_s"):
+        for name in ("margin", "start_delay_s", "discovery_s"):
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value >= 0):
                 raise DanceError(f"parameter {name} must be a number >= 0, got {value}")
@@ -366,6 +374,7 @@ class DanceSession:
         self._want_info = False
         self._zeros_deadline_ns = 0
         self._unnamed_since_ns: int | None = None
+        self._unnamed_intruder = False
         self._now_ns = now_ns
 
     # ------------------------------------------------------------------ properties
@@ -605,9 +614,15 @@ class DanceSession:
                          f"{who}; two commanders would interleave their commands")
             return out
         if others and self.state is State.RUNNING:
+            self._unnamed_intruder = not named
             self._abort(out, Fault.INTRUDER, f"another publisher appeared on {self.config.arm_ns}/"
                         f"{contract.JOINT_GROUP_COMMAND}: {who}; zeros sent, the dance is stopped")
             return out
+        if named and self._unnamed_intruder and self.state in (State.STOPPING, State.RESTORING):
+            self._unnamed_intruder = False  # its name arrived after the stop: say who it was
+            self.problems.append(f"the other publisher on {self.config.arm_ns}/{contract.JOINT_GROUP_COMMAND} "
+                                 f"is {who}")
+            out.append(Log("error", self.problems[-1]))
         self._unnamed_since_ns = None
         current = frozenset(state_publishers)
         if not current:
@@ -757,6 +772,8 @@ class DanceSession:
     def _start_if_fresh(self, out: list, now_ns: int) -> None:
         if self._others:  # a publisher whose name is being discovered: no start meanwhile
             return
+        if self._t_created_ns is not None and (now_ns - self._t_created_ns) * 1e-9 < self.config.discovery_s:
+            return  # give discovery the time to show every other publisher first
         age = self.state_age(now_ns)
         if age is not None and age <= self.config.stale_timeout_s / 2:
             self._begin(out, now_ns)
