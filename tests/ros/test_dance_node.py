@@ -107,9 +107,10 @@ def test_every_stop_signal_is_followed_by_zero_within_100_ms_and_the_arm_at_rest
             t_sig = time.monotonic()
             os.killpg(dancer.pid, sig)
             dancer.wait(timeout=20)
+            out = dancer.stdout.read()
         time.sleep(0.5)
         zeros = [t for t, c in seen if t >= t_sig and not any(c)]
-        assert zeros, f"no zero command after {signal.Signals(sig).name}; last commands {seen[-3:]}"
+        assert zeros, f"no zero command after {signal.Signals(sig).name}; last commands {seen[-3:]}\n{out}"
         assert zeros[0] - t_sig < 0.1
         assert not any(any(c) for t, c in seen if t > zeros[0]), "a nonzero command after the zeros"
         assert _held_after(states, time.monotonic() - 0.4, 0.4) <= 1e-9, "the arm is still moving"
