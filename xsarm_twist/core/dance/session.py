@@ -693,9 +693,9 @@ class DanceSession:
         """Take the group's mode, profile type and Profile_Acceleration, or the fallbacks at the timeout."""
         cfg = self.config
         waited = (now_ns - self._probe_started_ns) * 1e-9
-        if any(k not in self._answers for k in ("info", "Profile_Acceleration", "Torque_Enable")) and \
-                waited < cfg.probe_timeout_s:
-            return
+        if (any(k not in self._answers for k in ("info", "Profile_Acceleration", "Torque_Enable"))
+                or self._driver_name is None) and waited < cfg.probe_timeout_s:
+            return  # the answers, and the driver's name from the graph (its kind follows from both)
         mode = ptype = None
         info = self._answers.get("info")
         if info is not None and info[0]:
