@@ -6,6 +6,7 @@ The rules (docs/architecture.md):
 - ``core``, ``sim`` and ``analysis`` reach (directly or through other xsarm_twist modules) neither
   ``xsarm_twist.ros`` nor ``xsarm_twist.commands``, and require no ROS package;
 - ``core`` reaches neither ``sim`` nor ``analysis`` (``sim`` imports ``core``, never the reverse);
+- ``ros`` and ``analysis`` sit side by side: ``ros`` reaches no ``analysis`` module;
 - only ``xsarm_twist.ros`` requires ROS packages (rclpy, message and interface packages, ...).
 
 An import inside a ``try:`` whose handler catches ImportError is optional (the code runs without
@@ -202,6 +203,15 @@ def test_core_reaches_neither_sim_nor_analysis():
     for start in layer_modules("core"):
         for m, path in reachable(start).items():
             if m.startswith((f"{PACKAGE}.sim", f"{PACKAGE}.analysis")):
+                bad.setdefault(start, " -> ".join(path))
+    assert bad == {}
+
+
+def test_ros_reaches_no_analysis_module():
+    bad = {}
+    for start in layer_modules("ros"):
+        for m, path in reachable(start).items():
+            if m.startswith(f"{PACKAGE}.analysis"):
                 bad.setdefault(start, " -> ".join(path))
     assert bad == {}
 

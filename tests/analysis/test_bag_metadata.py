@@ -18,7 +18,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from tests.analysis.test_recording import DT_NS, T0_NS, write_recording
-from xsarm_twist.analysis.bag_metadata import (
+from xsarm_twist.core.bag_metadata import (
     BAG_VERSION,
     METADATA_FILE,
     BagError,

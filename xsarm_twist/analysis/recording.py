@@ -601,7 +601,7 @@ def read_recording(
     if unknown:
         raise ValueError(f"require: unknown names {unknown}; choose from {list(REQUIRABLE)}")
     if path.is_dir():  # a rosbag2 bag folder (metadata.yaml) or a folder holding one .mcap
-        from xsarm_twist.analysis.bag_metadata import BagError, resolve_recordings
+        from xsarm_twist.core.bag_metadata import BagError, resolve_recordings
 
         try:
             files = [r.mcap for r in resolve_recordings([path])]
