@@ -192,8 +192,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from xsarm_twist.analysis.analyze import pooled_overall
-    from xsarm_twist.core.bag_metadata import BagError, resolve_recordings
     from xsarm_twist.commands.demo import format_phase_table, format_twist_table
+    from xsarm_twist.core.bag_metadata import BagError, resolve_recordings
 
     if not 2 <= args.animation_frames <= 120:
         print(f"{PROG}: error: --animation-frames must be in 2..120, got {args.animation_frames}", file=sys.stderr)

@@ -35,8 +35,8 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
-from xsarm_twist.core.bag_metadata import write_bag_metadata
 from xsarm_twist.core import contract
+from xsarm_twist.core.bag_metadata import write_bag_metadata
 from xsarm_twist.ros.msgdefs import message_definition, type_name_of
 from xsarm_twist.ros.node_utils import (
     OUTPUT_QOS,
