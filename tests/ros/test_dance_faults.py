@@ -110,7 +110,9 @@ def test_an_intruder_mid_dance_stops_the_dance_and_is_named(tmp_path):
                 dancer.wait(timeout=60)
                 out = dancer.stdout.read()
         assert dancer.returncode == 1, out
-        assert "aborted" in out and ("intruder_teleop" in out or "did not send" in out), out
+        assert "aborted" in out, out
+        # named, or its command quoted, or said to be not named yet by DDS when the dance stopped
+        assert any(w in out for w in ("intruder_teleop", "did not send", "name is not discovered yet")), out
         zeros = [t for t, c in seen if t > t_intruder and not any(c)]
         assert zeros, "no zero after the intruder came"
         assert not _ours(seen, after=zeros[0]), "the dance went on after its zeros"

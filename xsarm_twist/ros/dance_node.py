@@ -349,7 +349,7 @@ class DanceCommanderNode(Node):
         """Last call before the node is destroyed: zeros if the stop sequence did not finish.
 
         If the node's context is already shut down, the zeros go out through a fresh context of
-        their own (:func:`emergency_zero`).
+        their own (:func:`xsarm_twist.ros.node_utils.emergency_zero`).
         """
         if self.finished or not self.session.zeros_allowed:
             return
@@ -357,46 +357,10 @@ class DanceCommanderNode(Node):
             for _ in range(ZERO_REPEATS):
                 self._publish(np.zeros(len(self.joint_names)))
         else:
-            sent = emergency_zero(self._topic, self.session.config.group, len(self.joint_names),
+            sent = node_utils.emergency_zero(self._topic, self.session.config.group, len(self.joint_names),
                                   readers=self._readers)
             print(f"dance_commander: context shut down mid-dance; zero velocity "
                   f"{'sent through a fresh context' if sent else 'could NOT be sent: check the arm'}")
-
-
-def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0, readers: int = 1) -> bool:
-    """Publish zero velocity on ``topic`` from a new rclpy context (the node's is gone).
-
-    Sends as soon as one reader matched, and again once ``readers`` (as many as the node's own
-    publisher had) matched or ``timeout_s`` passed; True if any reader matched.
-    """
-    import rclpy
-
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
-    try:
-        node = rclpy.create_node("dance_commander_emergency", context=ctx)
-        pub = node.create_publisher(JointGroupCommand, topic, STATE_QOS)
-        deadline = time.monotonic() + timeout_s
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if pub.get_subscription_count() == 0:
-            return False
-        for _ in range(ZERO_REPEATS):  # the arm matched: send now, and again once the others did
-            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
-        count, stable_since = pub.get_subscription_count(), time.monotonic()
-        while time.monotonic() < deadline and (pub.get_subscription_count() < readers
-                                               or time.monotonic() - stable_since < 0.3):
-            time.sleep(0.02)
-            if pub.get_subscription_count() != count:
-                count, stable_since = pub.get_subscription_count(), time.monotonic()
-        for _ in range(ZERO_REPEATS):
-            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
-        time.sleep(0.3)  # let the reliable writer deliver before the participant goes away
-        node.destroy_node()
-        return True
-    finally:
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
 
 
 def _on_exit(node: DanceCommanderNode) -> None:

@@ -206,3 +206,43 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
     if node is None:
         return code or 1
     return code or int(getattr(node, "exit_code", 0))
+
+
+#: How many zero commands go out each time (a lost message must not leave the arm moving).
+EMERGENCY_ZERO_REPEATS = 3
+
+
+def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0, readers: int = 1) -> bool:
+    """Publish zero velocity on ``topic`` from a new rclpy context (the node's is gone).
+
+    Sends as soon as one reader matched, and again once ``readers`` (as many as the node's own
+    publisher had) matched or ``timeout_s`` passed; True if any reader matched.
+    """
+    from interbotix_xs_msgs.msg import JointGroupCommand
+
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    try:
+        node = rclpy.create_node("dance_commander_emergency", context=ctx)
+        pub = node.create_publisher(JointGroupCommand, topic, STATE_QOS)
+        deadline = time.monotonic() + timeout_s
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if pub.get_subscription_count() == 0:
+            return False
+        for _ in range(EMERGENCY_ZERO_REPEATS):  # the arm matched: send now, and again once the others did
+            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
+        count, stable_since = pub.get_subscription_count(), time.monotonic()
+        while time.monotonic() < deadline and (pub.get_subscription_count() < readers
+                                               or time.monotonic() - stable_since < 0.3):
+            time.sleep(0.02)
+            if pub.get_subscription_count() != count:
+                count, stable_since = pub.get_subscription_count(), time.monotonic()
+        for _ in range(EMERGENCY_ZERO_REPEATS):
+            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
+        time.sleep(0.3)  # let the reliable writer deliver before the participant goes away
+        node.destroy_node()
+        return True
+    finally:
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
