@@ -21,8 +21,8 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
-from xsarm_twist.analysis import bag_writer
-from xsarm_twist.analysis.bag_writer import BagWriter
+from xsarm_twist.core import bag_writer
+from xsarm_twist.core.bag_writer import BagWriter
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -118,7 +118,7 @@ def test_a_failed_chunk_is_cut_off_counted_lost_and_its_channel_written_again(tm
 _LIMITED = textwrap.dedent("""
     import json, os, resource, sys
     sys.path.insert(0, sys.argv[1])
-    from xsarm_twist.analysis.bag_writer import BagWriter
+    from xsarm_twist.core.bag_writer import BagWriter
     limit = int(sys.argv[3])
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))  # Python ignores SIGXFSZ: writes fail with EFBIG
     w = BagWriter(sys.argv[2], chunk_size=4096)

@@ -19,7 +19,6 @@ from mcap_ros2.writer import Writer
 
 from tests.analysis.helpers import run_cli
 from tests.analysis.test_recording import REAL_JOINTS, T0_NS, _stamp, _tf, write_recording
-from xsarm_twist.analysis.bag_metadata import METADATA_FILE, BagError, resolve_recordings, write_bag_metadata
 from xsarm_twist.analysis.recording import (
     MAX_OTHER_JOINT_NAMES,
     MAX_PHASE_NAME_CHARS,
@@ -27,6 +26,7 @@ from xsarm_twist.analysis.recording import (
     read_recording,
 )
 from xsarm_twist.analysis.schemas import EXPECTED_FIELDS, MAX_SCHEMA_BYTES, definition_text, schema_problem
+from xsarm_twist.core.bag_metadata import METADATA_FILE, BagError, resolve_recordings, write_bag_metadata
 from xsarm_twist.ros.msgdefs import message_definition
 
 pytestmark = pytest.mark.timeout(120)

@@ -20,6 +20,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from tests.ros.helpers import fast_runner, ros_context
 from tests.ros.xs_api_client import XsApiClient
+from xsarm_twist.core.servo import dynamixel as dxl
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.arm_node import (
     MAX_TRAJECTORY_BYTES,
@@ -27,7 +28,6 @@ from xsarm_twist.ros.arm_node import (
     MAX_TRAJECTORY_POINTS,
     ArmSimNode,
 )
-from xsarm_twist.sim import dynamixel as dxl
 
 pytestmark = pytest.mark.timeout(180)
 PERIOD = 0.01  # hardware joint-state period [s]

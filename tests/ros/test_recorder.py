@@ -197,7 +197,7 @@ def test_records_over_dds_and_reads_back_independently(ctx, tmp_path):
 
 @pytest.mark.timeout(60)
 def test_a_chunk_that_cannot_be_written_is_counted_lost_and_left_out_of_the_summary(ctx, tmp_path, monkeypatch):
-    from xsarm_twist.analysis import bag_writer
+    from xsarm_twist.core import bag_writer
 
     path = tmp_path / "run.mcap"
     recorder = RecorderNode(path, {"/px100/joint_states": JointState}, context=ctx)
@@ -488,7 +488,7 @@ def test_a_full_disk_is_every_lost_message_counted_and_exit_1(ctx, tmp_path):
         assert sum(1 for _ in reader.iter_messages()) == written
     rec = read_recording(out, require=("joint_states",))
     assert not rec.truncated and len(rec.joint_states) == written
-    from xsarm_twist.analysis.bag_metadata import read_bag_metadata
+    from xsarm_twist.core.bag_metadata import read_bag_metadata
 
     assert read_bag_metadata(folder)["message_count"] == written
 

@@ -13,6 +13,8 @@ Example:
 
 from __future__ import annotations
 
+import re
+
 # ---------------------------------------------------------------------------------- robot and frames
 #: The robot name Interbotix's launch files use for the PX100; it prefixes namespaces and frames.
 DEFAULT_ROBOT = "px100"
@@ -25,6 +27,33 @@ EE_LINK = "ee_gripper_link"
 ARM_GROUP = "arm"
 #: The joints a PX100's joint states name (xs_sdk: the arm's four, the gripper and its two fingers).
 JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist_angle", "gripper", "left_finger", "right_finger")
+
+
+#: A robot name is one ROS name token: it prefixes topics (``/<robot>/joint_states``) and frames.
+_ROBOT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+#: Longest robot name [characters]: its frames (``<robot>/ee_gripper_link``) stay well inside the
+#: TF graph's frame-id bound and DDS's topic-name limit.
+MAX_ROBOT_NAME_CHARS = 64
+
+
+def check_robot_name(robot_name: str) -> str:
+    """Return ``robot_name`` if it is one ROS name token (letters, digits, ``_``; not starting with a
+    digit, no ``__``) of at most :data:`MAX_ROBOT_NAME_CHARS` characters, else raise ValueError
+    naming it.
+
+    >>> check_robot_name("arm1")
+    'arm1'
+    """
+    if isinstance(robot_name, str) and len(robot_name) > MAX_ROBOT_NAME_CHARS:
+        raise ValueError(f"robot_name must be at most {MAX_ROBOT_NAME_CHARS} characters, got "
+                         f"{len(robot_name)} ({robot_name[:20]!r}...)")
+    if not isinstance(robot_name, str) or not _ROBOT_NAME.match(robot_name) or "__" in robot_name:
+        shown = repr(robot_name)
+        raise ValueError(
+            f"robot_name must be one ROS name token (letters, digits and '_', not starting with a digit), "
+            f"got {shown if len(shown) <= 60 else shown[:57] + '...'}"
+        )
+    return robot_name
 
 
 def base_frame(robot: str = DEFAULT_ROBOT) -> str:
@@ -209,5 +238,9 @@ NEAR_SINGULAR_RAD = 0.05
 STALE_TIMEOUT_S = 0.2
 #: The commander repeats an unchanged command this often [s]; a supervisor's timeout must exceed it.
 KEEPALIVE_S = 0.2
+#: The embedded arm's ``command_timeout_s`` every launch asks for, and how long the commander's
+#: safety filter assumes its last command may persist [s]: a joint in velocity mode whose goal no
+#: command renewed for this long is zeroed. It exceeds the keep-alive period.
+ARM_COMMAND_TIMEOUT_S = 0.5
 #: The supervisor zeroes a group whose nonzero command has not been repeated for this long [s].
 SUPERVISOR_TIMEOUT_S = 0.5

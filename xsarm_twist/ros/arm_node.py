@@ -1,4 +1,4 @@
-"""An ``xs_sdk``-compatible PX100 arm node backed by the servo model in :mod:`xsarm_twist.sim`.
+"""An ``xs_sdk``-compatible PX100 arm node backed by the servo model in :mod:`xsarm_twist.core.servo`.
 
 Node name ``xs_sdk``, the real driver's (``/px100/xs_sdk`` in Interbotix's launch file), or
 ``xs_sdk_sim`` with the ``interbotix-sim`` profile, the name of Interbotix's own simulator
@@ -25,7 +25,7 @@ launch file places ``xs_sdk``, or under its own namespace when given one (``-r _
 ============================================  ===========================================
 
 Registers are the XL430 control table by name, in raw units, stored per motor and acting on the
-motion as on the servo (see :mod:`xsarm_twist.sim.servo`): with a time profile, writing
+motion as on the servo (see :mod:`xsarm_twist.core.servo.bank`): with a time profile, writing
 Profile_Velocity = 3000 makes the next position move last 3 s. The motor config's ``motors:``
 values are written to the EEPROM registers at start-up. ``reboot_motors`` follows xs_sdk: a group
 reboot with ``smart_reboot`` only reboots motors whose Hardware_Error_Status is nonzero (the model
@@ -43,7 +43,7 @@ before it is deserialised, so the joint-state timer never waits for it). The poi
 scheduled against the node clock and written from the timer, at their exact model time, so the
 executor is never blocked. A mode switch of its joints cancels it.
 
-Position goals act as on the XL430 (:mod:`xsarm_twist.sim.servo`): clamped to the motor config's
+Position goals act as on the XL430 (:mod:`xsarm_twist.core.servo.bank`): clamped to the motor config's
 Min/Max_Position_Limit, reached no faster than its Velocity_Limit. The gripper's fingers stop at
 their URDF limits in every mode (the gripper servo's angle is limited where the left finger meets
 them), PWM included.
@@ -101,6 +101,8 @@ from sensor_msgs.msg import JointState
 
 from xsarm_twist.core import contract
 from xsarm_twist.core.gravity import gravity_torques
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import CURRENT_MODES, POSITION_MODES, JointSpec, ServoBank, get_profile
 from xsarm_twist.core.urdf import Urdf
 from xsarm_twist.resources import data_path
 from xsarm_twist.ros.conversions import ns_to_stamp
@@ -115,7 +117,6 @@ from xsarm_twist.ros.node_utils import (
     quiet_publisher,
     run_node,
 )
-from xsarm_twist.sim import dynamixel as dxl
 from xsarm_twist.sim.configs import (
     finger_position,
     gripper_angle_from_finger,
@@ -123,7 +124,6 @@ from xsarm_twist.sim.configs import (
     load_motor_config,
 )
 from xsarm_twist.sim.load import driver_effort, load_raw
-from xsarm_twist.sim.servo import CURRENT_MODES, POSITION_MODES, JointSpec, ServoBank, get_profile
 
 #: The driver node's name, as Interbotix's launch file starts xs_sdk.
 DRIVER_NODE_NAME = "xs_sdk"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import re
 import signal
 import sys
 import time
@@ -13,6 +12,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from xsarm_twist.core import contract
 from xsarm_twist.core.text import escape_control
 
 #: /tf_static is latched: a late subscriber still gets every static transform.
@@ -152,26 +152,13 @@ def check_choice(name: str, value: str, choices) -> str:
     return value
 
 
-#: A robot name is one ROS name token: it prefixes topics (``/<robot>/joint_states``) and frames.
-_ROBOT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-#: Longest robot name [characters]: its frames (``<robot>/ee_gripper_link``) stay well inside the
-#: TF graph's frame-id bound and DDS's topic-name limit.
-MAX_ROBOT_NAME_CHARS = 64
-
-
 def check_robot_name(robot_name: str) -> str:
-    """Return ``robot_name`` if it is one ROS name token (letters, digits, ``_``; not starting with a
-    digit, no ``__``) of at most :data:`MAX_ROBOT_NAME_CHARS` characters, else raise ValueError
-    naming it (a :class:`ParameterError`)."""
-    if isinstance(robot_name, str) and len(robot_name) > MAX_ROBOT_NAME_CHARS:
-        raise ParameterError(f"robot_name must be at most {MAX_ROBOT_NAME_CHARS} characters, got "
-                             f"{len(robot_name)} ({robot_name[:20]!r}...)")
-    if not isinstance(robot_name, str) or not _ROBOT_NAME.match(robot_name) or "__" in robot_name:
-        raise ParameterError(
-            f"robot_name must be one ROS name token (letters, digits and '_', not starting with a digit), "
-            f"got {_shown(robot_name)}"
-        )
-    return robot_name
+    """:func:`xsarm_twist.core.contract.check_robot_name` for a node's parameter: a bad name is a
+    :class:`ParameterError` (one line, exit status 2)."""
+    try:
+        return contract.check_robot_name(robot_name)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
 
 
 def arm_prefix(node_namespace: str, robot_name: str) -> str:
@@ -228,10 +215,12 @@ STOP_SEQUENCE_TIMEOUT_S = 15.0
 
 
 def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node], None] | None = None,
-             parameter_errors: str = "print") -> int:
+             parameter_errors: str = "print", stop_signals: tuple[int, ...] = STOP_SIGNALS) -> int:
     """Spin one node until it is ``finished``, a stop signal, an exception or the context ends.
 
-    Stop signals are SIGINT, SIGTERM, SIGHUP (also: the terminal closed) and SIGQUIT. rclpy's
+    Stop signals are ``stop_signals``: by default SIGINT, SIGTERM, SIGHUP (also: the terminal
+    closed) and SIGQUIT; the commander adds SIGTSTP (Ctrl-Z), so that it stops the arm rather
+    than being suspended with a velocity command in force. rclpy's
     own signal handler would shut the context down before a final message could be published
     (pitfall 11), so it is replaced by ours: the signal only ends the spin loop. A node with a
     ``request_stop(why)`` method (the dance commander) is then asked to stop and spun on until it
@@ -243,6 +232,10 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
     A :class:`ParameterError` while the node is made is one line ``error: ...`` and exit status 2
     (``parameter_errors="print"``), or raised after ROS is shut down (``"raise"``: the command line
     prints it with its own prefix).
+
+    Returns:
+        1 after an error; else the node's own ``exit_code`` if it has one (the commander's:
+        0 for a dance done as predicted), else 0. 1 if the node could not be made.
     """
     from rclpy.signals import SignalHandlerOptions
 
@@ -253,7 +246,7 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
         signals.append(signum)
 
     old = {}
-    for s in STOP_SIGNALS:
+    for s in stop_signals:
         try:
             old[s] = signal.signal(s, _handler)
         except (ValueError, OSError):  # not the main thread, or not settable here
@@ -281,7 +274,7 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
                 n_signals = len(signals)
                 name = signal.Signals(signals[0]).name
                 if hasattr(node, "request_stop"):
-                    node.request_stop(f"interrupted by {name}")
+                    node.request_stop(name)
                 else:
                     break
             if stopping_since is not None and (len(signals) > n_signals or
@@ -323,4 +316,46 @@ def run_node(make_node: Callable[[], Node], args=None, on_exit: Callable[[Node],
             rclpy.shutdown()
         for s, h in old.items():
             signal.signal(s, h)
-    return code
+    if node is None:
+        return code or 1
+    return code or int(getattr(node, "exit_code", 0))
+
+
+#: How many zero commands go out each time (a lost message must not leave the arm moving).
+EMERGENCY_ZERO_REPEATS = 3
+
+
+def emergency_zero(topic: str, group: str, n: int, timeout_s: float = 3.0, readers: int = 1) -> bool:
+    """Publish zero velocity on ``topic`` from a new rclpy context (the node's is gone).
+
+    Sends as soon as one reader matched, and again once ``readers`` (as many as the node's own
+    publisher had) matched or ``timeout_s`` passed; True if any reader matched.
+    """
+    from interbotix_xs_msgs.msg import JointGroupCommand
+
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    try:
+        node = rclpy.create_node("dance_commander_emergency", context=ctx)
+        pub = node.create_publisher(JointGroupCommand, topic, STATE_QOS)
+        deadline = time.monotonic() + timeout_s
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if pub.get_subscription_count() == 0:
+            return False
+        for _ in range(EMERGENCY_ZERO_REPEATS):  # the arm matched: send now, and again once the others did
+            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
+        count, stable_since = pub.get_subscription_count(), time.monotonic()
+        while time.monotonic() < deadline and (pub.get_subscription_count() < readers
+                                               or time.monotonic() - stable_since < 0.3):
+            time.sleep(0.02)
+            if pub.get_subscription_count() != count:
+                count, stable_since = pub.get_subscription_count(), time.monotonic()
+        for _ in range(EMERGENCY_ZERO_REPEATS):
+            pub.publish(JointGroupCommand(name=group, cmd=[0.0] * n))
+        time.sleep(0.3)  # let the reliable writer deliver before the participant goes away
+        node.destroy_node()
+        return True
+    finally:
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)

@@ -11,7 +11,7 @@ time when the node runs with ``use_sim_time``. Latched topics (``/tf_static``, t
 before the recorder started (the first phase, the static transforms) is recorded too; a topic whose
 publishers all offer transient local durability at the start is subscribed so as well.
 
-The file is written by :class:`xsarm_twist.analysis.bag_writer.BagWriter`: a chunk that cannot be
+The file is written by :class:`xsarm_twist.core.bag_writer.BagWriter`: a chunk that cannot be
 written (full disk) is cut off again and its messages counted as lost, per topic
 (:attr:`RecorderNode.lost_counts`); the summary counts only what the file holds; a file deleted
 while recording is noticed at the next flush check and ends the recording
@@ -45,9 +45,9 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from tf2_msgs.msg import TFMessage
 
 from xsarm_twist import __version__
-from xsarm_twist.analysis.bag_metadata import METADATA_FILE, write_bag_metadata
-from xsarm_twist.analysis.bag_writer import COMPRESSIONS, BagWriter
 from xsarm_twist.core import contract
+from xsarm_twist.core.bag_metadata import METADATA_FILE, write_bag_metadata
+from xsarm_twist.core.bag_writer import COMPRESSIONS, BagWriter
 from xsarm_twist.ros.msgdefs import message_definition, type_name_of
 from xsarm_twist.ros.node_utils import (
     OUTPUT_QOS,

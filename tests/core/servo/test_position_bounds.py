@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
-from tests.sim.conftest import CONFIG, SLEEP
-from xsarm_twist.sim import dynamixel as dxl
-from xsarm_twist.sim.servo import ServoBank, get_profile
+from tests.servo_specs import CONFIG, SLEEP
+from xsarm_twist.core.servo import dynamixel as dxl
+from xsarm_twist.core.servo.bank import ServoBank, get_profile
 
 ARM = ["waist", "shoulder", "elbow", "wrist_angle"]
 MOTORS = yaml.safe_load((CONFIG / "px100.yaml").read_text())["motors"]
