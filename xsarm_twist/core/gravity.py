@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .urdf import Urdf, UrdfError
+from .urdf import MOVING_TYPES, Urdf, UrdfError
 
 __all__ = ["STANDARD_GRAVITY", "gravity_torques"]
 
@@ -40,7 +40,7 @@ def _link_poses(urdf: Urdf, positions: Mapping[str, float]) -> dict[str, np.ndar
                 value = j.mimic_multiplier * float(positions.get(j.mimic_joint, 0.0)) + j.mimic_offset
             else:
                 value = float(positions.get(j.name, 0.0))
-            poses[j.child] = poses[link] @ j.transform(value if j.is_moving else 0.0)
+            poses[j.child] = poses[link] @ j.transform(value)  # a fixed joint ignores the value
             stack.append(j.child)
     return poses
 
@@ -80,7 +80,7 @@ def gravity_torques(urdf: Urdf, joint_names: Sequence[str], q, g: float = STANDA
     out = np.zeros(len(names))
     for i, name in enumerate(names):
         joint = urdf.joints[name]
-        if not joint.is_moving:
+        if joint.type not in MOVING_TYPES:
             continue
         T_root_joint = poses[joint.child]  # the joint frame is the child frame at its position
         axis = T_root_joint[:3, :3] @ joint.axis
