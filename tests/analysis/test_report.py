@@ -134,10 +134,16 @@ def test_interpretation_follows_the_numbers(report):
 
 
 def test_analysis_modules_import_without_rclpy():
-    mods = ["analyze", "animation", "bag_metadata", "columns", "derive", "mathml", "plots", "recording", "report",
-            "singularities", "sweep", "timing"]
+    """Every module of analysis/ (grading's included), found by walking the package, imports with
+    rclpy blocked."""
+    import pkgutil
+
+    import xsarm_twist.analysis as analysis
+
+    mods = sorted(m.name for m in pkgutil.walk_packages(analysis.__path__, "xsarm_twist.analysis."))
+    assert "xsarm_twist.analysis.report" in mods and "xsarm_twist.analysis.grading.diagnose" in mods
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            + "".join(f"import xsarm_twist.analysis.{m}\n" for m in mods)
+            + "".join(f"import {m}\n" for m in mods)
             + "import xsarm_twist.commands.analyze, xsarm_twist.commands.sweep, xsarm_twist.commands.derive\n"
             + "assert not [m for m in sys.modules if m.startswith('rclpy') and sys.modules[m] is not None]\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -83,9 +83,11 @@ def test_another_publisher_on_the_command_topic_stops_the_commander_and_is_named
                 dancer.wait(timeout=60)
                 out = dancer.stdout.read()
         assert dancer.returncode == 1, out
-        assert "another publisher" in out, out
+        # seen in the graph (another publisher), or by a command it did not send, whichever came first
+        assert "another publisher" in out or "did not send" in out, out
         # named, unless it was stopped before DDS delivered the node's name (then it says so)
-        assert "intruder_teleop" in out or "name is not discovered yet" in out, out
+        assert any(w in out for w in ("intruder_teleop", "name is not discovered yet",
+                                      "a publisher this node does not know")), out
         if "refused" not in out:  # stopped: within a few ticks, and the arm comes to rest
             t_first = _ours(seen)[0]
             assert len(_ours(seen)) <= 10 and not _ours(seen, after=t_first + 0.5), out

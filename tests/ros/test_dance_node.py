@@ -138,7 +138,9 @@ def test_a_separate_commander_on_a_fast_clock_is_stopped_not_distorted(tmp_path)
             dancer.wait(timeout=60)
             out = dancer.stdout.read()
     assert dancer.returncode == 1, out
-    assert "clock advanced" in out or "refused" in out, out
+    # stopped by whichever rule sees the fast clock first: the clock outrunning real time, or a
+    # joint state stamped ahead of the commander's /clock (the two clocks disagree)
+    assert any(w in out for w in ("clock advanced", "refused", "ahead of this node's clock")), out
 
 
 # ----------------------------------------------------------------------------- lock-stepped (sim time)
