@@ -4,7 +4,8 @@ Live: ``xsarm-twist grade [--duration S] [--out DIR] -- COMMAND [ARGS ...]`` sta
 PX100 in velocity mode (the handout's mode file), in real time, on a ROS domain of its own, with
 its state publisher and a recorder, then COMMAND in a process group of its own with the same
 environment; the node dances the arm itself. The session ends when its commands have been zero
-or absent for 2 s after it moved the arm, or after --duration; the node then gets SIGINT, the arm
+or absent for 2 s after it moved the arm (never sooner than 10 s after its first command: the
+handout's dance and its 2 s freeze), or after --duration; the node then gets SIGINT, the arm
 is watched for 2 s more and everything is stopped. Offline: ``xsarm-twist grade RUN [RUN ...]``
 grades bag folders recorded elsewhere (/tf, /tf_static, /px100/joint_states, the commands,
 /end_eff_vel and /vel_err); several runs give one row each and a class table (class.csv,

@@ -27,8 +27,8 @@ from xsarm_twist.core import contract
 from xsarm_twist.ros.conversions import ns_to_stamp
 from xsarm_twist.ros.node_utils import OUTPUT_QOS, STATE_QOS
 
-__all__ = ["GradeWatchNode", "GradeSession", "run_session", "GRADE_TF_RATE_HZ", "QUIET_S", "WATCH_AFTER_S",
-           "GRADE_PROFILE"]
+__all__ = ["GradeWatchNode", "GradeSession", "run_session", "GRADE_TF_RATE_HZ", "QUIET_S", "MIN_SESSION_S",
+           "WATCH_AFTER_S", "GRADE_PROFILE"]
 
 #: The state publisher's cap in a grading session [Hz]: TF at about 15 Hz, as in Interbotix's simulator,
 #: so that a timer-paced node sees windows of one and of two TF intervals.
@@ -38,6 +38,9 @@ GRADE_TF_RATE_HZ = 15.0
 GRADE_PROFILE = "hardware"
 #: The session ends when the node's commands have been zero or absent this long after it moved the arm [s].
 QUIET_S = 2.0
+#: ... but never sooner than this after its first command [s]: the handout's dance runs 10 s (wake
+#: up 1 s, freeze 2 s, dance 7 s, freeze), and its 2 s freeze must not be taken for the end.
+MIN_SESSION_S = 10.0
 #: After SIGINT, the arm is watched this long [s].
 WATCH_AFTER_S = 2.0
 #: The arm moved when a joint went faster than this [rad/s].
@@ -58,6 +61,8 @@ class GradeWatchNode(Node):
                                  STATE_QOS)
         self.names = list(arm.joint_order)
         self.moved = False
+        #: When the first command arrived and the last one that was not all zeros (monotonic) [ns].
+        self.first_cmd_ns: int | None = None
         self.max_speed = 0.0
         self.last_nonzero_cmd_ns: int | None = None
         self.commands = 0
@@ -86,6 +91,8 @@ class GradeWatchNode(Node):
 
     def _on_command(self, msg) -> None:
         self.commands += 1
+        if self.first_cmd_ns is None:
+            self.first_cmd_ns = time.monotonic_ns()
         if any(abs(c) > 1e-9 for c in msg.cmd):
             self.last_nonzero_cmd_ns = time.monotonic_ns()
 
@@ -253,7 +260,9 @@ def run_session(command: list[str], out: str | Path, *, duration_s: float, progr
             if watch.moved:
                 last = watch.last_nonzero_cmd_ns
                 quiet_since = (last * 1e-9) if last is not None else t0
-                if now - quiet_since >= QUIET_S and watch.speed_now < MOVED_RAD_S:
+                started = watch.first_cmd_ns * 1e-9 if watch.first_cmd_ns is not None else t0
+                if (now - quiet_since >= QUIET_S and now - started >= MIN_SESSION_S
+                        and watch.speed_now < MOVED_RAD_S):
                     session.reason = "quiet"
                     return True
             elif now - t0 > duration_s:
