@@ -10,14 +10,15 @@ configuration; :mod:`xsarm_twist.core.dance.checks` turns it into a verdict.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from xsarm_twist.core.dance.model import Dance, command_times
-from xsarm_twist.core.dance.player import DancePlayer, TickCommand
+from xsarm_twist.core.dance.player import DancePlayer
+from xsarm_twist.core.dance.streaming import ChunkedStates, TickRecord, TwistTickLog
 from xsarm_twist.core.safety import ServoRamp
 
 __all__ = ["Approach", "Prediction", "predict_trajectory"]
@@ -60,8 +61,10 @@ class Prediction:
         variants: Further predictions of the same dance from the same start with other servo
             details (e.g. without the goal truncation), checked too; see
             :func:`xsarm_twist.core.dance.check_dance_on_arm`.
-        twist_ticks: The ticks of twist segments with the tracker's step (reference pose, path
-            error, commanded task velocity), in time order; empty for a dance of joint segments.
+        twist_ticks: The ticks of twist segments (tick, time, segment, command, and the tracker's
+            reference pose and path error), in time order, stored compactly
+            (:class:`~xsarm_twist.core.dance.streaming.TwistTickLog`); empty for a dance of joint
+            segments.
     """
 
     dance: Dance
@@ -76,7 +79,7 @@ class Prediction:
     accel_time_s: float = 0.0
     servo: ServoRamp | None = None
     variants: tuple[Prediction, ...] = ()
-    twist_ticks: tuple[TickCommand, ...] = ()
+    twist_ticks: Sequence[TickRecord] = ()
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -149,14 +152,24 @@ class Prediction:
         return "\n".join(lines)
 
 
+MEASURE_CHUNK_ROWS = 16384
+"""Rows of q a measure's ``many`` is given at once (its temporaries, e.g. one 4×4 transform per
+row and joint, stay a few MB however long the dance)."""
+
+
 def _measure_all(measure: Callable[[np.ndarray], float], q: np.ndarray) -> np.ndarray:
-    """The measure of every row of q (N, n): ``measure.many(q)`` if the measure has that
-    vectorised form (it must give the same floats as the rows one by one), else row by row."""
+    """The measure of every row of q (N, n): ``measure.many`` on chunks of
+    :data:`MEASURE_CHUNK_ROWS` rows if the measure has that vectorised form (it must give the
+    same floats as the rows one by one), else row by row."""
     many = getattr(measure, "many", None)
     if many is not None:
-        values = np.asarray(many(q), dtype=float)
-        if values.shape != (len(q),):
-            raise ValueError(f"the measure's many() must return shape ({len(q)},), got {values.shape}")
+        values = np.empty(len(q))
+        for a in range(0, len(q), MEASURE_CHUNK_ROWS):  # a chunk at a time: bounded temporaries
+            rows = q[a:a + MEASURE_CHUNK_ROWS]
+            part = np.asarray(many(rows), dtype=float)
+            if part.shape != (len(rows),):
+                raise ValueError(f"the measure's many() must return shape ({len(rows)},), got {part.shape}")
+            values[a:a + len(rows)] = part
     else:
         values = np.array([float(measure(row)) for row in q])
     if not np.all(np.isfinite(values)):
@@ -315,7 +328,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
 
     times = command_times(dance)
     player = DancePlayer(dance, model, servo, compensate_servo)  # the commander's law, whatever the servo truncates
-    twist_ticks: list[TickCommand] = []
+    twist_ticks = TwistTickLog(n)
 
     def command(k: int, q: np.ndarray) -> np.ndarray:
         tick = player.command(k, q)
@@ -332,8 +345,9 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     bank, names = _servo_bank(dance, q0, servo, bool(quantize))
     from xsarm_twist.sim.servo import MotionTrace
 
-    trace = MotionTrace(bank)  # the bank's motion, evaluated at all its steps at once afterwards
     n_ticks = len(times)
+    # the bank's motion, recorded plan by plan and evaluated at its steps a chunk of ticks at a time
+    states = ChunkedStates(MotionTrace, bank, n_ticks * substeps)
     segment_of = dance.segment_indices(times) if n_ticks else np.zeros(0, int)
     twist_segment = [seg.is_twist for seg in dance.segments]
     # u[k]: the command of tick k as the dance gives it (u[n_ticks]: the zeros after the end)
@@ -343,30 +357,32 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     bank_times = np.empty((n_ticks, substeps))  # model time after every step
     sent = None
     for k in range(n_ticks):
+        states.tick()
         goal = clip(u[k])
         if sent is None or not np.array_equal(goal, sent):  # an identical goal changes nothing
             bank.command_many(names, goal)
-            trace.sync()
+            states.sync()
             sent = goal
         bank_times[k], _ = bank.step_many(h, substeps)
+        states.stepped(bank_times[k])
         if k + 1 < n_ticks:
             # a twist tick reads the arm's position (the commander's measured q); a joint tick does not
             q_now = bank.true_positions() if twist_segment[segment_of[k + 1]] else q0
             u[k + 1] = command(k + 1, q_now)
     # After the last tick: zeros until every joint is at rest.
+    states.tick()
     bank.command_many(names, np.zeros(n))
-    trace.sync()
+    states.sync()
     grid = times[:, None] + (np.arange(1, substeps + 1) * h)[None, :]  # sample times t_k + i h
     t = float(grid[-1, -1]) if n_ticks else 0.0
     tail = 0.0 if servo is None else servo.longest_ramp_s
     limit = t + tail + 2 * period
     tail_t: list[float] = []
-    tail_bank: list[float] = []
     while np.any(bank.true_velocities() != 0.0) and t < limit:
         bank.step(h)
         t += h
         tail_t.append(t)
-        tail_bank.append(bank.time)
+        states.stepped(np.array([bank.time]))
     # The samples: the start, every step of every tick (with the tick's command; at the tick's end
     # the next tick's command and segment), then the ramp-down.
     end_segment = dance.segment_indices(grid[:, -1]) if n_ticks else np.zeros(0, int)
@@ -375,7 +391,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     seg_rows = np.repeat(segment_of[:, None], substeps, axis=1)
     seg_rows[:, -1] = end_segment
     n_tail = len(tail_t)
-    q_s, v_s = trace.states(np.concatenate([bank_times.ravel(), tail_bank]))
+    q_s, v_s = states.finish()
     t_out, q_out, v_out, u_out, seg_out = _with_turning_points(
         np.concatenate([[0.0], grid.ravel(), tail_t]),
         np.vstack([q0[None, :], q_s]),
@@ -384,4 +400,4 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         np.concatenate([[0], seg_rows.ravel(), np.full(n_tail, -1)]).astype(int))
     return Prediction(dance, t_out, q_out, v_out, u_out, seg_out, lower, upper, vmax,
                       0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo,
-                      twist_ticks=tuple(twist_ticks))
+                      twist_ticks=twist_ticks)

@@ -1,0 +1,193 @@
+"""Bounded-memory bookkeeping of a dance prediction: the servo motion and the twist ticks.
+
+A prediction at 1 kHz over the longest legal dance (600 s) has 600 000 ticks. Two records used to
+grow with every tick as Python objects: the servo bank's plans (one per goal change, every piece
+as Python floats) and the twist ticks (a full tracker step with a dozen small arrays each), about
+2–3 kB per tick, several GB for such a dance. This module keeps both at a fixed cost per tick:
+
+- :class:`ChunkedStates` records the bank's motion with a fresh motion trace (the simulator's
+  ``MotionTrace``) every :data:`CHUNK_TICKS` ticks and evaluates each chunk's step times as soon as
+  the chunk is over, into one preallocated (N, n) array of positions and one of velocities. A
+  trace started at tick k holds the plans active then and every later one, so the states of the
+  chunk's times (all after its start) are the same floats as from one trace over the whole dance.
+- :class:`TwistTickLog` keeps, of each twist tick, what the checks and the reports read (tick,
+  time, segment, command, reference pose, path error) in arrays (15 numbers per tick)
+  and gives them back as :class:`TickRecord` rows with the same attribute names as
+  :class:`~xsarm_twist.core.dance.player.TickCommand` (``tick.twist.position_error_m`` etc.).
+
+Units: s, rad, rad/s, m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+__all__ = ["CHUNK_TICKS", "ChunkedStates", "TickRecord", "TwistRecord", "TwistTickLog"]
+
+CHUNK_TICKS = 4096
+"""Ticks per motion-trace chunk: the trace's Python lists never hold more than this many ticks'
+plans (about 1 MB), and a chunk is long enough that the per-chunk evaluation costs nothing."""
+
+
+class ChunkedStates:
+    """The true positions and velocities of a servo bank at every step time, chunk by chunk.
+
+    Use: :meth:`tick` at the start of each tick (before its command), :meth:`sync` after each
+    ``command_many``, :meth:`stepped` with the model times of the steps just taken, and
+    :meth:`finish` at the end.
+
+    Args:
+        trace_type: The motion-trace class (``MotionTrace(bank)``; ``.sync()``; ``.states(times)``).
+        bank: The servo bank.
+        expected: How many step times are expected (the array grows if more come).
+    """
+
+    def __init__(self, trace_type: Any, bank: Any, expected: int) -> None:
+        self._trace_type = trace_type
+        self._bank = bank
+        n = len(bank.joint_names)
+        self._q = np.empty((max(int(expected), 1), n))
+        self._v = np.empty_like(self._q)
+        self._times = np.empty(max(int(expected), 1))
+        self._done = 0  # rows evaluated
+        self._filled = 0  # rows with a time
+        self._trace = trace_type(bank)
+        self._ticks_in_chunk = 0
+
+    def tick(self) -> None:
+        """A new tick starts (before its command): close the chunk if it is full."""
+        if self._ticks_in_chunk >= CHUNK_TICKS:
+            self._flush()
+            self._trace = self._trace_type(self._bank)
+            self._ticks_in_chunk = 0
+        self._ticks_in_chunk += 1
+
+    def sync(self) -> None:
+        """Take in the plans the bank follows after a command."""
+        self._trace.sync()
+
+    def stepped(self, times: np.ndarray) -> None:
+        """Record the model times [s] after the steps just taken."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        end = self._filled + times.size
+        if end > self._times.size:
+            grow = max(end, 2 * self._times.size)
+            for name in ("_times", "_q", "_v"):
+                a = getattr(self, name)
+                grown = np.empty((grow, *a.shape[1:]))
+                grown[:self._filled] = a[:self._filled]
+                setattr(self, name, grown)
+        self._times[self._filled:end] = times
+        self._filled = end
+
+    def _flush(self) -> None:
+        if self._filled > self._done:
+            q, v = self._trace.states(self._times[self._done:self._filled])
+            self._q[self._done:self._filled] = q
+            self._v[self._done:self._filled] = v
+            self._done = self._filled
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (q, v) at every recorded step time, shape (N, n) each."""
+        self._flush()
+        return self._q[:self._done], self._v[:self._done]
+
+
+class TwistRecord(NamedTuple):
+    """The tracker's step of one twist tick, as kept (see :class:`TwistTickLog`).
+
+    Attributes:
+        x_reference: Reference task pose (p [m] in world, θ [rad]), shape (4,).
+        path_error: x_ref − x_meas (pitch wrapped), shape (4,) [m ×3, rad].
+    """
+
+    x_reference: np.ndarray
+    path_error: np.ndarray
+
+    @property
+    def position_error_m(self) -> float:
+        """|p_ref − p_meas| [m] (as ``TrackerStep.position_error_m``)."""
+        return float(np.linalg.norm(self.path_error[:3]))
+
+    @property
+    def pitch_error_rad(self) -> float:
+        """θ_ref − θ_meas [rad]."""
+        return float(self.path_error[3])
+
+
+class TickRecord(NamedTuple):
+    """One twist tick as kept: the fields of a ``TickCommand`` the checks and reports read.
+
+    Attributes:
+        k: The tick.
+        t: Its time [s since the dance started].
+        segment_index: The active segment.
+        qdot: The command sent [rad/s], shape (n,).
+        twist: The tracker's reference pose and path error.
+    """
+
+    k: int
+    t: float
+    segment_index: int
+    qdot: np.ndarray
+    twist: TwistRecord
+
+
+class TwistTickLog(Sequence):
+    """The twist ticks of a prediction, 15 numbers per tick in arrays that double when full.
+
+    Args:
+        n: Number of joints.
+
+    Example:
+        >>> log = TwistTickLog(4)
+        >>> len(log), list(log)
+        (0, [])
+    """
+
+    _FIELDS = ("_k", "_t", "_segment", "_qdot", "_x_reference", "_path_error")
+
+    def __init__(self, n: int) -> None:
+        capacity = 1024
+        self._k = np.empty(capacity, dtype=np.int64)
+        self._t = np.empty(capacity)
+        self._segment = np.empty(capacity, dtype=np.int64)
+        self._qdot = np.empty((capacity, int(n)))
+        self._x_reference = np.empty((capacity, 4))
+        self._path_error = np.empty((capacity, 4))
+        self._size = 0
+
+    def append(self, tick: Any) -> None:
+        """Keep a ``TickCommand`` of a twist segment (its ``twist`` is a ``TrackerStep``)."""
+        i = self._size
+        if i >= self._t.size:
+            for name in self._FIELDS:
+                a = getattr(self, name)
+                grown = np.empty((2 * a.shape[0], *a.shape[1:]), dtype=a.dtype)
+                grown[:i] = a
+                setattr(self, name, grown)
+        self._k[i], self._t[i], self._segment[i] = tick.k, tick.t, tick.segment_index
+        self._qdot[i] = tick.qdot
+        self._x_reference[i] = tick.twist.x_reference
+        self._path_error[i] = tick.twist.path_error
+        self._size = i + 1
+
+    def __len__(self) -> int:
+        return self._size
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self._size))]
+        i = int(i)
+        if i < 0:
+            i += self._size
+        if not 0 <= i < self._size:
+            raise IndexError(f"twist tick {i} out of range (0..{self._size - 1})")
+        return TickRecord(int(self._k[i]), float(self._t[i]), int(self._segment[i]), self._qdot[i].copy(),
+                          TwistRecord(self._x_reference[i].copy(), self._path_error[i].copy()))
+
+    def __iter__(self) -> Iterator[TickRecord]:
+        return (self[i] for i in range(self._size))
