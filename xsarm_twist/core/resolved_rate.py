@@ -141,6 +141,13 @@ def _check_frame(frame: str) -> str:
     return frame
 
 
+def _finite_task(v: np.ndarray, name: str = "task_velocity") -> np.ndarray:
+    """A (4,) float64 task vector computed here, checked finite (the check solve() makes)."""
+    if not np.isfinite(v).all():
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
 def pitch_from_rotation(R_world_ee) -> float:
     """Return the gripper pitch θ = atan2(−R₂₀, R₂₂) [rad] of a rotation R_world_ee.
 
@@ -180,6 +187,79 @@ def _pose_and_jacobian(model: RobotModel, q: np.ndarray):
     J_w_world = R_wb @ J_w
     y_ee_world = T_world_ee[:3, 1]
     return T_world_ee, J_pdot_world, y_ee_world @ J_w_world, J_w_world
+
+
+def _planar_geometry_at_identity(model: RobotModel):
+    """The model's waist + planar 3R geometry if it has one and its base is the world frame
+    (T_world_base = I, as for the PX100), else None: then :func:`_task_rows` has a float path."""
+    g = model.planar_geometry
+    if g is None or not np.array_equal(model.T_world_base, np.eye(4)):
+        return None
+    return g
+
+
+def _planar_task_floats(g, q1: float, q2: float, q3: float, q4: float):
+    """The task rows of a waist + planar 3R arm with T_world_base = I, in Python floats.
+
+    The closed form of :mod:`.px100_closed_form` (``_fk_jac_single``) followed by the task rows of
+    :func:`_pose_and_jacobian`, term by term in the same order (R_world_base = I multiplies
+    exactly), without the small arrays in between. Returns (c1, s1, c4, s4, p (3 floats), the
+    point rows J_ṗ (3 rows of n floats), the pitch row (n floats)).
+    """
+    P2x, P2z, d2x, d2z, d3x, d3z, d4x, d4z = g.links
+    p3 = q2 + q3
+    p4 = p3 + q4
+    c2, s2, c3, s3, c4, s4 = math.cos(q2), math.sin(q2), math.cos(p3), math.sin(p3), math.cos(p4), math.sin(p4)
+    P3x = P2x + d2x * c2 + d2z * s2
+    P3z = P2z - d2x * s2 + d2z * c2
+    P4x = P3x + d3x * c3 + d3z * s3
+    P4z = P3z - d3x * s3 + d3z * c3
+    Pex = P4x + d4x * c4 + d4z * s4
+    Pez = P4z - d4x * s4 + d4z * c4
+    c1, s1 = math.cos(q1), math.sin(q1)
+    m1 = -s1
+    p0, p1, p2 = c1 * Pex, s1 * Pex, Pez
+    # J_ω columns: (0, 0, 1), then (−s1, c1, 0) three times; J_v: 0, then (−P_iz c1, −P_iz s1, P_ix)
+    # ṗ rows: J_v − p × J_ω per column, as (p1 w2 − p2 w1, p2 w0 − p0 w2, p0 w1 − p1 w0)
+    rows0 = [0.0 - (p1 * 1.0 - p2 * 0.0)]
+    rows1 = [0.0 - (p2 * 0.0 - p0 * 1.0)]
+    rows2 = [0.0 - (p0 * 0.0 - p1 * 0.0)]
+    for Pz, Px in ((P2z, P2x), (P3z, P3x), (P4z, P4x)):
+        rows0.append(-Pz * c1 - (p1 * 0.0 - p2 * c1))
+        rows1.append(-Pz * s1 - (p2 * m1 - p0 * 0.0))
+        rows2.append(Px - (p0 * c1 - p1 * m1))
+    # pitch row: ŷ_ee · J_ω column, ŷ_ee = (−s1, c1, 0)
+    y_col = m1 * m1 + c1 * c1 + 0.0 * 0.0
+    pitch = [m1 * 0.0 + c1 * 0.0 + 0.0 * 1.0, y_col, y_col, y_col]
+    return c1, s1, c4, s4, (p0, p1, p2), (rows0, rows1, rows2), pitch
+
+
+def _task_rows(model: RobotModel, g, q: np.ndarray):
+    """(x_meas (4,), J_task (4, n), J_ω in world (3, n), R_world_ee (3, 3)) at a trusted q (n,).
+
+    ``g`` is :func:`_planar_geometry_at_identity` of the model: the float path if not None, else
+    the general :func:`_pose_and_jacobian`.
+    """
+    if g is None:
+        T_world_ee, J_pdot, J_pitch, J_w = _pose_and_jacobian(model, q)
+        x = np.append(T_world_ee[:3, 3], pitch_from_rotation(T_world_ee[:3, :3]))
+        return x, np.vstack([J_pdot, J_pitch]), J_w, T_world_ee[:3, :3]
+    q1, q2, q3, q4 = q.tolist()
+    c1, s1, c4, s4, p, (r0, r1, r2), pitch = _planar_task_floats(g, q1, q2, q3, q4)
+    m1 = -s1
+    x = np.array([p[0], p[1], p[2], math.atan2(-(-s4), c4)])
+    J = np.array([r0, r1, r2, pitch])
+    J_w = np.array([[0.0, m1, m1, m1], [0.0, c1, c1, c1], [1.0, 0.0, 0.0, 0.0]])
+    R = np.array([[c1 * c4, m1, c1 * s4], [s1 * c4, c1, s1 * s4], [-s4, 0.0, c4]])
+    return x, J, J_w, R
+
+
+def _task_jacobian_fast(model: RobotModel, g, q: np.ndarray) -> np.ndarray:
+    """J_task (4, n) at a trusted q (n,) (the float path when ``g`` is not None)."""
+    if g is None:
+        return np.vstack(_pose_and_jacobian(model, q)[1:3])
+    _, _, _, _, _, (r0, r1, r2), pitch = _planar_task_floats(g, *q.tolist())
+    return np.array([r0, r1, r2, pitch])
 
 
 def task_pose(model: RobotModel, q) -> np.ndarray:
@@ -370,6 +450,30 @@ class DampedLeastSquares:
         return RateSolution(qdot + 0.0, xdot, achieved + 0.0, xdot - achieved, sv, lam, scale, frame)
 
 
+    def _factor(self, J: np.ndarray):
+        """The SVD of W J and the damped gains, for a trusted J (4, n): what :meth:`solve` computes
+        before it applies them (the same calls, so the same floats)."""
+        n = J.shape[1]
+        w = self.weights
+        A = w[:, None] * J
+        U, s, Vt = np.linalg.svd(A, full_matrices=False)
+        sigma_min = float(s[-1]) if n >= TASK_SIZE else 0.0
+        lam = damping_factor(sigma_min, self.epsilon, self.lambda_max)
+        denom = s * s + lam * lam
+        gain = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
+        return w, U, s, Vt, lam, gain
+
+    def _solve_factored(self, J: np.ndarray, factors, xdot: np.ndarray, frame: str) -> RateSolution:
+        """:meth:`solve` without limits for a trusted J (4, n) and ẋ (4,) (finite, checked
+        shapes) with ``factors`` = ``self._factor(J)``: the same floats, without the checks."""
+        w, U, s, Vt, lam, gain = factors
+        qdot = Vt.T @ (gain * (U.T @ (w * xdot)))
+        achieved = J @ qdot
+        sv = np.zeros(TASK_SIZE)
+        sv[: s.size] = s
+        return RateSolution(qdot + 0.0, xdot, achieved + 0.0, xdot - achieved, sv, lam, 1.0, frame)
+
+
 def resolve_rate(model: RobotModel, q, task_velocity, frame: str = "world",
                  solver: DampedLeastSquares | None = None, qdot_limits=None) -> RateSolution:
     """Return the joint velocities that give the gripper point the task velocity ẋ at q.
@@ -537,6 +641,7 @@ class TwistTracker:
         self._t_start = 0.0
         self._R_hold = np.eye(3)  # rotation applied to an ee-frame reference over the present interval
         self._displacements: dict[float, np.ndarray] = {}  # t -> reference.displacement(t)
+        self._planar = _planar_geometry_at_identity(model)  # the task rows' float path, or None
 
     # ------------------------------------------------------------------ reference
     def _velocity_world(self, t: float, R: np.ndarray) -> np.ndarray:
@@ -577,7 +682,7 @@ class TwistTracker:
         """Forget the reference path: the next :meth:`step` starts it again at the measured pose."""
         self._x_ref, self._t = None, None
 
-    def _lead(self, t: float, q: np.ndarray, J: np.ndarray, ff: np.ndarray) -> np.ndarray:
+    def _lead(self, t: float, q: np.ndarray, J: np.ndarray, ff: np.ndarray, factors=None) -> np.ndarray:
         """Return ẍ_ref − J̇ q̇_ff: τ times it, added to ẋ_ff, undoes a joint-space lag 1/(1 + τs).
 
         The servos' velocity w lags the command u (w = u/(1 + τs)); for w = q̇_ff = J⁻¹ ẋ_ff the
@@ -589,10 +694,13 @@ class TwistTracker:
         # before the first tick the reference was at rest: no displacement from before t_start
         back = self._advance(max(t - h, self._t_start), t, self._R_hold)
         a = (self._advance(t, t + h, self._R_hold) - back) / (h * h)
-        qd = self.solver.solve(J, ff).qdot
+        if factors is None:
+            qd = self.solver.solve(J, ff).qdot
+        else:  # the same floats as solve(J, ff), with the tick's SVD of J
+            qd = self.solver._solve_factored(J, factors, _finite_task(ff), "world").qdot
         eps = _LEAD_DIFF_S
-        J_plus = np.vstack(_pose_and_jacobian(self.model, q + eps * qd)[1:3])
-        J_minus = np.vstack(_pose_and_jacobian(self.model, q - eps * qd)[1:3])
+        J_plus = _task_jacobian_fast(self.model, self._planar, q + eps * qd)
+        J_minus = _task_jacobian_fast(self.model, self._planar, q - eps * qd)
         return a - (J_plus - J_minus) @ qd / (2.0 * eps)
 
     # ------------------------------------------------------------------ control
@@ -611,8 +719,7 @@ class TwistTracker:
             raise ValueError(f"t must be a finite number [s], got {t!r}")
         t = float(t)
         q = _as_q(self.model, q_measured, "q_measured")
-        T_world_ee, J_pdot, J_pitch, J_w = _pose_and_jacobian(self.model, q)
-        x_meas = np.append(T_world_ee[:3, 3], pitch_from_rotation(T_world_ee[:3, :3]))
+        x_meas, J, J_w, R_world_ee = _task_rows(self.model, self._planar, q)
         if self._x_ref is None:
             self._x_ref = (x_meas if self._x0 is None else self._x0).copy()
             self._t_start = t
@@ -621,20 +728,25 @@ class TwistTracker:
                 raise ValueError(f"t = {t!r} s is earlier than the previous tick {self._t!r} s")
             self._x_ref = self._x_ref + self._advance(self._t, t, self._R_hold)
         self._t = t
-        self._R_hold = T_world_ee[:3, :3].copy()
+        self._R_hold = R_world_ee.copy()
         if self.period_s is not None:
             ff = self._advance(t, t + self.period_s, self._R_hold) / self.period_s
         elif isinstance(self.reference, TaskPath):
             ff = self.reference.velocity(t)
         else:
             ff = self._velocity_world(t, self._R_hold)
-        J = np.vstack([J_pdot, J_pitch])
+        # one SVD of W J per tick serves the lead's solve and the command's (solve() would make
+        # the same one twice)
+        factors = self.solver._factor(J)
         if self.servo_lag_s > 0.0:
-            ff = ff + self.servo_lag_s * self._lead(t, q, J, ff)
+            ff = ff + self.servo_lag_s * self._lead(t, q, J, ff, factors)
         error = self._x_ref - x_meas
         error[3] = _wrap(error[3])
         cmd = ff + self.gains * error
-        sol = self.solver.solve(J, cmd, self.qdot_limits, "world")
+        if self.qdot_limits is None:
+            sol = self.solver._solve_factored(J, factors, _finite_task(cmd), "world")
+        else:
+            sol = self.solver.solve(J, cmd, self.qdot_limits, "world")
         return TrackerStep(t, sol.qdot, self._x_ref.copy(), x_meas, error + 0.0, ff + 0.0, cmd + 0.0,
                            J_w @ sol.qdot + 0.0, sol)
 
