@@ -346,8 +346,6 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     from xsarm_twist.sim.servo import MotionTrace
 
     n_ticks = len(times)
-    # the bank's motion, recorded plan by plan and evaluated at its steps a chunk of ticks at a time
-    states = ChunkedStates(MotionTrace, bank, n_ticks * substeps)
     segment_of = dance.segment_indices(times) if n_ticks else np.zeros(0, int)
     twist_segment = [seg.is_twist for seg in dance.segments]
     # u[k]: the command of tick k as the dance gives it (u[n_ticks]: the zeros after the end)
@@ -355,22 +353,23 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     if n_ticks:
         u[0] = command(0, q0)
     bank_times = np.empty((n_ticks, substeps))  # model time after every step
+    # the bank's motion, recorded plan by plan and evaluated at its steps a chunk of ticks at a time
+    states = ChunkedStates(MotionTrace, bank, bank_times)
     sent = None
     for k in range(n_ticks):
-        states.tick()
+        states.tick(k)
         goal = clip(u[k])
         if sent is None or not np.array_equal(goal, sent):  # an identical goal changes nothing
             bank.command_many(names, goal)
             states.sync()
             sent = goal
         bank_times[k], _ = bank.step_many(h, substeps)
-        states.stepped(bank_times[k])
         if k + 1 < n_ticks:
             # a twist tick reads the arm's position (the commander's measured q); a joint tick does not
             q_now = bank.true_positions() if twist_segment[segment_of[k + 1]] else q0
             u[k + 1] = command(k + 1, q_now)
     # After the last tick: zeros until every joint is at rest.
-    states.tick()
+    states.tick(n_ticks)
     bank.command_many(names, np.zeros(n))
     states.sync()
     grid = times[:, None] + (np.arange(1, substeps + 1) * h)[None, :]  # sample times t_k + i h
@@ -378,11 +377,12 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     tail = 0.0 if servo is None else servo.longest_ramp_s
     limit = t + tail + 2 * period
     tail_t: list[float] = []
+    tail_bank: list[float] = []
     while np.any(bank.true_velocities() != 0.0) and t < limit:
         bank.step(h)
         t += h
         tail_t.append(t)
-        states.stepped(np.array([bank.time]))
+        tail_bank.append(bank.time)
     # The samples: the start, every step of every tick (with the tick's command; at the tick's end
     # the next tick's command and segment), then the ramp-down.
     end_segment = dance.segment_indices(grid[:, -1]) if n_ticks else np.zeros(0, int)
@@ -391,7 +391,7 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
     seg_rows = np.repeat(segment_of[:, None], substeps, axis=1)
     seg_rows[:, -1] = end_segment
     n_tail = len(tail_t)
-    q_s, v_s = states.finish()
+    q_s, v_s = states.finish(tail_bank)
     t_out, q_out, v_out, u_out, seg_out = _with_turning_points(
         np.concatenate([[0.0], grid.ravel(), tail_t]),
         np.vstack([q0[None, :], q_s]),

@@ -35,65 +35,49 @@ plans (about 1 MB), and a chunk is long enough that the per-chunk evaluation cos
 class ChunkedStates:
     """The true positions and velocities of a servo bank at every step time, chunk by chunk.
 
-    Use: :meth:`tick` at the start of each tick (before its command), :meth:`sync` after each
-    ``command_many``, :meth:`stepped` with the model times of the steps just taken, and
-    :meth:`finish` at the end.
+    Use: :meth:`tick` at the start of each tick k (before its command), :meth:`sync` after each
+    ``command_many``, the bank's model times after the tick's steps written into row k of
+    ``step_times``, and :meth:`finish` at the end with the times of any further steps.
 
     Args:
         trace_type: The motion-trace class (``MotionTrace(bank)``; ``.sync()``; ``.states(times)``).
         bank: The servo bank.
-        expected: How many step times are expected (the array grows if more come).
+        step_times: (ticks, substeps) array the caller fills, one row per tick [s].
     """
 
-    def __init__(self, trace_type: Any, bank: Any, expected: int) -> None:
+    def __init__(self, trace_type: Any, bank: Any, step_times: np.ndarray) -> None:
         self._trace_type = trace_type
         self._bank = bank
-        n = len(bank.joint_names)
-        self._q = np.empty((max(int(expected), 1), n))
+        self._step_times = step_times
+        self._q = np.empty((step_times.size, len(bank.joint_names)))
         self._v = np.empty_like(self._q)
-        self._times = np.empty(max(int(expected), 1))
-        self._done = 0  # rows evaluated
-        self._filled = 0  # rows with a time
+        self._chunk_start = 0  # first tick of the present chunk
         self._trace = trace_type(bank)
-        self._ticks_in_chunk = 0
 
-    def tick(self) -> None:
-        """A new tick starts (before its command): close the chunk if it is full."""
-        if self._ticks_in_chunk >= CHUNK_TICKS:
-            self._flush()
+    def tick(self, k: int) -> None:
+        """Tick k starts (before its command): evaluate the chunk before it if that is full."""
+        if k - self._chunk_start >= CHUNK_TICKS:
+            self._flush(k)
             self._trace = self._trace_type(self._bank)
-            self._ticks_in_chunk = 0
-        self._ticks_in_chunk += 1
+            self._chunk_start = k
 
     def sync(self) -> None:
         """Take in the plans the bank follows after a command."""
         self._trace.sync()
 
-    def stepped(self, times: np.ndarray) -> None:
-        """Record the model times [s] after the steps just taken."""
-        times = np.asarray(times, dtype=float).reshape(-1)
-        end = self._filled + times.size
-        if end > self._times.size:
-            grow = max(end, 2 * self._times.size)
-            for name in ("_times", "_q", "_v"):
-                a = getattr(self, name)
-                grown = np.empty((grow, *a.shape[1:]))
-                grown[:self._filled] = a[:self._filled]
-                setattr(self, name, grown)
-        self._times[self._filled:end] = times
-        self._filled = end
+    def _flush(self, k: int) -> None:
+        m = self._step_times.shape[1]
+        a, b = self._chunk_start * m, k * m
+        if b > a:
+            self._q[a:b], self._v[a:b] = self._trace.states(self._step_times[self._chunk_start:k].ravel())
 
-    def _flush(self) -> None:
-        if self._filled > self._done:
-            q, v = self._trace.states(self._times[self._done:self._filled])
-            self._q[self._done:self._filled] = q
-            self._v[self._done:self._filled] = v
-            self._done = self._filled
-
-    def finish(self) -> tuple[np.ndarray, np.ndarray]:
-        """Return (q, v) at every recorded step time, shape (N, n) each."""
-        self._flush()
-        return self._q[:self._done], self._v[:self._done]
+    def finish(self, tail_times) -> tuple[np.ndarray, np.ndarray]:
+        """Return (q, v) at every step time, then at ``tail_times`` (steps after the last tick),
+        shape (N, n) each."""
+        self._flush(self._step_times.shape[0])
+        self._chunk_start = self._step_times.shape[0]
+        q_tail, v_tail = self._trace.states(np.asarray(tail_times, dtype=float).reshape(-1))
+        return np.vstack([self._q, q_tail]), np.vstack([self._v, v_tail])
 
 
 class TwistRecord(NamedTuple):
@@ -141,6 +125,7 @@ class TwistTickLog(Sequence):
 
     Args:
         n: Number of joints.
+        capacity: Rows to start with (> 0); doubled whenever full.
 
     Example:
         >>> log = TwistTickLog(4)
@@ -150,8 +135,8 @@ class TwistTickLog(Sequence):
 
     _FIELDS = ("_k", "_t", "_segment", "_qdot", "_x_reference", "_path_error")
 
-    def __init__(self, n: int) -> None:
-        capacity = 1024
+    def __init__(self, n: int, capacity: int = 1024) -> None:
+        capacity = max(1, int(capacity))
         self._k = np.empty(capacity, dtype=np.int64)
         self._t = np.empty(capacity)
         self._segment = np.empty(capacity, dtype=np.int64)
@@ -162,6 +147,8 @@ class TwistTickLog(Sequence):
 
     def append(self, tick: Any) -> None:
         """Keep a ``TickCommand`` of a twist segment (its ``twist`` is a ``TrackerStep``)."""
+        if tick.twist is None:
+            raise ValueError(f"tick {tick.k} is not a twist tick (segment {tick.segment_index})")
         i = self._size
         if i >= self._t.size:
             for name in self._FIELDS:
