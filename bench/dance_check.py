@@ -13,6 +13,10 @@ Run alone, before/after side by side (the processes alternate, so a change in lo
 
     python bench/dance_check.py [--repeats N] [--rounds R] [--before REV_OR_DIR]
 
+``--long`` instead checks the longest, fastest legal twist dance once (the shipped circle with
+58.7 turns at 1 kHz: 600 s, 600 000 ticks) and reports its CPU and wall time and the process's
+peak resident memory (:func:`run_long`; ``make bench`` includes it).
+
 ``--before`` is a git revision of this repository (exported to a temporary folder with
 ``git archive``) or a folder that holds an ``xsarm_twist`` package; the report then gives the
 speed-up per dance and says whether the digests agree.
@@ -66,6 +70,47 @@ for name in sys.argv[2:]:
                  "samples": int(len(verdict.prediction.t)), "accepted": verdict.accepted}
 print(json.dumps(out))
 """
+
+
+_LONG_WORKER = r"""
+import json, resource, sys, time
+from xsarm_twist.core.dance import check_dance_on_arm, default_servo, parse_dance
+from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
+from xsarm_twist.core.safe_yaml import load_yaml
+from xsarm_twist.resources import data_path
+
+turns, rate = float(sys.argv[1]), int(sys.argv[2])
+mapping = load_yaml(data_path("dances", "circle.yaml").read_text())
+mapping["rate_hz"] = rate
+seg = mapping["segments"][2]  # the circle: turns of 10 s after a 1 s ramp, then 2 s held
+seg["twist"]["path"]["circle"]["turns"] = turns
+seg["duration"] = round(10.0 * turns + 3.0, 9)
+model = px100_model()
+dance = parse_dance(mapping, joint_names=model.joint_names)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+c0, w0 = time.process_time(), time.perf_counter()
+verdict = check_dance_on_arm(dance, model, SLEEP_POSITIONS, servo=default_servo())
+cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+print(json.dumps({"duration_s": dance.duration, "rate_hz": rate, "cpu_s": cpu, "wall_s": wall,
+                  "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+                  "rss_before_check_mb": rss0 / 1024.0, "accepted": verdict.accepted,
+                  "samples": int(len(verdict.prediction.t)),
+                  "twist_ticks": len(verdict.prediction.twist_ticks)}))
+"""
+
+
+def run_long(turns: float = 58.7, rate_hz: int = 1000) -> dict:
+    """The check of a long twist dance (shipped circle with ``turns`` turns at ``rate_hz``; the
+    default is 600 s at 1 kHz, the longest and fastest a dance may be) in a fresh process: CPU and
+    wall time [s] and the process's peak resident memory [MB]."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
+    proc = subprocess.run([sys.executable, "-c", _LONG_WORKER, repr(turns), str(rate_hz)], env=env,
+                          cwd=tempfile.gettempdir(), capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the long-dance check failed:\n{proc.stderr}")
+    return json.loads(proc.stdout)
 
 
 def _checkout(before: str) -> tuple[str, tempfile.TemporaryDirectory | None]:
@@ -143,9 +188,14 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=2, help="processes per checkout, alternating (default 2)")
     p.add_argument("--before", default=None, help="a git revision or a folder with xsarm_twist to compare with")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--long", action="store_true",
+                   help="instead: check a 600 s twist dance at 1 kHz once (time and peak memory)")
     args = p.parse_args(argv)
     if args.repeats < 1 or args.rounds < 1:
         p.error("--repeats and --rounds must be at least 1")
+    if args.long:
+        print(json.dumps(run_long(), indent=2))
+        return 0
     result = run(args.repeats, args.rounds, args.before)
     print(json.dumps(result, indent=2) if args.json else table(result))
     same = all(row.get("identical", True) for row in result["dances"].values())

@@ -83,6 +83,11 @@ def table(results: dict) -> str:
         cells = ", ".join(f"{name} {row['after']['cpu_s_best'] * 1e3:.0f}" for name, row in dc["dances"].items())
         lines.append(f"| pre-flight check `check_dance_on_arm` from the sleep pose, xs_sdk servo, best CPU time "
                      f"[ms] | {cells} |")
+    dl = results.get("dance_check_long")
+    if dl:
+        lines.append(f"| pre-flight check of a {dl['duration_s']:.0f} s twist dance at {dl['rate_hz']} Hz "
+                     f"(circle, {dl['twist_ticks']} twist ticks), xs_sdk servo: CPU / wall time, peak RSS | "
+                     f"{dl['cpu_s']:.0f} / {dl['wall_s']:.0f} s, {dl['max_rss_mb']:.0f} MB |")
     for key in ("latency_100hz", "latency_1000hz"):
         lat = r[key]
         if lat.get("p50_ms") is not None:
@@ -181,6 +186,8 @@ def main(argv=None) -> int:
     results["kinematics"] = kin_bench.run()
     print("bench: the dance pre-flight check ...", file=sys.stderr, flush=True)
     results["dance_check"] = dance_check.run(repeats=5, rounds=1)
+    print("bench: the pre-flight check of a 600 s twist dance at 1 kHz ...", file=sys.stderr, flush=True)
+    results["dance_check_long"] = dance_check.run_long()
     print("bench: ROS pipeline ...", file=sys.stderr, flush=True)
     results["ros"] = ros_bench.run()
     print(f"bench: make demo, {args.demo_repeats} runs with the report and {args.demo_repeats} without ...",

@@ -119,3 +119,55 @@ def test_the_tracker_steps_are_those_of_the_general_path(lag):
             assert np.array_equal(getattr(a, field), getattr(b, field)), (k, field)
         assert np.array_equal(a.solution.singular_values, b.solution.singular_values)
         q = q + 0.02 * a.qdot
+
+
+def _long_circle(turns: float, rate_hz: int = 1000):
+    """The shipped circle dance with ``turns`` turns of 10 s at ``rate_hz`` (a legal dance up to
+    58.7 turns at 1 kHz: 600 s)."""
+    from xsarm_twist.core.dance import parse_dance
+    from xsarm_twist.core.safe_yaml import load_yaml
+
+    mapping = load_yaml(data_path("dances", "circle.yaml").read_text())
+    mapping["rate_hz"] = rate_hz
+    seg = mapping["segments"][2]
+    seg["twist"]["path"]["circle"]["turns"] = turns
+    seg["duration"] = round(10.0 * turns + 3.0, 9)
+    return parse_dance(mapping, joint_names=NAMES)
+
+
+#: What the check of a 1 kHz twist dance may keep per tick, both predictions together [bytes]:
+#: per prediction a sample (t, q, q̇, command, segment: 14 numbers) and a twist tick (15 numbers)
+#: are 232 bytes; the temporaries of the sample assembly and the per-joint episode masks of the
+#: check add as much again. 1000 bytes per tick bound the longest legal dance (600 000 ticks)
+#: by 600 MB; before, the servo plans and the full TickCommands took about 3 kB per tick.
+MAX_BYTES_PER_TICK = 1000
+
+#: What the check may take whatever the dance's length (the model, the parsed dance, caches) [bytes].
+FIXED_BYTES = 8 * 2**20
+
+
+@pytest.mark.timeout(300)
+def test_a_1khz_twist_dance_is_checked_in_a_bounded_memory_per_tick():
+    """Issue 19: a legal 592 s twist dance at 1 kHz ran into MemoryError at 2 GB."""
+    import tracemalloc
+
+    from xsarm_twist.core.dance import check_dance_on_arm, default_servo
+
+    def peak(turns: float) -> tuple[int, int]:
+        dance = _long_circle(turns)
+        tracemalloc.start()
+        try:
+            verdict = check_dance_on_arm(dance, MODEL, SLEEP_POSITIONS, servo=default_servo())
+            _, top = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        assert verdict.accepted, verdict.message
+        assert isinstance(verdict.prediction.twist_ticks, streaming.TwistTickLog)
+        return len(verdict.prediction.t), top
+
+    peak(0.1)  # warm-up: imports and caches
+    n_short, short = peak(0.2)  # 15 s, 15 000 ticks
+    n_long, long = peak(0.5)  # 3 s more of circle: 3000 more ticks
+    per_tick = (long - short) / (n_long - n_short)
+    assert 0 < per_tick < MAX_BYTES_PER_TICK, per_tick
+    assert long < FIXED_BYTES + MAX_BYTES_PER_TICK * n_long, long

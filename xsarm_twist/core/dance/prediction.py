@@ -400,4 +400,4 @@ def predict_trajectory(dance: Dance, q0: Any, lower: Any = None, upper: Any = No
         np.concatenate([[0], seg_rows.ravel(), np.full(n_tail, -1)]).astype(int))
     return Prediction(dance, t_out, q_out, v_out, u_out, seg_out, lower, upper, vmax,
                       0.0 if servo is None or not servo.ramps else servo.ramp_duration(0.0, 1.0), servo,
-                      twist_ticks=twist_ticks)
+                      twist_ticks=twist_ticks.trim())

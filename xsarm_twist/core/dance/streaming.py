@@ -162,6 +162,12 @@ class TwistTickLog(Sequence):
         self._path_error[i] = tick.twist.path_error
         self._size = i + 1
 
+    def trim(self) -> TwistTickLog:
+        """Drop the rows not filled (after the last append); returns self."""
+        for name in self._FIELDS:
+            setattr(self, name, getattr(self, name)[:self._size].copy())
+        return self
+
     def __len__(self) -> int:
         return self._size
 
