@@ -247,7 +247,7 @@ def _task_rows(model: RobotModel, g, q: np.ndarray):
     q1, q2, q3, q4 = q.tolist()
     c1, s1, c4, s4, p, (r0, r1, r2), pitch = _planar_task_floats(g, q1, q2, q3, q4)
     m1 = -s1
-    x = np.array([p[0], p[1], p[2], math.atan2(-(-s4), c4)])
+    x = np.array([p[0], p[1], p[2], math.atan2(s4, c4)])  # atan2(−R₂₀, R₂₂), R₂₀ = −s4 (negation is exact)
     J = np.array([r0, r1, r2, pitch])
     J_w = np.array([[0.0, m1, m1, m1], [0.0, c1, c1, c1], [1.0, 0.0, 0.0, 0.0]])
     R = np.array([[c1 * c4, m1, c1 * s4], [s1 * c4, c1, s1 * s4], [-s4, 0.0, c4]])

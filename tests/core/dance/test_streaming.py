@@ -15,7 +15,14 @@ import pytest
 from test_prediction_vectorised import MODEL, NAMES, SHIPPED, assert_same_verdict
 
 from xsarm_twist.core import resolved_rate
-from xsarm_twist.core.dance import default_servo, load_dance, parse_dance, predict_trajectory, prediction, streaming
+from xsarm_twist.core.dance import (
+    default_servo,
+    load_dance,
+    parse_dance,
+    predict_trajectory,
+    prediction,
+    streaming,
+)
 from xsarm_twist.core.dance.player import DancePlayer
 from xsarm_twist.core.model import SLEEP_POSITIONS
 from xsarm_twist.core.resolved_rate import DampedLeastSquares, TwistTracker
