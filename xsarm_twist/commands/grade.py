@@ -121,10 +121,10 @@ def _offline(args) -> int:
     import os
     from pathlib import Path
 
-    from xsarm_twist.analysis.bag_metadata import BagError, resolve_recordings
     from xsarm_twist.analysis.grading.card import class_csv, class_rows, format_card, format_class
     from xsarm_twist.analysis.grading.inputs import GradeError
     from xsarm_twist.analysis.recording import RecordingError
+    from xsarm_twist.core.bag_metadata import BagError, resolve_recordings
 
     for given in args.recordings:
         if not Path(given).exists():

@@ -5,7 +5,7 @@ grow with every tick as Python objects: the servo bank's plans (one per goal cha
 as Python floats) and the twist ticks (a full tracker step with a dozen small arrays each), about
 2–3 kB per tick, several GB for such a dance. This module keeps both at a fixed cost per tick:
 
-- :class:`ChunkedStates` records the bank's motion with a fresh motion trace (the simulator's
+- :class:`ChunkedStates` records the bank's motion with a fresh motion trace (the servo model's
   ``MotionTrace``) every :data:`CHUNK_TICKS` ticks and evaluates each chunk's step times as soon as
   the chunk is over, into one preallocated (N, n) array of positions and one of velocities. A
   trace started at tick k holds the plans active then and every later one, so the states of the
