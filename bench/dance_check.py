@@ -14,7 +14,7 @@ Run alone, before/after side by side (the processes alternate, so a change in lo
     python bench/dance_check.py [--repeats N] [--rounds R] [--before REV_OR_DIR]
 
 ``--long`` instead checks the longest, fastest legal twist dance once (the shipped circle with
-58.7 turns at 1 kHz: 600 s, 600 000 ticks) and reports its CPU and wall time and the process's
+58 turns at 1 kHz: 600 s, 600 000 ticks) and reports its CPU and wall time and the process's
 peak resident memory (:func:`run_long`; ``make bench`` includes it).
 
 ``--before`` is a git revision of this repository (exported to a temporary folder with
@@ -79,12 +79,13 @@ from xsarm_twist.core.model import SLEEP_POSITIONS, px100_model
 from xsarm_twist.core.safe_yaml import load_yaml
 from xsarm_twist.resources import data_path
 
-turns, rate = float(sys.argv[1]), int(sys.argv[2])
+duration, rate = float(sys.argv[1]), int(sys.argv[2])
 mapping = load_yaml(data_path("dances", "circle.yaml").read_text())
 mapping["rate_hz"] = rate
-seg = mapping["segments"][2]  # the circle: turns of 10 s after a 1 s ramp, then 2 s held
-seg["twist"]["path"]["circle"]["turns"] = turns
-seg["duration"] = round(10.0 * turns + 3.0, 9)
+seg = mapping["segments"][2]  # the circle; the other segments last 10 s
+seg["duration"] = duration - 10.0
+# whole turns of 10 s after a 1 s ramp (and a 1 s ramp down), the rest held: back where it began
+seg["twist"]["path"]["circle"]["turns"] = float(max(1.0, (duration - 10.0 - 2.0) // 10.0))  # >= 22 s
 model = px100_model()
 dance = parse_dance(mapping, joint_names=model.joint_names)
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -99,14 +100,15 @@ print(json.dumps({"duration_s": dance.duration, "rate_hz": rate, "cpu_s": cpu, "
 """
 
 
-def run_long(turns: float = 58.7, rate_hz: int = 1000) -> dict:
-    """The check of a long twist dance (shipped circle with ``turns`` turns at ``rate_hz``; the
-    default is 600 s at 1 kHz, the longest and fastest a dance may be) in a fresh process: CPU and
-    wall time [s] and the process's peak resident memory [MB]."""
+def run_long(duration_s: float = 600.0, rate_hz: int = 1000) -> dict:
+    """The check of a long twist dance (the shipped circle lasting ``duration_s`` with as many
+    whole turns as fit, at ``rate_hz``; the default, 600 s at 1 kHz with 58 turns, is the longest
+    and fastest a dance may be) in a fresh process: CPU and wall time [s] and the process's peak
+    resident memory [MB]."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         env.setdefault(var, "1")
-    proc = subprocess.run([sys.executable, "-c", _LONG_WORKER, repr(turns), str(rate_hz)], env=env,
+    proc = subprocess.run([sys.executable, "-c", _LONG_WORKER, repr(float(duration_s)), str(rate_hz)], env=env,
                           cwd=tempfile.gettempdir(), capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
         raise RuntimeError(f"the long-dance check failed:\n{proc.stderr}")
