@@ -14,7 +14,7 @@ JOINTS = ["waist", "shoulder", "elbow", "wrist_angle", "gripper", "left_finger"]
 
 
 def _pinocchio_gravity(q: np.ndarray) -> np.ndarray:
-    import pinocchio as pin
+    pin = pytest.importorskip("pinocchio")  # a test oracle (not in the Python 3.10 venv)
 
     model = pin.buildModelFromUrdf(str(URDF_PATH))
     qp = pin.neutral(model)
