@@ -130,3 +130,10 @@ def local_dds_env() -> dict:
 
 def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "xsarm_twist.cli", *args]
+
+
+#: ROS arguments for a real-time commander in a test whose subject is not the joint states' age: a
+#: two-core CI machine can starve the simulator's process for more than the default 0.2 s, which the
+#: commander rightly takes for a dead driver and ends the dance for. The stale rule itself is tested
+#: with its default (tests/ros/test_dance_node.py, tests/core/dance/test_session.py).
+TOLERANT_STALE_ARGS = ("--ros-args", "-p", "stale_timeout_s:=0.5")

@@ -18,7 +18,7 @@ from interbotix_xs_msgs.msg import JointGroupCommand
 from interbotix_xs_msgs.srv import OperatingModes
 from sensor_msgs.msg import JointState
 
-from tests.ros.helpers import cli, local_dds_env, process, ros_context, spinning
+from tests.ros.helpers import TOLERANT_STALE_ARGS, cli, local_dds_env, process, ros_context, spinning
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -79,7 +79,7 @@ def test_another_publisher_on_the_command_topic_stops_the_commander_and_is_named
         assert _wait(lambda: states, 30), "simulator did not come up"
         with process([sys.executable, "-c", INTRUDER, "2", "0", "0", "0", "0"], env):
             assert _wait(lambda: seen, 30), "the intruder did not come up"
-            with process(cli("dance", _dance_file(tmp_path)), env) as dancer:
+            with process(cli("dance", _dance_file(tmp_path), *TOLERANT_STALE_ARGS), env) as dancer:
                 dancer.wait(timeout=60)
                 out = dancer.stdout.read()
         assert dancer.returncode == 1, out
@@ -104,7 +104,7 @@ def test_an_intruder_mid_dance_stops_the_dance_and_is_named(tmp_path):
     with process(cli("sim", "--profile", "ideal"), env), ros_context() as ctx, spinning(ctx, "observer") as node:
         _observe(node, seen, states)
         assert _wait(lambda: states, 30), "simulator did not come up"
-        with process(cli("dance", _dance_file(tmp_path)), env) as dancer:
+        with process(cli("dance", _dance_file(tmp_path), *TOLERANT_STALE_ARGS), env) as dancer:
             assert _wait(lambda: _ours(seen), 30), "the dance did not start"
             time.sleep(0.5)
             t_intruder = time.monotonic()  # it shows in the graph, and then its commands arrive
@@ -132,7 +132,7 @@ def test_a_mode_change_by_another_client_ends_the_dance_without_a_zero_goal(tmp_
         _observe(node, seen, states)
         client = node.create_client(OperatingModes, "/px100/set_operating_modes")
         assert _wait(lambda: states and client.service_is_ready(), 30), "simulator did not come up"
-        with process(cli("dance", _dance_file(tmp_path)), env) as dancer:
+        with process(cli("dance", _dance_file(tmp_path), *TOLERANT_STALE_ARGS), env) as dancer:
             assert _wait(lambda: _ours(seen), 30), "the dance did not start"
             time.sleep(0.5)
             t_change = time.monotonic()

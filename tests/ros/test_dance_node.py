@@ -12,7 +12,7 @@ import pytest
 from interbotix_xs_msgs.msg import JointGroupCommand
 from sensor_msgs.msg import JointState
 
-from tests.ros.helpers import cli, local_dds_env, process, ros_context, spinning
+from tests.ros.helpers import TOLERANT_STALE_ARGS, cli, local_dds_env, process, ros_context, spinning
 
 LONG = ("name: long\njoints: [waist, shoulder, elbow, wrist_angle]\nsegments:\n"
         "  - {name: turn, duration: 8.0, velocity: [0.3, 0, 0, 0]}\n")
@@ -68,7 +68,7 @@ def test_switch_modes_leaves_a_position_mode_arm_where_it_stopped(interrupt, tmp
             ros_context() as ctx, spinning(ctx, "observer") as node:
         _observe(node, seen, states)
         assert _wait(lambda: states, 20), "simulator did not come up"
-        with process(cli("dance", dance, "--switch-modes"), env) as dancer:
+        with process(cli("dance", dance, "--switch-modes", *TOLERANT_STALE_ARGS), env) as dancer:
             if interrupt:
                 assert _wait(lambda: any(c[1][0] != 0 for c in seen), 20), "the dance did not start"
                 time.sleep(1.0)
@@ -100,7 +100,7 @@ def test_every_stop_signal_is_followed_by_zero_within_100_ms_and_the_arm_at_rest
         node.create_subscription(JointState, "/px100/joint_states",
                                  lambda m: velocities.append(np.array(m.velocity[:4])), 10)
         assert _wait(lambda: states, 20), "simulator did not come up"
-        with process(cli("dance", dance), env) as dancer:
+        with process(cli("dance", dance, *TOLERANT_STALE_ARGS), env) as dancer:
             started = _started(dancer, seen)
             assert started is True, f"the dance did not start:\n{started}"
             time.sleep(0.5)
@@ -288,7 +288,8 @@ def _in_process_way_out(tmp_path, sabotage):
         def make():
             from rclpy.parameter import Parameter
 
-            n = Commander(parameter_overrides=[Parameter("dance_file", value=dance)])
+            # the stale rule is not the subject here (TOLERANT_STALE_ARGS)
+            n = Commander(parameter_overrides=[Parameter("dance_file", value=dance), Parameter("stale_timeout_s", value=0.5)])
             holder["node"] = n
             original = n.session.tick
 

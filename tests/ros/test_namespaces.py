@@ -28,7 +28,7 @@ from xsarm_twist.resources import data_path, px100_description
 from xsarm_twist.ros.launch import ros_parameter_names
 from xsarm_twist.ros.node_utils import arm_prefix, check_robot_name, in_namespace
 
-from .helpers import cli, local_dds_env, process, ros_context, spinning
+from .helpers import TOLERANT_STALE_ARGS, cli, local_dds_env, process, ros_context, spinning
 
 pytestmark = pytest.mark.timeout(150)
 
@@ -402,7 +402,7 @@ def test_two_arms_side_by_side_a_dance_on_arm1_shows_only_under_arm1(tmp_path):
         _wait(lambda: node.count_publishers("/arm1/end_eff_vel") >= 1, 20, "arm1's monitor")
         q2_before = np.array(got["/arm2/joint_states"][-1][:4])
         n1 = min(len(got["/arm1/end_eff_vel"]), len(got["/arm1/vel_err"]))
-        with process([*cli("dance", str(dance), "--robot", "arm1")], env) as dancer:
+        with process([*cli("dance", str(dance), "--robot", "arm1", *TOLERANT_STALE_ARGS)], env) as dancer:
             dancer.wait(timeout=60)
             output = dancer.stdout.read()
         assert dancer.returncode == 0, output[-2000:]
